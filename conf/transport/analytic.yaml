@@ -1,0 +1,3 @@
+# Closed-form three-bounce transport, radiometric form (what a path tracer must agree with).
+defaults:
+  - analytic_schema

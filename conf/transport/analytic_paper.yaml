@@ -1,0 +1,4 @@
+# Closed-form transport in the paper's Phong form (Eq. 1-6 verbatim).
+defaults:
+  - analytic_schema
+form: paper

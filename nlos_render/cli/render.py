@@ -1,0 +1,98 @@
+"""``nlos-render``: render one scene's stack (Hydra app; ``-m`` sweeps over any key).
+
+Values are validated before Hydra creates the run directory (a callback), so a bad value
+prints one line naming the key and exits 2 with nothing written.
+"""
+
+from __future__ import annotations
+
+import copy
+import logging
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from hydra.experimental.callback import Callback
+from omegaconf import DictConfig, open_dict
+
+from nlos_render.config import ConfigError, register_configs, validate
+
+CONF_DIR = str(Path(__file__).resolve().parents[2] / "conf")
+log = logging.getLogger("nlos-render")
+
+
+def _task_config(config: DictConfig) -> DictConfig:
+    task = copy.deepcopy(config)
+    with open_dict(task):
+        task.pop("hydra", None)
+    return task
+
+
+def _fail(err: ConfigError) -> None:
+    print(f"nlos-render: invalid config: {err}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+class ValidateConfig(Callback):
+    """Validate the composed config before anything is written."""
+
+    def on_run_start(self, config: DictConfig, **kwargs) -> None:
+        try:
+            validate(_task_config(config))
+        except ConfigError as err:
+            _fail(err)
+
+    def on_job_start(self, config: DictConfig, **kwargs) -> None:
+        # Multirun: each job's values are known only now; remove the job directory Hydra
+        # just made (it holds only Hydra's own files) if they are invalid.
+        if config.hydra.mode.name != "MULTIRUN":
+            return
+        try:
+            validate(_task_config(config))
+        except ConfigError as err:
+            shutil.rmtree(config.hydra.runtime.output_dir, ignore_errors=True)
+            _fail(err)
+
+
+@hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="render")
+def app(cfg: DictConfig) -> None:
+    from nlos_render import pipeline
+
+    t0 = time.perf_counter()
+    outdir = Path(HydraConfig.get().runtime.output_dir)
+    rendered = pipeline.render(cfg)
+    pipeline.write(rendered, outdir)
+    sc = rendered.scene
+    L, H, W = rendered.y.shape
+    print(
+        f"nlos-render: {L} spots x {H}x{W} px, {sc.n_cells} cells, "
+        f"transport {cfg.transport.kind}/{cfg.transport.form} ({cfg.transport.dtype})"
+    )
+    print(
+        f"  peak radiance {rendered.y.max():.4g} W m^-2 sr^-1, "
+        f"transport {rendered.timings['transport_s']:.2f} s, total "
+        f"{time.perf_counter() - t0:.2f} s"
+    )
+    if rendered.noise is not None:
+        snr = rendered.noise.snr_db(rendered.y, rendered.background)
+        print(
+            f"  noise: {rendered.noise.k:.4g} e- per W m^-2 sr^-1, average SNR "
+            f"{snr.mean():.2f} dB, background subtraction "
+            f"{rendered.noise.background_subtraction}"
+        )
+    if rendered.singular_values is not None:
+        sv = rendered.singular_values["all"]
+        print(f"  cond(A), all spots stacked: {sv[0] / sv[-1]:.3g}")
+    print(f"  outputs: {outdir}")
+
+
+def main() -> None:
+    register_configs()
+    app()
+
+
+if __name__ == "__main__":
+    main()

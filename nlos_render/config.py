@@ -1,0 +1,443 @@
+"""Typed configuration: Hydra structured configs, registered in the ConfigStore, and validation.
+
+Every length is in metres, powers in watts, times in seconds, angles in degrees. Defaults are
+the paper's long-range scene (Chen et al. 2023, Sec. 2.1 and 3.1); the geometry the paper leaves
+open is chosen here and documented in README.md ("Default geometry").
+
+Structural errors (a string where a float belongs, an unknown key) fail when Hydra composes the
+config. Value errors (a negative size, NaN, a target behind the wall, an unknown glyph) are raised
+by :func:`validate` as :class:`ConfigError`, whose message is one line naming the key and value.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, DictConfig, OmegaConf
+
+GLYPHS = tuple("0123456789AHVXFLKZ")
+
+
+class ConfigError(ValueError):
+    """A config value is invalid. ``str(err)`` is one line: ``key=value: reason``."""
+
+    def __init__(self, key: str, value: Any, reason: str):
+        self.key, self.value, self.reason = key, value, reason
+        super().__init__(f"{key}={value!r}: {reason}")
+
+
+# --------------------------------------------------------------------------------------------
+# scene group
+@dataclass
+class WallConfig:
+    """The relay wall: the plane z = 0, normal +z, a Lambertian rectangle centred at the origin."""
+
+    width: float = 3.0  # m, along x
+    height: float = 2.0  # m, along y
+    albedo: float = 0.8  # white foam board
+
+
+@dataclass
+class CameraConfig:
+    """Telephoto camera whose sensor is parallel to the wall (shifted lens).
+
+    Pixel (r, c) sees the wall point ``origin + (c + 0.5) du + (r + 0.5) dv`` exactly; row 0 is the
+    top of the field of view (largest y), column 0 its left (smallest x).
+    """
+
+    position: list[float] = field(default_factory=lambda: [0.7, 0.0, 53.9])  # m; z = range
+    fov_center: list[float] = field(default_factory=lambda: [0.7, 0.0])  # m, (x, y) on the wall
+    fov_size: list[float] = field(default_factory=lambda: [0.6, 0.6])  # m, (width, height)
+    resolution: list[int] = field(default_factory=lambda: [256, 256])  # (H, W) pixels
+    aperture_diameter: float = 0.05  # m, entrance pupil of the telescope lens
+    exposure: float = 1.0  # s (paper: 1000 ms)
+    quantum_efficiency: float = 0.6  # e- per photon at the laser wavelength (CS235MU class)
+    transmission: float = 0.5  # optics x 525/55 nm band-pass filter
+
+
+@dataclass
+class LaserConfig:
+    """CW laser behind a galvanometer scanner; the spot profile is computed from these."""
+
+    position: list[float] = field(default_factory=lambda: [0.5, -0.2, 53.9])  # m, scanner
+    power: float = 0.1  # W leaving the laser (paper: 200 mW max, run at 0.6 A)
+    wavelength: float = 532e-9  # m
+    waist_radius: float = 1.0e-3  # m, 1/e^2 intensity radius of the beam waist at the scanner
+    aperture_diameter: float = 5.0e-3  # m, galvanometer mirror clear aperture
+    profile: str = "diffraction"  # "diffraction" (Gaussian beam through the aperture) or "point"
+    spot_window: float = 3.0  # window half-width for spot quadrature, in 1/e^2 spot radii
+
+
+@dataclass
+class ScanConfig:
+    """The laser scan grid on the wall; spots are numbered in ``order``."""
+
+    grid: list[int] = field(default_factory=lambda: [5, 5])  # (rows, cols)
+    spacing: list[float] = field(default_factory=lambda: [0.1, 0.1])  # m, (dx, dy)
+    center: list[float] = field(default_factory=lambda: [-0.6, 0.0])  # m, (x, y) on the wall
+    # "paper": bottom to top, then right to left (Sec. 2.1); "raster": left to right, top to bottom
+    order: str = "paper"
+
+
+@dataclass
+class BoardConfig:
+    """The hidden foam board carrying the target, split into a grid of cells."""
+
+    center: list[float] = field(default_factory=lambda: [0.0, 0.0])  # m, (x, y)
+    distance: float = 0.5  # m, board centre to the wall (z of the centre)
+    size: list[float] = field(default_factory=lambda: [0.4, 0.4])  # m, (width, height)
+    cells: list[int] = field(default_factory=lambda: [8, 8])  # (rows, cols)
+    albedo: float = 0.8  # white foam; a cell's reflectance is albedo * f_j
+    # Rotation of the board about its vertical axis and then its horizontal axis, degrees.
+    # (0, 0): the board is parallel to the wall and faces it (normal -z).
+    yaw: float = 0.0
+    pitch: float = 0.0
+
+
+@dataclass
+class OccluderConfig:
+    """An opaque panel between the camera and the target, parallel to the wall.
+
+    The analytic transport does not model it (it is checked to block no wall-target path); the
+    path tracer does.
+    """
+
+    enabled: bool = True
+    center: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.6])  # m
+    size: list[float] = field(default_factory=lambda: [0.5, 0.5])  # m, (width, height)
+    albedo: float = 0.5
+
+
+@dataclass
+class SceneConfig:
+    wall: WallConfig = field(default_factory=WallConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    laser: LaserConfig = field(default_factory=LaserConfig)
+    scan: ScanConfig = field(default_factory=ScanConfig)
+    target: BoardConfig = field(default_factory=BoardConfig)
+    occluder: OccluderConfig = field(default_factory=OccluderConfig)
+
+
+# --------------------------------------------------------------------------------------------
+# target group: what the board shows, f (rows, cols) in [0, 1]
+@dataclass
+class UnitsTargetConfig:
+    """The paper's random targets: 5-20 of the board's cells switched on (Sec. 3.1)."""
+
+    kind: str = "units"
+    min_units: int = 5
+    max_units: int = 20
+    value: float = 1.0
+
+
+@dataclass
+class GlyphTargetConfig:
+    """A glyph (0-9, A H V X F L K Z) from a font outline, area-rasterised onto the cell grid."""
+
+    kind: str = "glyph"
+    glyph: str = "H"
+    font: str = "DejaVu Sans:bold"  # matplotlib font spec; the outline is reused for meshes
+    height: float = 0.8  # glyph height as a fraction of the board height
+    rotation: float = 0.0  # degrees, counter-clockwise as seen from the camera
+    shift: list[float] = field(default_factory=lambda: [0.0, 0.0])  # fraction of board (x, y)
+    value: float = 1.0
+
+
+@dataclass
+class PatternTargetConfig:
+    """An explicit pattern: rows of cell values in [0, 1], row 0 at the top."""
+
+    kind: str = "pattern"
+    values: list[list[float]] = MISSING
+
+
+# --------------------------------------------------------------------------------------------
+# noise group
+@dataclass
+class NoiseConfig:
+    """Poisson-Gaussian sensor noise on electrons (Sec. 2.2.1: b = Poisson(kappa) + N(0, sigma)).
+
+    Electrons per pixel = radiance x ``electrons_per_radiance``; that factor comes from the camera
+    (aperture, exposure, QE, pixel footprint, range) unless ``snr_db`` is set, in which case it is
+    calibrated so the average SNR of a projected image is ``snr_db`` (paper: 15.76 dB).
+    """
+
+    enabled: bool = True
+    snr_db: float | None = 15.76  # noqa: UP007 (OmegaConf needs Optional)
+    read_noise: float = 2.0  # e- rms
+    dark_current: float = 0.5  # e- per pixel per exposure
+    full_well: float = 10500.0  # e-
+    bits: int = 12  # ADC bits; 0 disables quantisation
+    ambient_radiance: float = 0.0  # W m^-2 sr^-1 reaching the wall besides the laser
+    # How the background (light that reaches a pixel without the target) is removed:
+    # "captured": subtract a second, independently noisy capture without the target (paper);
+    # "ideal": subtract its expectation; "none": leave it in.
+    background_subtraction: str = "captured"
+
+
+# --------------------------------------------------------------------------------------------
+# transport group
+@dataclass
+class AnalyticTransportConfig:
+    """Closed-form transport A(l): ``radiometric`` (physical chain) or ``paper`` (Eq. 6)."""
+
+    kind: str = "analytic"
+    form: str = "radiometric"
+    dtype: str = "float32"  # "float32" or "float64"
+    cell_order: int = 2  # Gauss-Legendre nodes per cell axis
+    pixel_order: int = 1  # Gauss-Legendre nodes per pixel axis (1: pixel centre)
+    spot_order: int = 8  # Gauss-Legendre nodes per spot-window axis (extended spot only)
+    chunk_elements: int = 16_000_000  # bound on temporaries: cell nodes x pixel nodes per chunk
+    threads: int = 0  # torch intra-op threads; 0 keeps torch's default
+    report_conditioning: bool = False  # singular values of A in meta.json (float64, chunked QR)
+    # paper form only (Eq. 2-3): D = cos / (K |.|^2), rho = Ka + Kd cos + Ks cos^gamma
+    K: float = 1.0
+    target_phong: list[float] = field(default_factory=lambda: [0.0, 1.0, 0.0, 1.0])  # Ka Kd Ks g
+    wall_phong: list[float] = field(default_factory=lambda: [0.0, 1.0, 0.0, 1.0])  # Ka Kd Ks g
+
+
+# --------------------------------------------------------------------------------------------
+@dataclass
+class RenderConfig:
+    """Top-level config of ``nlos-render``."""
+
+    scene: SceneConfig = MISSING
+    target: Any = MISSING
+    noise: NoiseConfig = MISSING
+    transport: Any = MISSING
+    seed: int = 0
+    pictures: bool = True  # write stack.png / target.png
+
+
+def register_configs() -> None:
+    """Register the schemas; the YAML files in ``conf/`` extend them."""
+    cs = ConfigStore.instance()
+    cs.store(name="render_schema", node=RenderConfig)
+    cs.store(group="scene", name="schema", node=SceneConfig)
+    cs.store(group="target", name="units_schema", node=UnitsTargetConfig)
+    cs.store(group="target", name="glyph_schema", node=GlyphTargetConfig)
+    cs.store(group="target", name="pattern_schema", node=PatternTargetConfig)
+    cs.store(group="noise", name="schema", node=NoiseConfig)
+    cs.store(group="transport", name="analytic_schema", node=AnalyticTransportConfig)
+
+
+_TARGET_SCHEMAS = {
+    "units": UnitsTargetConfig,
+    "glyph": GlyphTargetConfig,
+    "pattern": PatternTargetConfig,
+}
+_TRANSPORT_SCHEMAS = {"analytic": AnalyticTransportConfig}
+
+
+def load(cfg: DictConfig | dict | RenderConfig | None = None, **overrides: Any) -> DictConfig:
+    """A validated render config from a (partial) DictConfig/dict, without Hydra's CLI.
+
+    ``overrides`` are dotted keys, e.g. ``load(**{"scene.target.distance": 1.0})``.
+    Group nodes are typed by their ``kind``. Raises :class:`ConfigError`.
+    """
+    base = OmegaConf.structured(RenderConfig)
+    base.scene = OmegaConf.structured(SceneConfig)
+    base.noise = OmegaConf.structured(NoiseConfig)
+    given = OmegaConf.create({} if cfg is None else OmegaConf.to_container(_as_dict(cfg)))
+    for key, value in overrides.items():
+        OmegaConf.update(given, key, value, force_add=True)
+    given.pop("defaults", None)
+    for group, schemas, default in (
+        ("target", _TARGET_SCHEMAS, "units"),
+        ("transport", _TRANSPORT_SCHEMAS, "analytic"),
+    ):
+        kind = OmegaConf.select(given, f"{group}.kind", default=default)
+        if kind not in schemas:
+            raise ConfigError(f"{group}.kind", kind, f"unknown; choose one of {sorted(schemas)}")
+        base[group] = OmegaConf.structured(schemas[kind])
+    merged = OmegaConf.merge(base, given)
+    validate(merged)
+    return merged
+
+
+def _as_dict(cfg: Any) -> DictConfig:
+    if isinstance(cfg, DictConfig):
+        return cfg
+    return OmegaConf.create(cfg) if isinstance(cfg, dict) else OmegaConf.structured(cfg)
+
+
+# --------------------------------------------------------------------------------------------
+# validation
+def _finite(key: str, value: Any) -> None:
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ConfigError(key, value, "must be finite")
+
+
+def _walk_finite(node: Any, prefix: str) -> None:
+    if isinstance(node, dict):
+        for k, v in node.items():
+            _walk_finite(v, f"{prefix}.{k}" if prefix else str(k))
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            _walk_finite(v, f"{prefix}[{i}]")
+    else:
+        _finite(prefix, node)
+
+
+def _positive(cfg: DictConfig, key: str) -> None:
+    value = OmegaConf.select(cfg, key)
+    values = list(value) if not isinstance(value, int | float) else [value]
+    if any(v <= 0 for v in values):
+        raise ConfigError(key, plain(value), "must be > 0")
+
+
+def _in_range(cfg: DictConfig, key: str, lo: float, hi: float) -> None:
+    value = OmegaConf.select(cfg, key)
+    values = list(value) if not isinstance(value, int | float) else [value]
+    if any(not lo <= v <= hi for v in values):
+        raise ConfigError(key, plain(value), f"must lie in [{lo}, {hi}]")
+
+
+def _length(cfg: DictConfig, key: str, n: int) -> None:
+    value = OmegaConf.select(cfg, key)
+    if len(value) != n:
+        raise ConfigError(key, plain(value), f"needs {n} entries")
+
+
+def _choice(cfg: DictConfig, key: str, choices: tuple[str, ...]) -> None:
+    value = OmegaConf.select(cfg, key)
+    if value not in choices:
+        raise ConfigError(key, value, f"choose one of {list(choices)}")
+
+
+def plain(value: Any) -> Any:
+    return OmegaConf.to_container(value) if OmegaConf.is_config(value) else value
+
+
+def validate(cfg: DictConfig) -> None:
+    """Check every value of a composed render config; raise :class:`ConfigError` on the first."""
+    _walk_finite(OmegaConf.to_container(cfg, resolve=True), "")
+    for key, n in (
+        ("scene.camera.position", 3),
+        ("scene.camera.fov_center", 2),
+        ("scene.camera.fov_size", 2),
+        ("scene.camera.resolution", 2),
+        ("scene.laser.position", 3),
+        ("scene.scan.grid", 2),
+        ("scene.scan.spacing", 2),
+        ("scene.scan.center", 2),
+        ("scene.target.center", 2),
+        ("scene.target.size", 2),
+        ("scene.target.cells", 2),
+        ("scene.occluder.center", 3),
+        ("scene.occluder.size", 2),
+    ):
+        _length(cfg, key, n)
+    for key in (
+        "scene.wall.width",
+        "scene.wall.height",
+        "scene.camera.fov_size",
+        "scene.camera.resolution",
+        "scene.camera.aperture_diameter",
+        "scene.camera.exposure",
+        "scene.camera.quantum_efficiency",
+        "scene.camera.transmission",
+        "scene.laser.power",
+        "scene.laser.wavelength",
+        "scene.laser.waist_radius",
+        "scene.laser.aperture_diameter",
+        "scene.laser.spot_window",
+        "scene.scan.grid",
+        "scene.scan.spacing",
+        "scene.target.size",
+        "scene.target.cells",
+        "scene.target.albedo",
+        "scene.occluder.size",
+    ):
+        _positive(cfg, key)
+    for key in ("scene.wall.albedo", "scene.target.albedo", "scene.occluder.albedo"):
+        _in_range(cfg, key, 0.0, 1.0)
+    for key in ("scene.camera.quantum_efficiency", "scene.camera.transmission"):
+        _in_range(cfg, key, 0.0, 1.0)
+    _in_range(cfg, "scene.target.yaw", -80.0, 80.0)
+    _in_range(cfg, "scene.target.pitch", -80.0, 80.0)
+    _choice(cfg, "scene.laser.profile", ("diffraction", "point"))
+    _choice(cfg, "scene.scan.order", ("paper", "raster"))
+    if cfg.scene.camera.position[2] <= 0:
+        raise ConfigError(
+            "scene.camera.position", plain(cfg.scene.camera.position), "z must be > 0"
+        )
+    if cfg.scene.laser.position[2] <= 0:
+        raise ConfigError("scene.laser.position", plain(cfg.scene.laser.position), "z must be > 0")
+    if cfg.scene.target.distance <= 0:
+        raise ConfigError(
+            "scene.target.distance", cfg.scene.target.distance, "the target is behind the wall"
+        )
+    _validate_target(cfg)
+    _validate_noise(cfg)
+    _validate_transport(cfg)
+    # geometric relations need the derived scene
+    from nlos_render.scene import Scene
+
+    Scene.from_config(cfg)
+
+
+def _validate_target(cfg: DictConfig) -> None:
+    t = cfg.target
+    if t.kind == "units":
+        n_cells = cfg.scene.target.cells[0] * cfg.scene.target.cells[1]
+        if not 1 <= t.min_units <= t.max_units:
+            raise ConfigError("target.min_units", t.min_units, "need 1 <= min_units <= max_units")
+        if t.max_units > n_cells:
+            raise ConfigError("target.max_units", t.max_units, f"the board has {n_cells} cells")
+        _in_range(cfg, "target.value", 0.0, 1.0)
+    elif t.kind == "glyph":
+        if t.glyph not in GLYPHS:
+            raise ConfigError(
+                "target.glyph", t.glyph, f"unknown glyph; choose from {''.join(GLYPHS)}"
+            )
+        _positive(cfg, "target.height")
+        _length(cfg, "target.shift", 2)
+        _in_range(cfg, "target.value", 0.0, 1.0)
+    elif t.kind == "pattern":
+        rows, cols = cfg.scene.target.cells
+        values = OmegaConf.to_container(t.values)
+        if len(values) != rows or any(len(r) != cols for r in values):
+            raise ConfigError(
+                "target.values",
+                f"{len(values)} rows",
+                f"needs {rows} rows of {cols} values (scene.target.cells)",
+            )
+        if any(not 0.0 <= v <= 1.0 for r in values for v in r):
+            raise ConfigError("target.values", values, "every value must lie in [0, 1]")
+
+
+def _validate_noise(cfg: DictConfig) -> None:
+    n = cfg.noise
+    if n.snr_db is not None:
+        _in_range(cfg, "noise.snr_db", -30.0, 120.0)
+    for key in ("noise.read_noise", "noise.dark_current", "noise.ambient_radiance"):
+        if OmegaConf.select(cfg, key) < 0:
+            raise ConfigError(key, OmegaConf.select(cfg, key), "must be >= 0")
+    _positive(cfg, "noise.full_well")
+    _in_range(cfg, "noise.bits", 0, 24)
+    _choice(cfg, "noise.background_subtraction", ("captured", "ideal", "none"))
+
+
+def _validate_transport(cfg: DictConfig) -> None:
+    t = cfg.transport
+    if t.kind != "analytic":
+        return
+    _choice(cfg, "transport.form", ("radiometric", "paper"))
+    _choice(cfg, "transport.dtype", ("float32", "float64"))
+    for key in ("transport.cell_order", "transport.pixel_order", "transport.spot_order"):
+        _in_range(cfg, key, 1, 64)
+    _positive(cfg, "transport.chunk_elements")
+    if t.threads < 0:
+        raise ConfigError("transport.threads", t.threads, "must be >= 0")
+    _positive(cfg, "transport.K")
+    for key in ("transport.target_phong", "transport.wall_phong"):
+        _length(cfg, key, 4)
+        value = OmegaConf.select(cfg, key)
+        if min(value) < 0:
+            raise ConfigError(key, plain(value), "Ka, Kd, Ks, gamma must be >= 0")
+        if value[3] > 1e4:
+            raise ConfigError(key, plain(value), "gamma must be <= 1e4")

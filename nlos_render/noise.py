@@ -1,0 +1,173 @@
+"""Sensor noise: Poisson-Gaussian on electrons, quantisation, background and its subtraction.
+
+A pixel of radiance L (W m^-2 sr^-1) collects ``k * L`` signal electrons, ``k`` being
+:func:`electrons_per_radiance` (pupil solid angle x pixel footprint x exposure x QE / photon
+energy) or the value calibrated by :meth:`NoiseModel.calibrated` to hit an average SNR.
+A capture is::
+
+    e = Poisson(k (y + b) + dark) + N(0, read^2),   clipped at the full well,
+    DN = round(e / q) on ``bits`` bits, q = full_well / (2^bits - 1)
+
+returned in radiance units, ``(DN q - dark) / k``, after background subtraction: ``captured``
+subtracts a second capture with the target removed (paper, Sec. 3.2.2), ``ideal`` subtracts b,
+``none`` keeps it. b is the light that reaches a pixel without the target: the spot's halo in
+the field of view and ambient light.
+
+The SNR of projected image l is 10 log10(sum_i y_li^2 / sum_i Var_li) with Var the expected
+noise variance of the background-subtracted value; the average SNR is its mean over l.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from omegaconf import DictConfig
+
+from nlos_render.config import ConfigError
+
+PLANCK = 6.62607015e-34  # J s
+LIGHT_SPEED = 299_792_458.0  # m s^-1
+
+
+def electrons_per_radiance(cfg: DictConfig, pixel_area: float, fov_center: np.ndarray) -> float:
+    """k in e- per (W m^-2 sr^-1) for one pixel and exposure, from the camera config.
+
+    Power into the pupil from a wall footprint A at range r and angle theta (sensor parallel to
+    the wall): L A cos(theta) * pi (D/2)^2 cos(theta) / r^2.
+    """
+    cam, lam = cfg.scene.camera, float(cfg.scene.laser.wavelength)
+    to_cam = np.array([float(v) for v in cam.position]) - fov_center
+    r = float(np.linalg.norm(to_cam))
+    cos_t = to_cam[2] / r
+    etendue = pixel_area * cos_t**2 * math.pi * (0.5 * cam.aperture_diameter) ** 2 / r**2
+    photon = PLANCK * LIGHT_SPEED / lam
+    return etendue * cam.transmission * cam.quantum_efficiency * cam.exposure / photon
+
+
+@dataclass(frozen=True)
+class NoiseModel:
+    k: float  # e- per (W m^-2 sr^-1)
+    read_noise: float = 2.0  # e- rms
+    dark_current: float = 0.5  # e-
+    full_well: float = 10500.0  # e-
+    bits: int = 12
+    background_subtraction: str = "captured"
+
+    @property
+    def step(self) -> float:
+        """Electrons per digital number (0 without quantisation)."""
+        return self.full_well / (2**self.bits - 1) if self.bits else 0.0
+
+    def _floor_var(self) -> float:
+        """Signal-independent variance per capture, e-^2: dark shot, read, quantisation."""
+        return self.dark_current + self.read_noise**2 + self.step**2 / 12.0
+
+    def variance(self, y: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Expected variance (radiance^2) of the background-subtracted value, same shape."""
+        var = self.k * (y + b) + self._floor_var()
+        if self.background_subtraction == "captured":
+            var = var + self.k * b + self._floor_var()
+        return var / self.k**2
+
+    def snr_db(self, y: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """(L,) expected SNR per projected image, dB. y, b: (L, H, W)."""
+        return _snr_db(self.k, *self._sums(y, b), self)
+
+    def _sums(self, y, b):
+        y = np.asarray(y, dtype=np.float64)
+        b = np.broadcast_to(np.asarray(b, dtype=np.float64), y.shape)
+        axes = tuple(range(1, y.ndim))
+        extra = b.sum(axes) if self.background_subtraction == "captured" else 0.0
+        return (y * y).sum(axes), (y + b).sum(axes) + extra, y[0].size
+
+    def capture(self, radiance: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """One noisy capture of ``radiance`` (any shape), returned in radiance units."""
+        mean_e = self.k * np.asarray(radiance, dtype=np.float64) + self.dark_current
+        e = rng.poisson(mean_e).astype(np.float64)
+        if self.read_noise > 0:
+            e += rng.normal(0.0, self.read_noise, size=e.shape)
+        e = np.clip(e, 0.0, self.full_well)
+        if self.bits:
+            e = np.round(e / self.step) * self.step
+        return (e - self.dark_current) / self.k
+
+    def apply(self, y: np.ndarray, b: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Noisy, background-subtracted stack (same shape as y), float64 radiance."""
+        b = np.broadcast_to(np.asarray(b, dtype=np.float64), np.shape(y))
+        measured = self.capture(np.asarray(y, dtype=np.float64) + b, rng)
+        if self.background_subtraction == "captured":
+            return measured - self.capture(b, rng)
+        if self.background_subtraction == "ideal":
+            return measured - b
+        return measured
+
+    def saturation_k(self, y: np.ndarray, b: np.ndarray) -> float:
+        """The largest k at which no expected pixel exceeds the full well."""
+        peak = float(np.max(np.asarray(y) + np.asarray(b)))
+        return (self.full_well - self.dark_current) / peak if peak > 0 else math.inf
+
+    @classmethod
+    def calibrated(cls, snr_db: float, y: np.ndarray, b: np.ndarray, **kw) -> NoiseModel:
+        """The model whose k gives an average SNR of ``snr_db`` on the stack y with background b.
+
+        Raises ConfigError when the SNR cannot be reached before the brightest pixel saturates.
+        """
+        probe = cls(k=1.0, **kw)
+        sums = probe._sums(y, b)
+        if not np.any(sums[0] > 0):
+            raise ConfigError("noise.snr_db", snr_db, "the stack is zero: no SNR is reachable")
+        k_hi = probe.saturation_k(y, b)
+        best = float(np.mean(_snr_db(k_hi, *sums, probe))) if math.isfinite(k_hi) else math.inf
+        if best < snr_db:
+            raise ConfigError(
+                "noise.snr_db",
+                snr_db,
+                f"unreachable: the sensor saturates (noise.full_well={probe.full_well:g} e-) "
+                f"at an average SNR of {best:.2f} dB",
+            )
+        lo, hi = -200.0, math.log(k_hi) if math.isfinite(k_hi) else 200.0
+        for _ in range(200):  # bisection on log k; the SNR increases with k
+            mid = 0.5 * (lo + hi)
+            if np.mean(_snr_db(math.exp(mid), *sums, probe)) < snr_db:
+                lo = mid
+            else:
+                hi = mid
+        return cls(k=math.exp(hi), **kw)
+
+
+def _snr_db(k, s2, s1, n, model: NoiseModel) -> np.ndarray:
+    """Per-image SNR (dB) at gain k from sums: s2 = sum y^2, s1 = sum of Poisson means / k."""
+    captures = 2 if model.background_subtraction == "captured" else 1
+    noise = (k * s1 + captures * n * model._floor_var()) / k**2
+    with np.errstate(divide="ignore"):
+        return 10.0 * np.log10(s2 / noise)
+
+
+def noise_from_config(
+    cfg: DictConfig, y: np.ndarray, b: np.ndarray, pixel_area: float, fov_center: np.ndarray
+) -> NoiseModel:
+    """The NoiseModel of a render config: calibrated to ``noise.snr_db`` if set, else the
+    camera's physical gain."""
+    n = cfg.noise
+    kw = dict(
+        read_noise=float(n.read_noise),
+        dark_current=float(n.dark_current),
+        full_well=float(n.full_well),
+        bits=int(n.bits),
+        background_subtraction=str(n.background_subtraction),
+    )
+    if n.snr_db is not None:
+        return NoiseModel.calibrated(float(n.snr_db), y, b, **kw)
+    return NoiseModel(k=electrons_per_radiance(cfg, pixel_area, fov_center), **kw)
+
+
+def background(scene, spot, ambient: float = 0.0) -> np.ndarray:
+    """b (L, H, W) float64: radiance of the wall in the field of view without the target,
+    rho_w E_l(w) / pi from each spot's halo, plus ``ambient`` (W m^-2 sr^-1)."""
+    pts = scene.pixel_centers().reshape(-1, 3)
+    out = np.empty((scene.n_spots, *scene.shape))
+    for l, s in enumerate(scene.spots):
+        out[l] = (scene.wall_albedo / math.pi) * spot.irradiance(s, pts).reshape(scene.shape)
+    return out + ambient
