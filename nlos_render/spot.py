@@ -66,7 +66,7 @@ class SpotProfile:
         return float(-np.expm1(-2.0 * (self.aperture_radius / self.waist_radius) ** 2))
 
     def radius(self, z: float) -> float:
-        """Effective 1/e^2 radius at range z (m): Gaussian beam radius and Airy core in quadrature."""
+        """Effective 1/e^2 radius at range z (m): Gaussian radius and Airy core in quadrature."""
         w0, lam, a = self.waist_radius, self.wavelength, self.aperture_radius
         z_r = np.pi * w0**2 / lam
         gauss = w0 * np.sqrt(1.0 + (z / z_r) ** 2)
