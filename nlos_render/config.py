@@ -151,7 +151,7 @@ class PatternTargetConfig:
     """An explicit pattern: rows of cell values in [0, 1], row 0 at the top."""
 
     kind: str = "pattern"
-    values: list[list[float]] = MISSING
+    rows: list[list[float]] = MISSING
 
 
 # --------------------------------------------------------------------------------------------
@@ -399,15 +399,15 @@ def _validate_target(cfg: DictConfig) -> None:
         _in_range(cfg, "target.value", 0.0, 1.0)
     elif t.kind == "pattern":
         rows, cols = cfg.scene.target.cells
-        values = OmegaConf.to_container(t.values)
+        values = OmegaConf.to_container(t.rows)
         if len(values) != rows or any(len(r) != cols for r in values):
             raise ConfigError(
-                "target.values",
+                "target.rows",
                 f"{len(values)} rows",
                 f"needs {rows} rows of {cols} values (scene.target.cells)",
             )
         if any(not 0.0 <= v <= 1.0 for r in values for v in r):
-            raise ConfigError("target.values", values, "every value must lie in [0, 1]")
+            raise ConfigError("target.rows", values, "every value must lie in [0, 1]")
 
 
 def _validate_noise(cfg: DictConfig) -> None:

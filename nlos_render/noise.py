@@ -5,7 +5,7 @@ A pixel of radiance L (W m^-2 sr^-1) collects ``k * L`` signal electrons, ``k`` 
 energy) or the value calibrated by :meth:`NoiseModel.calibrated` to hit an average SNR.
 A capture is::
 
-    e = Poisson(k (y + b) + dark) + N(0, read^2),   clipped at the full well,
+    e = Poisson(k (y + b) + dark) + N(0, read^2),   saturating at the full well,
     DN = round(e / q) on ``bits`` bits, q = full_well / (2^bits - 1)
 
 returned in radiance units, ``(DN q - dark) / k``, after background subtraction: ``captured``
@@ -88,7 +88,9 @@ class NoiseModel:
         e = rng.poisson(mean_e).astype(np.float64)
         if self.read_noise > 0:
             e += rng.normal(0.0, self.read_noise, size=e.shape)
-        e = np.clip(e, 0.0, self.full_well)
+        # Saturate at the full well; below zero the camera's black-level offset keeps the
+        # read noise (it is subtracted with the dark frame), so there is no clip at 0.
+        e = np.minimum(e, self.full_well)
         if self.bits:
             e = np.round(e / self.step) * self.step
         return (e - self.dark_current) / self.k

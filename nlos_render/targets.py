@@ -102,5 +102,5 @@ def make_target(cfg: DictConfig, rng: np.random.Generator) -> np.ndarray:
         )
         return t.value * rasterize(outline, size, shape)
     if t.kind == "pattern":
-        return np.array(OmegaConf.to_container(t.values), dtype=np.float64)
+        return np.array(OmegaConf.to_container(t.rows), dtype=np.float64)
     raise ConfigError("target.kind", t.kind, "unknown target kind")

@@ -1,0 +1,96 @@
+"""NoiseModel: unbiased, the right variance, SNR calibration, extremes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import small_cfg
+
+from nlos_render.config import ConfigError
+from nlos_render.noise import NoiseModel, electrons_per_radiance
+
+N = 200_000
+
+
+def _z(sample_mean, expected, var, n):
+    return abs(sample_mean - expected) / np.sqrt(var / n)
+
+
+@pytest.mark.parametrize("sub", ["captured", "ideal", "none"])
+@pytest.mark.parametrize("bits", [0, 12])
+def test_mean_and_variance(sub, bits, rng):
+    model = NoiseModel(
+        k=40.0,
+        read_noise=1.5,
+        dark_current=0.7,
+        full_well=10500.0,
+        bits=bits,
+        background_subtraction=sub,
+    )
+    y = np.full(N, 2.0)
+    b = np.full(N, 0.5)
+    out = model.apply(y, b, rng)
+    expected_mean = 2.5 if sub == "none" else 2.0
+    var = float(model.variance(y[:1], b[:1])[0])
+    if sub == "none":
+        var = (model.k * 2.5 + model._floor_var()) / model.k**2
+    assert _z(out.mean(), expected_mean, var, N) < 5.0
+    # the sample variance of a near-Gaussian has sd ~ var sqrt(2/N): 5 sd
+    assert out.var() == pytest.approx(var, rel=5 * np.sqrt(2 / N) + 1e-3)
+
+
+def test_calibration_hits_the_requested_snr(rng):
+    y = np.abs(rng.normal(1.0, 0.5, size=(9, 96, 96))) * 1e-5  # SNR estimate sd ~0.02 dB
+    b = np.full_like(y, 2e-6)
+    model = NoiseModel.calibrated(15.76, y, b, read_noise=2.0, dark_current=0.5)
+    assert model.snr_db(y, b).mean() == pytest.approx(15.76, abs=1e-6)
+    noisy = model.apply(y, b, rng)
+    measured = 10 * np.log10((y**2).sum((1, 2)) / ((noisy - y) ** 2).sum((1, 2)))
+    assert measured.mean() == pytest.approx(15.76, abs=0.1)
+
+
+def test_unreachable_snr_is_an_error():
+    y = np.ones((2, 8, 8))
+    with pytest.raises(ConfigError, match=r"noise\.snr_db=80\.0: unreachable"):
+        NoiseModel.calibrated(80.0, y, 0.0 * y, full_well=1000.0)
+
+
+def test_far_below_one_photon_per_pixel(rng):
+    model = NoiseModel(
+        k=0.01, read_noise=0.0, dark_current=0.0, bits=0, background_subtraction="ideal"
+    )
+    y = np.full(N, 1.0)  # 0.01 expected electrons per pixel
+    out = model.apply(y, 0.0 * y, rng)
+    assert np.isfinite(out).all()
+    assert _z(out.mean(), 1.0, 1.0 / model.k, N) < 5.0
+    assert (out == 0).mean() == pytest.approx(np.exp(-0.01), abs=5e-3)
+
+
+def test_quantisation_grid_and_saturation(rng):
+    model = NoiseModel(
+        k=1.0,
+        read_noise=0.0,
+        dark_current=0.0,
+        full_well=4095.0,
+        bits=12,
+        background_subtraction="none",
+    )
+    out = model.apply(np.array([10.3, 1e6]), np.zeros(2), rng)
+    assert np.allclose(out, np.round(out))  # one electron per DN here
+    assert out[1] == 4095.0
+
+
+def test_same_seed_same_bytes():
+    model = NoiseModel(k=100.0)
+    y = np.linspace(0, 1, 1000)
+    a = model.apply(y, 0.1 + 0 * y, np.random.default_rng(7))
+    b = model.apply(y, 0.1 + 0 * y, np.random.default_rng(7))
+    assert a.tobytes() == b.tobytes()
+
+
+def test_camera_gain_inverse_square_in_range():
+    ks = []
+    for r in (50.0, 100.0):
+        cfg = small_cfg(**{"scene.camera.position": [0.7, 0.0, r]})
+        ks.append(electrons_per_radiance(cfg, 1e-6, np.array([0.7, 0.0, 0.0])))
+    assert ks[0] / ks[1] == pytest.approx(4.0, rel=1e-12)
