@@ -11,12 +11,13 @@ by :func:`validate` as :class:`ConfigError`, whose message is one line naming th
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING, DictConfig, OmegaConf
+from omegaconf import MISSING, DictConfig, OmegaConf, open_dict
 
 GLYPHS = tuple("0123456789AHVXFLKZ")
 
@@ -151,7 +152,7 @@ class PatternTargetConfig:
     """An explicit pattern: rows of cell values in [0, 1], row 0 at the top."""
 
     kind: str = "pattern"
-    rows: list[list[float]] = MISSING
+    rows: list[list[Any]] = MISSING  # numbers; Any so that 0 and 1 need no decimal point
 
 
 # --------------------------------------------------------------------------------------------
@@ -256,6 +257,14 @@ def load(cfg: DictConfig | dict | RenderConfig | None = None, **overrides: Any) 
     merged = OmegaConf.merge(base, given)
     validate(merged)
     return merged
+
+
+def without_hydra(config: DictConfig) -> DictConfig:
+    """A copy of a Hydra-composed config without its ``hydra`` node (the task's config)."""
+    task = copy.deepcopy(config)
+    with open_dict(task):
+        task.pop("hydra", None)
+    return task
 
 
 def _as_dict(cfg: Any) -> DictConfig:
@@ -406,6 +415,8 @@ def _validate_target(cfg: DictConfig) -> None:
                 f"{len(values)} rows",
                 f"needs {rows} rows of {cols} values (scene.target.cells)",
             )
+        if any(isinstance(v, bool) or not isinstance(v, int | float) for r in values for v in r):
+            raise ConfigError("target.rows", values, "every value must be a number")
         if any(not 0.0 <= v <= 1.0 for r in values for v in r):
             raise ConfigError("target.rows", values, "every value must lie in [0, 1]")
 

@@ -20,7 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.special import j0
+from scipy.special import j0, j1
 
 from nlos_render.quadrature import gauss_legendre
 from nlos_render.scene import WALL_NORMAL
@@ -73,9 +73,45 @@ class SpotProfile:
         airy = 0.82 * lam * z / (2.0 * a)  # 1/e^2 radius of the Airy core
         return float(np.sqrt(gauss**2 + airy**2))
 
+    def halo_radius(self, z: float) -> float:
+        """Beyond this distance from the axis (m) the edge-diffraction asymptote is used."""
+        return max(8.0 * self.radius(z), 20.0 * self.aperture_radius)
+
     def beam_intensity(self, rho: np.ndarray, z: float) -> np.ndarray:
-        """I(rho) in W m^-2 across the beam at range z; rho (...,) in m."""
+        """I(rho) in W m^-2 across the beam at range z; rho (...,) in m.
+
+        Within :meth:`halo_radius` the Fresnel integral is evaluated (tabulated finely enough
+        to resolve the rings when many points are asked for); beyond it, the aperture-edge
+        term of its asymptotic expansion (integration by parts; relative error O(a / rho)):
+        I0 exp(-2 a^2/w0^2) a^2 J1(k a rho / z)^2 / rho^2, the halo of a clipped beam.
+        """
         rho = np.asarray(rho, dtype=np.float64)
+        flat = rho.reshape(-1)
+        out = np.empty(flat.shape)
+        far = flat > self.halo_radius(z)
+        out[far] = self._edge_halo(flat[far], z)
+        near = flat[~far]
+        if near.size > 2048:
+            ring = self.wavelength * z / (2.0 * self.aperture_radius)
+            step = min(self.radius(z), ring) / 10.0
+            lo, hi = float(near.min()), float(near.max())
+            table = np.linspace(lo, hi + step, int(np.ceil((hi - lo) / step)) + 2)
+            out[~far] = np.interp(near, table, self._fresnel(table, z))
+        else:
+            out[~far] = self._fresnel(near, z)
+        return out.reshape(rho.shape)
+
+    def _i0(self) -> float:
+        return 2.0 * self.power / (np.pi * self.waist_radius**2)
+
+    def _edge_halo(self, rho: np.ndarray, z: float) -> np.ndarray:
+        a, w0 = self.aperture_radius, self.waist_radius
+        k = 2.0 * np.pi / self.wavelength
+        edge = np.exp(-2.0 * (a / w0) ** 2) * a**2
+        return self._i0() * edge * j1(k * a * rho / z) ** 2 / rho**2
+
+    def _fresnel(self, rho: np.ndarray, z: float) -> np.ndarray:
+        """The Fresnel-Hankel integral by Gauss-Legendre, (N,) -> (N,) W m^-2."""
         k = 2.0 * np.pi / self.wavelength
         a, w0 = self.aperture_radius, self.waist_radius
         r_max = min(a, 6.0 * w0)  # beyond 6 w0 the field is below exp(-36)
@@ -85,17 +121,13 @@ class SpotProfile:
         n = 32 * -(-n // 32)  # round up: few distinct rules, each cached
         x, wq = gauss_legendre(n)
         r = 0.5 * r_max * (x + 1.0)
-        wr = 0.5 * r_max * wq * r * np.exp(-((r / w0) ** 2))
-        chirp = np.exp(1j * k * r**2 / (2.0 * z))
-        flat = rho.reshape(-1)
-        out = np.empty(flat.shape)
+        wr = 0.5 * r_max * wq * r * np.exp(-((r / w0) ** 2)) * np.exp(1j * k * r**2 / (2.0 * z))
+        out = np.empty(rho.shape)
         step = max(1, 4_000_000 // n)
-        for i in range(0, flat.size, step):
-            arg = (k / z) * np.outer(flat[i : i + step], r)
-            field = j0(arg) @ (wr * chirp)
+        for i in range(0, rho.size, step):
+            field = j0((k / z) * np.outer(rho[i : i + step], r)) @ wr
             out[i : i + step] = (k / z) ** 2 * np.abs(field) ** 2
-        i0 = 2.0 * self.power / (np.pi * w0**2)
-        return (i0 * out).reshape(rho.shape)
+        return self._i0() * out
 
     # ---------------------------------------------------------------- on the wall
     def _frame(self, spot: np.ndarray):
@@ -120,14 +152,6 @@ class SpotProfile:
         along = delta @ d
         rho = np.sqrt(np.maximum((delta * delta).sum(-1) - along**2, 0.0))
         cos_theta = abs(d @ WALL_NORMAL)
-        # Many points: tabulate I(rho) finely enough to resolve the rings, then interpolate.
-        ring = self.wavelength * z / (2.0 * self.aperture_radius)
-        step = min(self.radius(z), ring) / 10.0
-        lo, hi = float(rho.min()), float(rho.max())
-        n_table = int(np.ceil((hi - lo) / step)) + 2
-        if n_table < rho.size and n_table <= 200_000:
-            table = np.linspace(lo, hi + step, n_table)
-            return np.interp(rho, table, self.beam_intensity(table, z)) * cos_theta
         return self.beam_intensity(rho, z) * cos_theta
 
     def nodes(self, spot: np.ndarray, order: int) -> SpotNodes:

@@ -114,3 +114,15 @@ def test_default_scene_point_spot_is_accurate_to_1e3():
         y[p] = transport_for(cfg, dtype="float64").render(np.ones(16)).numpy()
     rel = np.linalg.norm(y["diffraction"] - y["point"]) / np.linalg.norm(y["point"])
     assert 0 < rel < 1e-3
+
+
+@pytest.mark.parametrize("z", [1.0, 53.9, 1500.0])
+def test_edge_halo_asymptote_matches_the_fresnel_integral(z):
+    """Beyond halo_radius the closed-form edge term replaces the integral: same ring-averaged
+    level (2% measured; 5% asserted) just past the switch."""
+    sp = profile(2.5e-3, 1e-3, z)
+    rho = np.linspace(1.2, 3.0, 200) * sp.halo_radius(z)
+    exact, asymptote = sp._fresnel(rho, z), sp._edge_halo(rho, z)
+    assert asymptote.mean() / exact.mean() == pytest.approx(1.0, abs=0.05)
+    whole = sp.beam_intensity(rho, z)
+    np.testing.assert_array_equal(whole, asymptote)

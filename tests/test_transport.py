@@ -164,10 +164,8 @@ def test_cell_quadrature_converges():
     ref = transport_for(cfg, dtype="float64", cell_order=12).basis()
     errs = [
         float(
-
-                (transport_for(cfg, dtype="float64", cell_order=n).basis() - ref).abs().max()
-                / ref.abs().max()
-
+            (transport_for(cfg, dtype="float64", cell_order=n).basis() - ref).abs().max()
+            / ref.abs().max()
         )
         for n in (1, 2, 4)
     ]

@@ -6,7 +6,6 @@ prints one line naming the key and exits 2 with nothing written.
 
 from __future__ import annotations
 
-import copy
 import logging
 import shutil
 import sys
@@ -16,19 +15,12 @@ from pathlib import Path
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from hydra.experimental.callback import Callback
-from omegaconf import DictConfig, open_dict
+from omegaconf import DictConfig
 
-from nlos_render.config import ConfigError, register_configs, validate
+from nlos_render.config import ConfigError, register_configs, validate, without_hydra
 
 CONF_DIR = str(Path(__file__).resolve().parents[2] / "conf")
 log = logging.getLogger("nlos-render")
-
-
-def _task_config(config: DictConfig) -> DictConfig:
-    task = copy.deepcopy(config)
-    with open_dict(task):
-        task.pop("hydra", None)
-    return task
 
 
 def _fail(err: ConfigError) -> None:
@@ -41,7 +33,7 @@ class ValidateConfig(Callback):
 
     def on_run_start(self, config: DictConfig, **kwargs) -> None:
         try:
-            validate(_task_config(config))
+            validate(without_hydra(config))
         except ConfigError as err:
             _fail(err)
 
@@ -51,7 +43,7 @@ class ValidateConfig(Callback):
         if config.hydra.mode.name != "MULTIRUN":
             return
         try:
-            validate(_task_config(config))
+            validate(without_hydra(config))
         except ConfigError as err:
             shutil.rmtree(config.hydra.runtime.output_dir, ignore_errors=True)
             _fail(err)
