@@ -44,12 +44,12 @@ class Rectangle:
         n = self.normal
         d = p1 - p0
         denom = d @ n
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = ((self.center - p0) @ n) / denom
+        crosses = np.abs(denom) > 0  # a segment parallel to the plane never crosses it
+        t = ((self.center - p0) @ n) / np.where(crosses, denom, 1.0)
         hit = p0 + t[:, None] * d - self.center
         a = np.abs(hit @ self.half_u) / (self.half_u @ self.half_u)
         b = np.abs(hit @ self.half_v) / (self.half_v @ self.half_v)
-        return (np.abs(denom) > 0) & (t > eps) & (t < 1 - eps) & (a <= 1) & (b <= 1)
+        return crosses & (t > eps) & (t < 1 - eps) & (a <= 1) & (b <= 1)
 
 
 @dataclass(frozen=True)

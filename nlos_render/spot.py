@@ -91,11 +91,12 @@ class SpotProfile:
         far = flat > self.halo_radius(z)
         out[far] = self._edge_halo(flat[far], z)
         near = flat[~far]
-        if near.size > 2048:
-            ring = self.wavelength * z / (2.0 * self.aperture_radius)
-            step = min(self.radius(z), ring) / 10.0
-            lo, hi = float(near.min()), float(near.max())
-            table = np.linspace(lo, hi + step, int(np.ceil((hi - lo) / step)) + 2)
+        ring = self.wavelength * z / (2.0 * self.aperture_radius)
+        step = min(self.radius(z), ring) / 100.0  # linear interpolation error ~1e-5
+        lo, hi = float(near.min(initial=0.0)), float(near.max(initial=0.0))
+        n_table = int(np.ceil((hi - lo) / step)) + 2
+        if 4 * n_table < near.size:
+            table = np.linspace(lo, hi + step, n_table)
             out[~far] = np.interp(near, table, self._fresnel(table, z))
         else:
             out[~far] = self._fresnel(near, z)
@@ -155,16 +156,23 @@ class SpotProfile:
         return self.beam_intensity(rho, z) * cos_theta
 
     def nodes(self, spot: np.ndarray, order: int) -> SpotNodes:
-        """Quadrature nodes on the wall: Gauss-Legendre in radius (``order`` nodes) times
-        ``2 * order`` angles in the beam's cross-section, projected along the beam onto the
-        wall. The weights are the beam power through each node's annular sector (W)."""
+        """Quadrature nodes on the wall: ``order`` radii times ``2 * order`` angles in the
+        beam's cross-section, projected along the beam onto the wall. The radii are
+        Gauss-Legendre nodes in the encircled power (not in the radius), so every order carries
+        exactly the power inside the window; the weights are W."""
         if self.kind == "point":
             return SpotNodes(spot[None, :].copy(), np.array([self.power * self.transmission]))
         d, z, b1, b2 = self._frame(spot)
         rho_max = self.window * self.radius(z)
+        table = np.linspace(0.0, rho_max, 1025)
+        density = 2.0 * np.pi * table * self.beam_intensity(table, z)
+        encircled = np.concatenate(
+            [[0.0], np.cumsum(0.5 * (density[1:] + density[:-1]) * np.diff(table))]
+        )
         x, wq = gauss_legendre(order)
-        rho = 0.5 * rho_max * (x + 1.0)
-        w_rho = 0.5 * rho_max * wq * rho * self.beam_intensity(rho, z)
+        total = encircled[-1]
+        rho = np.interp(0.5 * (x + 1.0) * total, encircled, table)
+        w_rho = 0.5 * total * wq
         n_phi = 2 * order
         phi = (np.arange(n_phi) + 0.5) * (2.0 * np.pi / n_phi)
         q = (
@@ -173,7 +181,7 @@ class SpotProfile:
         ).reshape(-1, 3)
         t = -(q @ WALL_NORMAL) / (d @ WALL_NORMAL)  # slide along the beam onto the wall
         points = spot + q + t[:, None] * d
-        weights = np.repeat(w_rho, n_phi) * (2.0 * np.pi / n_phi)
+        weights = np.repeat(w_rho, n_phi) / n_phi
         return SpotNodes(points, weights)
 
     def to_meta(self, spots: np.ndarray, order: int) -> dict:

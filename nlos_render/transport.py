@@ -140,9 +140,17 @@ class AnalyticTransport:
 
     # ------------------------------------------------------------------ kernels
     def _incoming(self) -> np.ndarray:
-        """Gin[j, l, q] = C * a_jq * sum_s omega_ls g_in(s, x_jq) in float64 (separable part)."""
+        """Gin[j, l, q] = C * a_jq * sum_s omega_ls g_in(s, x_jq) in float64 (separable part),
+        computed over chunks of cells so temporaries stay within ``chunk_elements``."""
+        J, Q = self._x.shape[:2]
+        L, S = self._omega.shape
+        step = max(1, self.chunk_elements // (L * S * Q * 3))
+        return np.concatenate([self._incoming_cells(slice(j, j + step)) for j in range(0, J, step)])
+
+    def _incoming_cells(self, cells: slice) -> np.ndarray:
         sc = self.scene
-        d = self._x[:, None, None, :, :] - self._s[None, :, :, None, :]  # (J, L, S, Q, 3) s->x
+        x = self._x[cells]
+        d = x[:, None, None, :, :] - self._s[None, :, :, None, :]  # (J', L, S, Q, 3) s->x
         r2 = (d * d).sum(-1)
         cos_in_r = np.maximum(-(d @ sc.target_normal), 0.0)  # n_t . (s - x) = cos_in * r
         if self.form == "radiometric":
@@ -154,7 +162,7 @@ class AnalyticTransport:
             ph = self.target_phong
             g = (ph.ka + ph.kd * cos_in) * cos_in / (self.K * r2)
             c = 1.0
-        gin = np.einsum("ls,jlsq->jlq", self._omega, g) * self._a[:, None, :]
+        gin = np.einsum("ls,jlsq->jlq", self._omega, g) * self._a[cells, None, :]
         return c * gin
 
     def _wall_points(self, start: int, stop: int) -> np.ndarray:
