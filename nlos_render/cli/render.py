@@ -23,7 +23,12 @@ CONF_DIR = str(Path(__file__).resolve().parents[2] / "conf")
 log = logging.getLogger("nlos-render")
 
 
-def _fail(err: ConfigError) -> None:
+def _fail(err: ConfigError, run_dir: str | None = None) -> None:
+    """One line on stderr, exit 2; remove ``run_dir`` if it holds only Hydra's own files."""
+    if run_dir is not None:
+        path = Path(run_dir)
+        if path.is_dir() and all(p.name == ".hydra" or p.suffix == ".log" for p in path.iterdir()):
+            shutil.rmtree(path, ignore_errors=True)
     print(f"nlos-render: invalid config: {err}", file=sys.stderr)
     raise SystemExit(2)
 
@@ -45,8 +50,7 @@ class ValidateConfig(Callback):
         try:
             validate(without_hydra(config))
         except ConfigError as err:
-            shutil.rmtree(config.hydra.runtime.output_dir, ignore_errors=True)
-            _fail(err)
+            _fail(err, config.hydra.runtime.output_dir)
 
 
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="render")
@@ -55,7 +59,10 @@ def app(cfg: DictConfig) -> None:
 
     t0 = time.perf_counter()
     outdir = Path(HydraConfig.get().runtime.output_dir)
-    rendered = pipeline.render(cfg)
+    try:  # values that only the computation can reject (e.g. a power that overflows float32)
+        rendered = pipeline.render(cfg)
+    except ConfigError as err:
+        _fail(err, str(outdir))
     pipeline.write(rendered, outdir)
     sc = rendered.scene
     L, H, W = rendered.y.shape
