@@ -141,12 +141,9 @@ def quadrature_study(quick: bool) -> list[dict]:
 
 
 def _rebuilt(cfg, **kw):
-    from omegaconf import OmegaConf
-
     from nlos_render.transport import AnalyticTransport
 
-    c = OmegaConf.merge(cfg, {"transport": kw})
-    return AnalyticTransport.from_config(c)
+    return AnalyticTransport.from_config(cfg, **kw)
 
 
 def spot_model_study() -> list[dict]:

@@ -386,7 +386,7 @@ def validate(cfg: DictConfig) -> None:
     # geometric relations need the derived scene
     from nlos_render.scene import Scene
 
-    Scene.from_config(cfg)
+    Scene.from_config(cfg, log_warnings=False)  # the render logs them once
 
 
 def _validate_target(cfg: DictConfig) -> None:

@@ -152,8 +152,9 @@ class Scene:
 
     # ----------------------------------------------------------------------------------------
     @classmethod
-    def from_config(cls, cfg: DictConfig) -> Scene:
-        """Derive the geometry from a render config; raise ConfigError on impossible layouts."""
+    def from_config(cls, cfg: DictConfig, log_warnings: bool = True) -> Scene:
+        """Derive the geometry from a render config; raise ConfigError on impossible layouts.
+        Layouts the analytic transport only approximates are kept in ``warnings``."""
         s = cfg.scene
         wall_half = (0.5 * s.wall.width, 0.5 * s.wall.height)
 
@@ -254,6 +255,9 @@ class Scene:
             occluder_albedo=float(s.occluder.albedo),
         )
         scene._check_paths(cfg)
+        if log_warnings:
+            for message in scene.warnings:
+                log.warning(message)
         return scene
 
     def _check_paths(self, cfg: DictConfig) -> None:
@@ -295,8 +299,6 @@ class Scene:
             hidden |= self.occluder.blocks(cam, board_pts)
         if not hidden.all():
             self.warnings.append("the target is (partly) visible from the camera: not hidden")
-        for message in self.warnings:
-            log.warning(message)
 
 
 def _rect_samples(rect: Rectangle, n: int) -> np.ndarray:

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from nlos_render.config import ConfigError
 from nlos_render.quadrature import gauss_square
@@ -111,21 +111,19 @@ class AnalyticTransport:
         self._gin = self._incoming()  # (J, L, Q) float64, scale folded in
 
     @classmethod
-    def from_config(cls, cfg: DictConfig, scene: Scene | None = None) -> AnalyticTransport:
-        t = cfg.transport
-        scene = scene or Scene.from_config(cfg)
+    def from_config(
+        cls, cfg: DictConfig, scene: Scene | None = None, **overrides
+    ) -> AnalyticTransport:
+        """The transport of a render config; ``overrides`` replace ``cfg.transport`` values
+        (e.g. ``dtype="float64"``)."""
+        t = {**OmegaConf.to_container(cfg.transport), **overrides}
+        keys = ("form", "dtype", "cell_order", "pixel_order", "spot_order", "chunk_elements", "K")
         return cls(
-            scene,
+            scene or Scene.from_config(cfg),
             SpotProfile.from_config(cfg.scene.laser),
-            form=t.form,
-            dtype=t.dtype,
-            cell_order=t.cell_order,
-            pixel_order=t.pixel_order,
-            spot_order=t.spot_order,
-            chunk_elements=t.chunk_elements,
-            K=t.K,
-            target_phong=tuple(t.target_phong),
-            wall_phong=tuple(t.wall_phong),
+            **{k: t[k] for k in keys},
+            target_phong=tuple(t["target_phong"]),
+            wall_phong=tuple(t["wall_phong"]),
         )
 
     # ------------------------------------------------------------------ shapes
@@ -281,13 +279,12 @@ class AnalyticTransport:
         if on.size == 0:
             return y.view(L, H, W)
         sub = _Subset(self, on)
-        gin = torch.as_tensor(
-            np.einsum("jlq,j->ljq", self._gin[on], f[on]).reshape(L, -1), dtype=self.dtype
-        )  # (L, J'Q)
+        gin = torch.as_tensor(self._gin[on] * f[on, None, None], dtype=self.dtype)  # (J', L, Q)
         for start, stop in sub._pixel_chunks(sub._per_pixel()):
             w = self._wall_points(start, stop)
-            gout = sub._outgoing(w)  # (J', Q, Pc)
-            y[:, start:stop] = gin @ gout.reshape(-1, stop - start)
+            # One small product per cell, then a sum over cells in a fixed order: bitwise the
+            # same for any thread count (a single GEMM over J'Q would split its reduction).
+            y[:, start:stop] = torch.bmm(gin, sub._outgoing(w)).sum(0)
             if not self.separable:
                 y[:, start:stop] += sub._specular_block(w, f[on])
         return self._checked(y.view(L, H, W), _peak(y))

@@ -6,8 +6,6 @@ import numpy as np
 import pytest
 
 from nlos_render.config import load
-from nlos_render.scene import Scene
-from nlos_render.spot import SpotProfile
 from nlos_render.transport import AnalyticTransport
 
 SMALL = {
@@ -26,22 +24,9 @@ def small_cfg(**overrides):
     return load(**{**SMALL, **overrides})
 
 
-def transport_for(cfg, **kw) -> AnalyticTransport:
-    t = cfg.transport
-    args = dict(
-        form=t.form,
-        dtype=t.dtype,
-        cell_order=t.cell_order,
-        pixel_order=t.pixel_order,
-        spot_order=t.spot_order,
-        K=t.K,
-        target_phong=tuple(t.target_phong),
-        wall_phong=tuple(t.wall_phong),
-    )
-    args.update(kw)
-    return AnalyticTransport(
-        Scene.from_config(cfg), SpotProfile.from_config(cfg.scene.laser), **args
-    )
+def transport_for(cfg, **overrides) -> AnalyticTransport:
+    """The config's transport with some ``transport.*`` values replaced."""
+    return AnalyticTransport.from_config(cfg, **overrides)
 
 
 @pytest.fixture

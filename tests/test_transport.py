@@ -265,3 +265,18 @@ def test_singular_values_match_dense_svd():
     one = np.linalg.svd(A[4].reshape(-1, A.shape[-1]), compute_uv=False)
     np.testing.assert_allclose(sv["per_spot"][4], one, rtol=1e-9)
     assert sv["all"][0] / sv["all"][-1] > 1e3  # the ill-conditioning the paper argues from
+
+
+def test_bitwise_identical_across_thread_counts():
+    cfg = small_cfg()
+    f = np.linspace(0.0, 1.0, 16)
+    results = []
+    before = torch.get_num_threads()
+    try:
+        for n in (1, 2):
+            torch.set_num_threads(n)
+            tr = transport_for(cfg)
+            results.append((tr.basis().numpy().tobytes(), tr.render(f).numpy().tobytes()))
+    finally:
+        torch.set_num_threads(before)
+    assert results[0] == results[1]

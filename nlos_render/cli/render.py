@@ -6,7 +6,6 @@ prints one line naming the key and exits 2 with nothing written.
 
 from __future__ import annotations
 
-import logging
 import shutil
 import sys
 import time
@@ -20,7 +19,6 @@ from omegaconf import DictConfig
 from nlos_render.config import ConfigError, register_configs, validate, without_hydra
 
 CONF_DIR = str(Path(__file__).resolve().parents[2] / "conf")
-log = logging.getLogger("nlos-render")
 
 
 def _fail(err: ConfigError, run_dir: str | None = None) -> None:
