@@ -175,14 +175,16 @@ class AnalyticTransport:
     def _outgoing(self, w: np.ndarray, mean: bool = True) -> torch.Tensor:
         """Gout[j, q, p] (J, Q, Pc), averaged over the pixel nodes unless ``mean=False``
         ((J, Q, Pc, R))."""
+        # Component-wise arithmetic on (J, Q, Pc, R) arrays: no (..., 3) temporaries.
         x = torch.as_tensor(self._x, dtype=self.dtype)[:, :, None, None, :]
         wt = torch.as_tensor(w, dtype=self.dtype)[None, None]
-        d = wt - x  # x -> w, (J, Q, Pc, R, 3)
-        r2 = (d * d).sum(-1)
-        n_t = torch.as_tensor(self.scene.target_normal, dtype=self.dtype)
-        cos_w_r = (-d[..., 2]).clamp_min(0.0)  # n_w . (x - w)
+        dx, dy, dz = (wt[..., i] - x[..., i] for i in range(3))  # x -> w
+        r2 = dx * dx + dy * dy + dz * dz
+        nt = [float(v) for v in self.scene.target_normal]
+        cos_w_r = (-dz).clamp_min_(0.0)  # n_w . (x - w)
         if self.form == "radiometric":
-            g = (d @ n_t).clamp_min(0.0) * cos_w_r / (r2 * r2)
+            cos_out_r = (nt[0] * dx + nt[1] * dy + nt[2] * dz).clamp_min_(0.0)
+            g = cos_out_r.mul_(cos_w_r).div_(r2.square_())
         else:
             r = r2.sqrt()
             cos_w = cos_w_r / r
@@ -194,9 +196,9 @@ class AnalyticTransport:
                 view = torch.as_tensor(
                     view / np.linalg.norm(view, axis=-1, keepdims=True), dtype=self.dtype
                 )
-                u = -d / r[..., None]  # w -> x, unit
-                mirror = 2.0 * u[..., 2:3] * torch.tensor([0.0, 0.0, 1.0], dtype=self.dtype) - u
-                rho = rho + ph.ks * _pow_clamped((mirror * view).sum(-1), ph.gamma)
+                # mirror of u = (x - w)/r about n_w = +z is (-ux, -uy, uz)
+                cos_mirror = (dx * view[..., 0] + dy * view[..., 1] - dz * view[..., 2]) / r
+                rho = rho + ph.ks * _pow_clamped(cos_mirror, ph.gamma)
             g = rho * cos_w / (self.K * r2)
         if not mean:
             return g
