@@ -200,6 +200,26 @@ class AnalyticTransportConfig:
     wall_phong: list[float] = field(default_factory=lambda: [0.0, 1.0, 0.0, 1.0])  # Ka Kd Ks g
 
 
+@dataclass
+class MitsubaTransportConfig:
+    """Path tracing with Mitsuba 3 (sample counts etc. in the top-level ``render`` node)."""
+
+    kind: str = "mitsuba"
+    # "targeted": wall -> area-sampled cell -> spot, unbiased for those paths only;
+    # "path": Mitsuba's stock path tracer up to max_depth (3 = the three-bounce signal).
+    estimator: str = "targeted"
+    max_depth: int = 3
+
+
+@dataclass
+class MonteCarloConfig:
+    """Monte Carlo settings of the path-traced transport."""
+
+    spp: int = 64  # samples per pixel
+    sampler: str = "independent"  # Mitsuba sampler: independent, stratified, ldsampler, ...
+    threads: int = 0  # Dr.Jit threads; 0 keeps its default
+
+
 # --------------------------------------------------------------------------------------------
 @dataclass
 class RenderConfig:
@@ -209,6 +229,7 @@ class RenderConfig:
     target: Any = MISSING
     noise: NoiseConfig = MISSING
     transport: Any = MISSING
+    render: MonteCarloConfig = field(default_factory=MonteCarloConfig)
     seed: int = 0
     pictures: bool = True  # write stack.png / target.png
 
@@ -223,6 +244,7 @@ def register_configs() -> None:
     cs.store(group="target", name="pattern_schema", node=PatternTargetConfig)
     cs.store(group="noise", name="schema", node=NoiseConfig)
     cs.store(group="transport", name="analytic_schema", node=AnalyticTransportConfig)
+    cs.store(group="transport", name="mitsuba_schema", node=MitsubaTransportConfig)
 
 
 _TARGET_SCHEMAS = {
@@ -230,7 +252,7 @@ _TARGET_SCHEMAS = {
     "glyph": GlyphTargetConfig,
     "pattern": PatternTargetConfig,
 }
-_TRANSPORT_SCHEMAS = {"analytic": AnalyticTransportConfig}
+_TRANSPORT_SCHEMAS = {"analytic": AnalyticTransportConfig, "mitsuba": MitsubaTransportConfig}
 
 
 def load(cfg: DictConfig | dict | RenderConfig | None = None, **overrides: Any) -> DictConfig:
@@ -435,7 +457,17 @@ def _validate_noise(cfg: DictConfig) -> None:
 
 def _validate_transport(cfg: DictConfig) -> None:
     t = cfg.transport
-    if t.kind != "analytic":
+    _positive(cfg, "render.spp")
+    _choice(
+        cfg,
+        "render.sampler",
+        ("independent", "stratified", "multijitter", "ldsampler", "orthogonal"),
+    )
+    if cfg.render.threads < 0:
+        raise ConfigError("render.threads", cfg.render.threads, "must be >= 0")
+    if t.kind == "mitsuba":
+        _choice(cfg, "transport.estimator", ("targeted", "path"))
+        _in_range(cfg, "transport.max_depth", 3, 64)
         return
     _choice(cfg, "transport.form", ("radiometric", "paper"))
     _choice(cfg, "transport.dtype", ("float32", "float64"))

@@ -35,7 +35,7 @@ class Rendered:
     cfg: DictConfig
     scene: Scene
     spot: SpotProfile
-    transport: AnalyticTransport
+    transport: AnalyticTransport  # or MitsubaTransport, same interface
     f: np.ndarray  # (rows, cols)
     y: np.ndarray  # (L, H, W) float32, W m^-2 sr^-1, before noise
     y_noisy: np.ndarray | None = None  # (L, H, W) float32, background-subtracted
@@ -45,20 +45,29 @@ class Rendered:
     timings: dict = field(default_factory=dict)
 
 
+def make_transport(cfg: DictConfig, scene: Scene):
+    """The transport named by ``cfg.transport.kind``: AnalyticTransport or MitsubaTransport."""
+    if cfg.transport.kind == "mitsuba":
+        from nlos_render.mitsuba_transport import MitsubaTransport
+
+        return MitsubaTransport.from_config(cfg, scene)
+    if cfg.transport.threads:
+        torch.set_num_threads(int(cfg.transport.threads))
+    return AnalyticTransport.from_config(cfg, scene)
+
+
 def render(cfg: DictConfig) -> Rendered:
     """Render the stack of a validated config (see :func:`nlos_render.config.load`)."""
     t = cfg.transport
-    if t.threads:
-        torch.set_num_threads(int(t.threads))
     timings = {}
     t0 = time.perf_counter()
     scene = Scene.from_config(cfg)
     spot = SpotProfile.from_config(cfg.scene.laser)
-    transport = AnalyticTransport.from_config(cfg, scene)
+    transport = make_transport(cfg, scene)
     f = make_target(cfg, rng_for(cfg.seed, STREAM_TARGET))
     timings["setup_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    y = transport.render(f).numpy().astype(np.float32)
+    y = np.asarray(transport.render(f), dtype=np.float32)
     timings["transport_s"] = time.perf_counter() - t0
     out = Rendered(cfg, scene, spot, transport, f, y, timings=timings)
     if cfg.noise.enabled:
@@ -69,7 +78,7 @@ def render(cfg: DictConfig) -> Rendered:
         noisy = out.noise.apply(y, out.background, rng_for(cfg.seed, STREAM_NOISE))
         out.y_noisy = noisy.astype(np.float32)
         timings["noise_s"] = time.perf_counter() - t0
-    if t.report_conditioning:
+    if t.kind == "analytic" and t.report_conditioning:
         t0 = time.perf_counter()
         out.singular_values = transport.singular_values()
         timings["conditioning_s"] = time.perf_counter() - t0
@@ -91,7 +100,7 @@ def meta(r: Rendered, outputs: dict[str, str]) -> dict:
             "spot_grid": sc.spot_grid.tolist(),
             "scan_order": str(r.cfg.scene.scan.order),
             "incidence": sc.incidence_angles().tolist(),
-            "profile": r.spot.to_meta(sc.spots, r.transport.spot_order),
+            "profile": r.spot.to_meta(sc.spots, getattr(r.transport, "spot_order", 8)),
         },
         "transport": r.transport.to_meta(),
         "stack": {

@@ -64,10 +64,13 @@ def app(cfg: DictConfig) -> None:
     pipeline.write(rendered, outdir)
     sc = rendered.scene
     L, H, W = rendered.y.shape
-    print(
-        f"nlos-render: {L} spots x {H}x{W} px, {sc.n_cells} cells, "
-        f"transport {cfg.transport.kind}/{cfg.transport.form} ({cfg.transport.dtype})"
+    t = cfg.transport
+    what = (
+        f"{t.form} ({t.dtype})"
+        if t.kind == "analytic"
+        else f"{t.estimator}, {cfg.render.spp} spp, {rendered.transport.to_meta()['variant']}"
     )
+    print(f"nlos-render: {L} spots x {H}x{W} px, {sc.n_cells} cells, transport {t.kind}/{what}")
     print(
         f"  peak radiance {rendered.y.max():.4g} W m^-2 sr^-1, "
         f"transport {rendered.timings['transport_s']:.2f} s, total "

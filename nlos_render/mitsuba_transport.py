@@ -1,0 +1,343 @@
+"""Path-traced stacks with Mitsuba 3: the same validated scene, rendered.
+
+Scene: the wall (diffuse rectangle), one small emitting rectangle per spot 0.1 mm above the wall
+(black BSDF, radiance rho_w E(s)/pi from the spot profile, so the spot is the wall's own
+reflection of the beam), the board's lit cells (diffuse, albedo rho_t f_j) on a black board, the
+occluder, and a perspective camera whose sensor is parallel to the wall (shifted principal point)
+so that its pixels see exactly the wall points of ``meta.json``.
+
+Estimators:
+``targeted`` (default): a three-bounce estimator written as a Mitsuba ``SamplingIntegrator``.
+For each camera ray it takes the wall point w, area-samples one point x on the lit cells (by
+area), traces w -> x (visibility, and x's surface), and for every spot l samples that spot's
+emitter from x (next-event estimation, with visibility). One pass fills one AOV per spot. It is
+unbiased for the paths wall -> cell -> spot and omits every other path: more bounces, light via
+the occluder or the black board, and the spot seen directly.
+``path``: Mitsuba's stock path tracer with ``max_depth``, one render per spot (the other spots'
+emitters scaled to zero through ``mi.traverse``): the faithful reference for any geometry.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from nlos_render.mitsuba_variant import select_variant
+from nlos_render.scene import Scene
+from nlos_render.spot import SpotProfile
+
+SPOT_LIFT = 1e-4  # m above the wall
+POINT_SPOT_SIZE = 1e-3  # m, edge of the emitting square of a `point` spot
+BOARD_GAP = 1e-3  # m between the cells and the black board behind them
+
+
+def _mi():
+    import mitsuba as mi
+
+    if mi.variant() is None:
+        mi.set_variant(select_variant())
+    return mi
+
+
+def _frame_matrix(center, half_u, half_v, normal):
+    """4x4 to_world of a Mitsuba rectangle spanning +-half_u, +-half_v with the given normal."""
+    u, v, n = (np.asarray(a, float) for a in (half_u, half_v, normal))
+    if np.cross(u, v) @ n < 0:
+        u, v = v, u
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = u, v, n / np.linalg.norm(n), center
+    return m
+
+
+def _diffuse(albedo: float, twosided: bool = False) -> dict:
+    bsdf = {"type": "diffuse", "reflectance": {"type": "uniform", "value": float(albedo)}}
+    return {"type": "twosided", "bsdf": bsdf} if twosided else bsdf
+
+
+def spot_emitter(scene: Scene, spot: SpotProfile, l: int, texels: int = 32) -> dict:
+    """The emitting rectangle of spot l: radiance rho_w E / pi as a raw bitmap (W m^-2 sr^-1)."""
+    mi = _mi()
+    s = scene.spots[l]
+    center = s + np.array([0.0, 0.0, SPOT_LIFT])
+    if spot.kind == "point":
+        half = 0.5 * POINT_SPOT_SIZE
+        radiance = (
+            scene.wall_albedo * spot.power * spot.transmission / (math.pi * POINT_SPOT_SIZE**2)
+        )
+        emitter = {"type": "area", "radiance": {"type": "uniform", "value": radiance}}
+        m = _frame_matrix(center, [half, 0, 0], [0, half, 0], [0, 0, 1])
+    else:
+        nodes = spot.nodes(s, 8)
+        extent = np.abs(nodes.points[:, :2] - s[:2]).max(axis=0) * 1.05
+        hx, hy = float(extent[0]), float(extent[1])
+        t = (np.arange(texels) + 0.5) / texels * 2.0 - 1.0
+        xx, yy = np.meshgrid(s[0] + t * hx, s[1] - t * hy)  # row 0 at +v (top)
+        pts = np.stack([xx.ravel(), yy.ravel(), np.zeros(xx.size)], axis=1)
+        e = spot.irradiance(s, pts).reshape(texels, texels)
+        e *= nodes.weights.sum() / max(e.sum() * (4 * hx * hy / texels**2), 1e-300)
+        radiance = (scene.wall_albedo / math.pi) * e
+        bitmap = mi.Bitmap(radiance.astype(np.float32)[..., None])
+        emitter = {
+            "type": "area",
+            "radiance": {"type": "bitmap", "bitmap": bitmap, "raw": True, "wrap_mode": "clamp"},
+        }
+        m = _frame_matrix(center, [hx, 0, 0], [0, -hy, 0], [0, 0, 1])
+    return {
+        "type": "rectangle",
+        "to_world": mi.ScalarTransform4f(m.tolist()),
+        "bsdf": _diffuse(0.0),
+        "emitter": emitter,
+    }
+
+
+def scene_dict(
+    scene: Scene,
+    spot: SpotProfile,
+    f: np.ndarray,
+    *,
+    integrator: dict,
+    spp: int,
+    sampler: str = "independent",
+    seed: int = 0,
+) -> dict:
+    """The Mitsuba scene of ``scene`` showing target f (J,) (lit cells only)."""
+    mi = _mi()
+    T = mi.ScalarTransform4f
+    h, w = scene.shape
+    fov = scene.fov_rectangle()
+    fw, fh = 2 * np.linalg.norm(fov.half_u), 2 * np.linalg.norm(fov.half_v)
+    cam = scene.camera_position
+    d = {
+        "type": "scene",
+        "integrator": integrator,
+        "sensor": {
+            "type": "perspective",
+            "to_world": T().look_at(
+                origin=cam.tolist(), target=[cam[0], cam[1], 0.0], up=[0, 1, 0]
+            ),
+            "fov": float(np.degrees(2 * np.arctan(0.5 * fw / cam[2]))),
+            "fov_axis": "x",
+            "principal_point_offset_x": float((fov.center[0] - cam[0]) / fw),
+            "principal_point_offset_y": float((cam[1] - fov.center[1]) / fh),
+            "near_clip": 1e-3,
+            "far_clip": float(2 * cam[2] + 10.0),
+            "film": {
+                "type": "hdrfilm",
+                "width": w,
+                "height": h,
+                "rfilter": {"type": "box"},
+                "pixel_format": "luminance",
+                "component_format": "float32",
+            },
+            "sampler": {"type": sampler, "sample_count": int(spp), "seed": int(seed)},
+        },
+        "wall": {
+            "type": "rectangle",
+            "to_world": T().scale([scene.wall_half_size[0], scene.wall_half_size[1], 1.0]),
+            "bsdf": _diffuse(scene.wall_albedo),
+        },
+    }
+    for l in range(scene.n_spots):
+        d[f"spot_{l:03d}"] = spot_emitter(scene, spot, l)
+    half = 0.5 * scene.cell_axes
+    for j in np.flatnonzero(f):
+        m = _frame_matrix(scene.cells[j], half[0], half[1], scene.target_normal)
+        d[f"cell_{j:05d}"] = {
+            "type": "rectangle",
+            "to_world": T(m.tolist()),
+            "bsdf": _diffuse(scene.target_albedo * float(f[j])),
+        }
+    b = scene.board
+    m = _frame_matrix(
+        b.center - BOARD_GAP * scene.target_normal, b.half_u, b.half_v, scene.target_normal
+    )
+    d["board"] = {"type": "rectangle", "to_world": T(m.tolist()), "bsdf": _diffuse(0.0, True)}
+    if scene.occluder is not None:
+        o = scene.occluder
+        m = _frame_matrix(o.center, o.half_u, o.half_v, [0, 0, 1])
+        d["occluder"] = {
+            "type": "rectangle",
+            "to_world": T(m.tolist()),
+            "bsdf": _diffuse(scene.occluder_albedo, True),
+        }
+    return d
+
+
+_REGISTERED = False
+
+
+def register_targeted() -> None:
+    """Register the ``nlos_targeted`` integrator with Mitsuba (once per process)."""
+    global _REGISTERED
+    if _REGISTERED:
+        return
+    mi = _mi()
+    import drjit as dr
+
+    class TargetedThreeBounce(mi.SamplingIntegrator):
+        """wall point w -> area-sampled cell point x -> each spot emitter; one AOV per spot."""
+
+        def __init__(self, props):
+            super().__init__(props)
+            self.n_spots = int(props.get("n_spots", 1))
+
+        def aov_names(self):
+            return [f"l{l:03d}" for l in range(self.n_spots)]
+
+        def _targets(self, scene):
+            by_id = {s.id(): s for s in scene.shapes()}
+            cells = [s for key, s in sorted(by_id.items()) if key.startswith("cell_")]
+            spots = [by_id[f"spot_{l:03d}"].emitter() for l in range(self.n_spots)]
+            return by_id["wall"], cells, spots
+
+        def sample(self, scene, sampler, ray, medium=None, active=True):
+            wall, shapes, spots = self._targets(scene)
+            zero = mi.Float(0.0)
+            si_w = scene.ray_intersect(ray, active)
+            on_wall = active & si_w.is_valid() & (si_w.shape == mi.ShapePtr(wall))
+            if not shapes:
+                return mi.Spectrum(0.0), on_wall, [zero] * self.n_spots
+            areas = np.array([s.surface_area()[0] for s in shapes], dtype=np.float64)
+            dist = mi.DiscreteDistribution(mi.Float(areas / areas.sum()))
+            index, _, pmf = dist.sample_reuse_pmf(sampler.next_1d(on_wall), on_wall)
+            ptrs = dr.gather(mi.ShapePtr, mi.ShapePtr(shapes), index, on_wall)
+            ps = ptrs.sample_position(si_w.time, sampler.next_2d(on_wall), on_wall)
+            to_x = ps.p - si_w.p
+            dist2 = dr.squared_norm(to_x)
+            dir_x = dr.normalize(to_x)
+            # Trace w -> x for visibility and the surface at x. Aim from the offset origin
+            # that spawn_ray_to uses: a ray spawned along dir_x would run parallel to it,
+            # shifted by the self-intersection offset (~1e-4 m), and miss points near a
+            # cell's edge (a 0.2% bias that the cross-check test caught).
+            ray_x = si_w.spawn_ray_to(ps.p)
+            ray_x.maxt = dr.largest(mi.Float)
+            si_x = scene.ray_intersect(ray_x, on_wall)
+            visible = on_wall & si_x.is_valid() & (si_x.shape == ptrs)
+            ctx = mi.BSDFContext()
+            f_w = si_w.bsdf().eval(ctx, si_w, si_w.to_local(dir_x), visible)  # rho_w/pi cos_w
+            cos_x = dr.abs(dr.dot(si_x.n, dir_x))
+            geom = dr.select(visible, cos_x / (dist2 * pmf * ps.pdf), 0.0)
+            si_x.wi = si_x.to_local(-dir_x)
+            bsdf_x = si_x.bsdf()
+            aovs = []
+            for emitter in spots:
+                ds, w_e = emitter.sample_direction(si_x, sampler.next_2d(visible), visible)
+                shadow = scene.ray_test(si_x.spawn_ray_to(ds.p), visible)
+                f_x = bsdf_x.eval(ctx, si_x, si_x.to_local(ds.d), visible)  # rho_t f/pi cos_in
+                value = dr.select(visible & ~shadow, f_w * f_x * w_e * geom, 0.0)
+                aovs.append(value[0])
+            return mi.Spectrum(0.0), on_wall, aovs
+
+    mi.register_integrator("nlos_targeted", lambda props: TargetedThreeBounce(props))
+    _REGISTERED = True
+
+
+class MitsubaTransport:
+    """Path-traced f (J,) -> y (L, H, W) float32, W m^-2 sr^-1, with the analytic transport's
+    interface (``render``/``A``, ``to_meta``). The Mitsuba scene is built once per target."""
+
+    def __init__(
+        self,
+        scene: Scene,
+        spot: SpotProfile,
+        *,
+        estimator: str = "targeted",
+        spp: int = 64,
+        sampler: str = "independent",
+        max_depth: int = 3,
+        seed: int = 0,
+        threads: int = 0,
+    ):
+        self.scene, self.spot = scene, spot
+        self.estimator, self.spp, self.sampler = estimator, int(spp), sampler
+        self.max_depth, self.seed, self.threads = int(max_depth), int(seed), int(threads)
+        self.shape = (scene.n_spots, *scene.shape, scene.n_cells)
+
+    @classmethod
+    def from_config(cls, cfg, scene: Scene | None = None, **overrides) -> MitsubaTransport:
+        from nlos_render.config import MitsubaTransportConfig
+
+        t = cfg.transport if cfg.transport.kind == "mitsuba" else MitsubaTransportConfig()
+        r = cfg.render
+        kw = dict(
+            estimator=t.estimator,
+            max_depth=t.max_depth,
+            spp=r.spp,
+            sampler=r.sampler,
+            threads=r.threads,
+            seed=cfg.seed,
+        )
+        kw.update(overrides)
+        return cls(scene or Scene.from_config(cfg), SpotProfile.from_config(cfg.scene.laser), **kw)
+
+    def _integrator(self) -> dict:
+        if self.estimator == "targeted":
+            register_targeted()
+            return {"type": "nlos_targeted", "n_spots": self.scene.n_spots}
+        return {"type": "path", "max_depth": self.max_depth, "hide_emitters": False}
+
+    def render(self, f, seed: int | None = None) -> np.ndarray:
+        """y = A f by path tracing; f (J,) or (rows, cols). ``seed`` defaults to the config's."""
+        mi = _mi()
+        import drjit as dr
+
+        if self.threads:
+            dr.set_thread_count(self.threads)
+        f = np.asarray(f, dtype=np.float64).reshape(-1)
+        seed = self.seed if seed is None else int(seed)
+        L, (H, W) = self.scene.n_spots, self.scene.shape
+        if not np.any(f):
+            return np.zeros((L, H, W), np.float32)
+        d = scene_dict(
+            self.scene,
+            self.spot,
+            f,
+            integrator=self._integrator(),
+            spp=self.spp,
+            sampler=self.sampler,
+            seed=seed,
+        )
+        mi_scene = mi.load_dict(d, optimize=False)  # keep shape ids (no merging)
+        if self.estimator == "targeted":
+            img = np.array(mi.render(mi_scene, spp=self.spp, seed=mi.UInt32(seed)))
+            return np.ascontiguousarray(np.moveaxis(img[..., 1:], -1, 0), dtype=np.float32)
+        params = mi.traverse(mi_scene)
+        keys = [
+            k
+            for k in params.keys()
+            if k.startswith("spot_") and k.endswith((".radiance.value", ".radiance.data"))
+        ]
+        keys.sort()
+        originals = {k: type(params[k])(params[k]) for k in keys}
+        out = np.empty((L, H, W), np.float32)
+        for l in range(L):
+            for i, k in enumerate(keys):
+                params[k] = originals[k] if i == l else originals[k] * 0.0
+            params.update()
+            img = np.array(mi.render(mi_scene, params, spp=self.spp, seed=mi.UInt32(seed + l)))
+            out[l] = img[..., 0]
+        return out
+
+    A = render
+
+    def to_meta(self) -> dict:
+        mi = _mi()
+        omits = (
+            [
+                "paths other than wall -> lit cell -> spot (more bounces, the occluder, the "
+                "board, the spot seen directly)"
+            ]
+            if self.estimator == "targeted"
+            else [f"paths longer than max_depth={self.max_depth}"]
+        )
+        return {
+            "kind": "mitsuba",
+            "estimator": self.estimator,
+            "spp": self.spp,
+            "sampler": self.sampler,
+            "max_depth": self.max_depth,
+            "variant": mi.variant(),
+            "rfilter": "box",
+            "omits": omits,
+        }

@@ -1,0 +1,82 @@
+"""Path-traced stacks against the radiometric closed form, statistically."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import small_cfg
+
+from nlos_render.crosscheck import agreement
+from nlos_render.mitsuba_transport import MitsubaTransport
+from nlos_render.transport import AnalyticTransport
+
+SCENE = {"scene.scan.grid": [2, 2], "scene.camera.resolution": [32, 32]}
+F = np.zeros(16)
+F[[1, 6, 11]] = 1.0
+F[12] = 0.5
+
+
+class DroppedCosine(AnalyticTransport):
+    """A deliberately wrong closed form: the spot's emission cosine is left out."""
+
+    def _incoming_cells(self, cells):
+        sc = self.scene
+        d = self._x[cells][:, None, None] - self._s[None, :, :, None]
+        r2 = (d * d).sum(-1)
+        cos_in_r = np.maximum(-(d @ sc.target_normal), 0.0)
+        g = np.sqrt(r2) * cos_in_r / r2**2  # cos_s * r replaced by r
+        gin = np.einsum("ls,jlsq->jlq", self._omega, g) * self._a[cells, None, :]
+        return sc.wall_albedo**2 * sc.target_albedo / np.pi**3 * gin
+
+
+@pytest.fixture(scope="module")
+def renders():
+    out = {}
+    for profile in ("point", "diffraction"):
+        cfg = small_cfg(**SCENE, **{"scene.laser.profile": profile})
+        mt = MitsubaTransport.from_config(cfg, spp=32)
+        out[profile] = (cfg, np.stack([mt.render(F, seed=100 + k) for k in range(16)]))
+    return out
+
+
+@pytest.mark.parametrize("profile", ["point", "diffraction"])
+def test_targeted_estimator_agrees_with_radiometric_closed_form(renders, profile):
+    cfg, samples = renders[profile]
+    ref = AnalyticTransport.from_config(cfg, dtype="float64", cell_order=6).render(F).numpy()
+    result = agreement(samples, ref)
+    assert result.passed, str(result)
+
+
+def test_cross_check_fails_for_a_dropped_cosine(renders):
+    cfg, samples = renders["point"]
+    wrong = DroppedCosine.from_config(cfg, dtype="float64", cell_order=6).render(F).numpy()
+    result = agreement(samples, wrong)
+    assert not result.passed, str(result)
+    assert result.max_abs_z > 3 * result.z_bound
+
+
+def test_cross_check_catches_a_half_percent_global_bias(renders):
+    """No pixel shows it (per-pixel noise ~5%); the pooled test does. (The 0.2% spawn-offset
+    bias the estimator once had needed ~100x more samples: benchmarks, not CI.)"""
+    cfg, samples = renders["point"]
+    ref = AnalyticTransport.from_config(cfg, dtype="float64", cell_order=6).render(F).numpy()
+    result = agreement(samples, ref * 1.005)
+    assert not result.passed, str(result)
+
+
+def test_same_seed_same_bytes_and_seeds_differ(renders):
+    cfg, samples = renders["point"]
+    mt = MitsubaTransport.from_config(cfg, spp=32)
+    again = mt.render(F, seed=100)
+    assert again.tobytes() == samples[0].tobytes()
+    assert not np.array_equal(samples[0], samples[1])
+
+
+def test_stack_layout_matches_analytic_spot_order(renders):
+    """Spot l of the rendered stack is spot l of the analytic one (brightest spot agrees)."""
+    cfg, samples = renders["point"]
+    ref = AnalyticTransport.from_config(cfg).render(F).numpy()
+    assert samples.shape[1:] == ref.shape
+    np.testing.assert_array_equal(
+        samples.mean(0).mean((1, 2)).argsort(), ref.mean((1, 2)).argsort()
+    )
