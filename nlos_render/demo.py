@@ -8,6 +8,7 @@ from pathlib import Path
 
 RUNS = {
     "outputs/demo/units": ["transport.report_conditioning=true"],
+    "outputs/demo/units_mitsuba": ["transport=mitsuba", "render.spp=64"],
     "outputs/demo/glyph_K": ["target=glyph", "target.glyph=K", "scene.target.cells=[32,32]"],
 }
 
@@ -26,7 +27,26 @@ def main() -> int:
         if rc:
             return rc
         print(f"  look at {Path(outdir) / 'stack.png'} and {Path(outdir) / 'target.png'}\n")
+    _agreement("outputs/demo/units", "outputs/demo/units_mitsuba")
     return 0
+
+
+def _agreement(analytic: str, rendered: str) -> None:
+    """Print how the path-traced stack agrees with the closed form (same config and seed)."""
+    import numpy as np
+
+    from nlos_render.io import read_stack_exr
+
+    _, ya = read_stack_exr(Path(analytic) / "stack.exr")
+    _, ym = read_stack_exr(Path(rendered) / "stack.exr")
+    ya, ym = ya.astype(np.float64), ym.astype(np.float64)
+    ratio = ym.mean(axis=(1, 2)) / ya.mean(axis=(1, 2))
+    nmse = np.sum((ym - ya) ** 2) / np.sum(ya**2)
+    print(
+        f"mitsuba (targeted, 64 spp) vs analytic (radiometric), same scene and target: "
+        f"per-spot mean ratio {ratio.mean():.5f} +- {ratio.std():.5f}, NMSE {nmse:.2e}, "
+        f"per-pixel relative rms {np.sqrt(np.mean(((ym - ya) / ya) ** 2)):.2%}"
+    )
 
 
 if __name__ == "__main__":

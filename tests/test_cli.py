@@ -172,3 +172,20 @@ def test_glyph_sweep_multirun(tmp_path):
     metas = [json.loads((tmp_path / str(i) / "meta.json").read_text()) for i in (0, 1)]
     assert [m["config"]["target"]["glyph"] for m in metas] == ["K", "Z"]
     assert metas[0]["target"]["values"] != metas[1]["target"]["values"]
+
+
+def test_mitsuba_transport_end_to_end(tmp_path):
+    proc = run(
+        tmp_path,
+        *SMALL,
+        "transport=mitsuba",
+        "render.spp=16",
+        "noise=none",
+        "pictures=false",
+        "scene.laser.profile=point",
+    )
+    assert "transport mitsuba/targeted, 16 spp" in proc.stdout
+    meta = json.loads((tmp_path / "meta.json").read_text())
+    assert meta["transport"]["kind"] == "mitsuba" and meta["transport"]["spp"] == 16
+    names, stack = read_stack_exr(tmp_path / "stack.exr")
+    assert stack.shape == (9, 24, 20) and np.isfinite(stack).all() and stack.max() > 0

@@ -64,6 +64,8 @@ BAD = [
     ("transport.form", "phong", "choose one of"),
     ("transport.cell_order", 0, "must lie in"),
     ("transport.target_phong", [0.0, 1.0, -0.5, 10.0], "must be >= 0"),
+    ("render.spp", 0, "must be > 0"),
+    ("render.sampler", "sobol", "choose one of"),
 ]
 
 
@@ -87,3 +89,10 @@ def test_unknown_glyph_and_pattern_shape():
 def test_type_errors_fail_at_load():
     with pytest.raises(Exception, match="could not be converted"):
         load(**{"scene.wall.width": "wide"})
+
+
+def test_mitsuba_transport_values():
+    with pytest.raises(ConfigError, match=r"^transport\.estimator='bdpt': choose one of"):
+        load(**{"transport.kind": "mitsuba", "transport.estimator": "bdpt"})
+    with pytest.raises(ConfigError, match=r"^transport\.max_depth=2: must lie in"):
+        load(**{"transport.kind": "mitsuba", "transport.max_depth": 2})
