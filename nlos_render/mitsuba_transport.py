@@ -30,6 +30,7 @@ from nlos_render.spot import SpotProfile
 SPOT_LIFT = 1e-4  # m above the wall
 POINT_SPOT_SIZE = 1e-3  # m, edge of the emitting square of a `point` spot
 BOARD_GAP = 1e-3  # m between the cells and the black board behind them
+SPOT_ORDER = 8  # spot quadrature order that sizes and normalises the emitter bitmap
 
 
 def _mi():
@@ -68,7 +69,7 @@ def spot_emitter(scene: Scene, spot: SpotProfile, l: int, texels: int = 32) -> d
         emitter = {"type": "area", "radiance": {"type": "uniform", "value": radiance}}
         m = _frame_matrix(center, [half, 0, 0], [0, half, 0], [0, 0, 1])
     else:
-        nodes = spot.nodes(s, 8)
+        nodes = spot.nodes(s, SPOT_ORDER)
         extent = np.abs(nodes.points[:, :2] - s[:2]).max(axis=0) * 1.05
         hx, hy = float(extent[0]), float(extent[1])
         t = (np.arange(texels) + 0.5) / texels * 2.0 - 1.0
@@ -253,6 +254,7 @@ class MitsubaTransport:
         self.estimator, self.spp, self.sampler = estimator, int(spp), sampler
         self.max_depth, self.seed, self.threads = int(max_depth), int(seed), int(threads)
         self.shape = (scene.n_spots, *scene.shape, scene.n_cells)
+        self.spot_order = SPOT_ORDER
 
     @classmethod
     def from_config(cls, cfg, scene: Scene | None = None, **overrides) -> MitsubaTransport:

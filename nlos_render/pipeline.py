@@ -100,7 +100,7 @@ def meta(r: Rendered, outputs: dict[str, str]) -> dict:
             "spot_grid": sc.spot_grid.tolist(),
             "scan_order": str(r.cfg.scene.scan.order),
             "incidence": sc.incidence_angles().tolist(),
-            "profile": r.spot.to_meta(sc.spots, getattr(r.transport, "spot_order", 8)),
+            "profile": r.spot.to_meta(sc.spots, r.transport.spot_order),
         },
         "transport": r.transport.to_meta(),
         "stack": {
