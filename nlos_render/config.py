@@ -92,6 +92,11 @@ class BoardConfig:
     size: list[float] = field(default_factory=lambda: [0.4, 0.4])  # m, (width, height)
     cells: list[int] = field(default_factory=lambda: [8, 8])  # (rows, cols)
     albedo: float = 0.8  # white foam; a cell's reflectance is albedo * f_j
+    # Radiometric form and Mitsuba: a normalised Phong lobe on top of the Lambertian albedo,
+    # f_r = f_j (albedo / pi + specular (shininess + 2) / (2 pi) cos^shininess(mirror, out)),
+    # sr^-1; albedo + specular <= 1 conserves energy. (The paper form has its own target_phong.)
+    specular: float = 0.0
+    shininess: float = 1.0
     # Rotation of the board about its vertical axis and then its horizontal axis, degrees.
     # (0, 0): the board is parallel to the wall and faces it (normal -z).
     yaw: float = 0.0
@@ -145,6 +150,11 @@ class GlyphTargetConfig:
     rotation: float = 0.0  # degrees, counter-clockwise as seen from the camera
     shift: list[float] = field(default_factory=lambda: [0.0, 0.0])  # fraction of board (x, y)
     value: float = 1.0
+    # Path tracing only: the glyph as a foam-board cut-out (front, back and edge faces) instead
+    # of its rasterised cells. The analytic transport always uses the rasterised cells.
+    mesh: bool = True
+    thickness: float = 0.005  # m, foam-board thickness (extrusion depth, away from the wall)
+    standoff: float = 0.001  # m, gap between the glyph's back face and the black board
 
 
 @dataclass
@@ -209,6 +219,10 @@ class MitsubaTransportConfig:
     # "path": Mitsuba's stock path tracer up to max_depth (3 = the three-bounce signal).
     estimator: str = "targeted"
     max_depth: int = 3
+    # "subtract": stack = render(with target) - render(without), same seed (the paper's
+    # background subtraction; keeps the target's shadow and higher bounces, drops light that
+    # never meets the target). Needs estimator=path.
+    background: str = "none"
 
 
 @dataclass
@@ -388,6 +402,15 @@ def validate(cfg: DictConfig) -> None:
         _in_range(cfg, key, 0.0, 1.0)
     for key in ("scene.camera.quantum_efficiency", "scene.camera.transmission"):
         _in_range(cfg, key, 0.0, 1.0)
+    _in_range(cfg, "scene.target.specular", 0.0, 1.0)
+    _in_range(cfg, "scene.target.shininess", 0.0, 1e4)
+    b = cfg.scene.target
+    if b.albedo + b.specular > 1.0:
+        raise ConfigError(
+            "scene.target.specular",
+            b.specular,
+            f"albedo + specular must be <= 1 (albedo {b.albedo})",
+        )
     _in_range(cfg, "scene.target.yaw", -80.0, 80.0)
     _in_range(cfg, "scene.target.pitch", -80.0, 80.0)
     _choice(cfg, "scene.laser.profile", ("diffraction", "point"))
@@ -427,6 +450,8 @@ def _validate_target(cfg: DictConfig) -> None:
             )
         _positive(cfg, "target.height")
         _length(cfg, "target.shift", 2)
+        _positive(cfg, "target.thickness")
+        _positive(cfg, "target.standoff")
         _in_range(cfg, "target.value", 0.0, 1.0)
     elif t.kind == "pattern":
         rows, cols = cfg.scene.target.cells
@@ -468,6 +493,13 @@ def _validate_transport(cfg: DictConfig) -> None:
     if t.kind == "mitsuba":
         _choice(cfg, "transport.estimator", ("targeted", "path"))
         _in_range(cfg, "transport.max_depth", 3, 64)
+        _choice(cfg, "transport.background", ("none", "subtract"))
+        if t.background == "subtract" and t.estimator != "path":
+            raise ConfigError(
+                "transport.background",
+                t.background,
+                "needs transport.estimator=path (the targeted estimator has only target paths)",
+            )
         return
     _choice(cfg, "transport.form", ("radiometric", "paper"))
     _choice(cfg, "transport.dtype", ("float32", "float64"))

@@ -76,6 +76,8 @@ class Scene:
     spots: np.ndarray
     spot_grid: np.ndarray
     target_albedo: float
+    target_specular: float  # normalised Phong weight (0: Lambertian), see BoardConfig
+    target_shininess: float
     target_normal: np.ndarray
     cell_shape: tuple[int, int]
     cells: np.ndarray
@@ -136,6 +138,8 @@ class Scene:
             "camera": {"position": self.camera_position.tolist()},
             "target": {
                 "albedo": self.target_albedo,
+                "specular": self.target_specular,
+                "shininess": self.target_shininess,
                 "normal": self.target_normal.tolist(),
                 "cell_shape": list(self.cell_shape),
                 "cells": self.cells.tolist(),
@@ -246,6 +250,8 @@ class Scene:
             spots=spots,
             spot_grid=spot_grid,
             target_albedo=float(b.albedo),
+            target_specular=float(b.specular),
+            target_shininess=float(b.shininess),
             target_normal=normal,
             cell_shape=(crow, ccol),
             cells=cells,

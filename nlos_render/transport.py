@@ -134,7 +134,17 @@ class AnalyticTransport:
 
     @property
     def separable(self) -> bool:
-        return self.form == "radiometric" or self.target_phong.ks == 0.0
+        """No target specular lobe: A factors into incoming x outgoing kernels."""
+        return self._target_lobe()[0] == 0.0
+
+    def _target_lobe(self) -> tuple[float, float]:
+        """(weight, exponent) of the target's specular lobe: radiometric, the normalised Phong
+        ``specular (gamma + 2) / (2 pi)`` of the scene (sr^-1); paper, the config's Ks and gamma."""
+        if self.form == "radiometric":
+            sc = self.scene
+            n = sc.target_shininess
+            return sc.target_specular * (n + 2.0) / (2.0 * np.pi), n
+        return self.target_phong.ks, self.target_phong.gamma
 
     # ------------------------------------------------------------------ kernels
     def _incoming(self) -> np.ndarray:
@@ -205,21 +215,22 @@ class AnalyticTransport:
         return g @ torch.as_tensor(self._pix_weights, dtype=self.dtype)
 
     def _specular_block(self, w: np.ndarray, f: np.ndarray | None = None) -> torch.Tensor:
-        """Paper form, target lobe Ks_t: (L, Pc, J) block, or (L, Pc) contracted with f."""
-        ph = self.target_phong
-        sn = self.scene.target_normal
+        """The target's specular lobe (couples spot and pixel): (L, Pc, J) block, or (L, Pc)
+        contracted with f. Radiometric: the wall's rho_w/pi at w and the spot radiance
+        rho_w E/pi with its emission cosine; paper: D(l, x) and Ks_t as in Eq. 6."""
+        sc = self.scene
+        ks, gamma = self._target_lobe()
+        sn = sc.target_normal
         d = self._x[:, None, None, :, :] - self._s[None, :, :, None, :]  # (J, L, S, Q, 3) s->x
         r = np.linalg.norm(d, axis=-1)
         u = -d / r[..., None]  # x -> s
         cos_in = np.maximum(u @ sn, 0.0)
         mirror = 2.0 * cos_in[..., None] * sn - u  # (J, L, S, Q, 3)
-        amp = (
-            ph.ks
-            * self._omega[None, :, :, None]
-            * cos_in
-            / (self.K * r**2)
-            * self._a[:, None, None, :]
-        )
+        if self.form == "radiometric":
+            coef = ks * sc.wall_albedo**2 / np.pi**2 * np.maximum(d @ WALL_NORMAL, 0.0) / r
+        else:
+            coef = ks / self.K
+        amp = coef * self._omega[None, :, :, None] * cos_in / r**2 * self._a[:, None, None, :]
         amp_t = torch.as_tensor(amp, dtype=self.dtype)
         mirror_t = torch.as_tensor(mirror, dtype=self.dtype)
         gout = self._outgoing(w, mean=False)  # (J, Q, Pc, R)
@@ -227,7 +238,7 @@ class AnalyticTransport:
         v = torch.as_tensor(w, dtype=self.dtype)[None, None] - x
         v = v / v.norm(dim=-1, keepdim=True)  # (J, Q, Pc, R, 3) x -> w
         cosm = torch.einsum("jlsqk,jqprk->jlsqpr", mirror_t, v)
-        lobe = _pow_clamped(cosm, ph.gamma)
+        lobe = _pow_clamped(cosm, gamma)
         pw = torch.as_tensor(self._pix_weights, dtype=self.dtype)
         block = torch.einsum("jlsq,jlsqpr,jqpr,r->lpj", amp_t, lobe, gout, pw)
         if f is None:

@@ -14,7 +14,8 @@ def brute_force_radiometric(
     scene: Scene, spot: np.ndarray, power: float, pixel: np.ndarray, cell: int, m: int = 400
 ) -> float:
     """L(w) for one point spot, one pixel centre and one unit cell, by an m x m midpoint rule
-    over the cell, with every cosine from normalised vectors (no shared code)."""
+    over the cell, with every cosine from normalised vectors (no shared code); the target BRDF
+    is albedo/pi plus the scene's normalised Phong lobe about the mirror direction."""
     ax = scene.cell_axes
     t = (np.arange(m) + 0.5) / m - 0.5
     pts = (scene.cells[cell] + t[:, None, None] * ax[0] + t[None, :, None] * ax[1]).reshape(-1, 3)
@@ -24,7 +25,11 @@ def brute_force_radiometric(
     cos_s, cos_in = np.maximum(to_x @ n_w, 0), np.maximum(-(to_x @ n_t), 0)
     cos_out, cos_w = np.maximum(to_w @ n_t, 0), np.maximum(-(to_w @ n_w), 0)
     e_x = (scene.wall_albedo / np.pi) * power * cos_s * cos_in / np.sum((pts - spot) ** 2, 1)
-    radiance_x = (scene.target_albedo / np.pi) * e_x
+    mirror = 2.0 * ((-to_x) @ n_t)[:, None] * n_t + to_x  # incoming direction mirrored about n_t
+    cos_a = np.maximum(np.sum(mirror * to_w, axis=1), 0.0)
+    ks, n = scene.target_specular, scene.target_shininess
+    brdf = scene.target_albedo / np.pi + ks * (n + 2) / (2 * np.pi) * cos_a**n
+    radiance_x = brdf * e_x
     total = np.sum(radiance_x * cos_out * cos_w / np.sum((pixel - pts) ** 2, 1))
     e_w = total * scene.cell_area / len(pts)
     return scene.wall_albedo / np.pi * e_w
@@ -36,6 +41,8 @@ def brute_force_radiometric(
         {},
         {"scene.target.distance": 0.15},
         {"scene.target.yaw": 25.0, "scene.target.pitch": -10.0},
+        {"scene.target.specular": 0.15, "scene.target.shininess": 20.0},
+        {"scene.target.specular": 0.2, "scene.target.shininess": 5.0, "scene.target.yaw": 20.0},
     ],
 )
 def test_radiometric_matches_brute_force(overrides):
