@@ -11,10 +11,16 @@ Estimators:
 For each camera ray it takes the wall point w, area-samples one point x on the lit cells (by
 area), traces w -> x (visibility, and x's surface), and for every spot l samples that spot's
 emitter from x (next-event estimation, with visibility). One pass fills one AOV per spot. It is
-unbiased for the paths wall -> cell -> spot and omits every other path: more bounces, light via
-the occluder or the black board, and the spot seen directly.
-``path``: Mitsuba's stock path tracer with ``max_depth``, one render per spot (the other spots'
-emitters scaled to zero through ``mi.traverse``): the faithful reference for any geometry.
+unbiased for the paths wall -> target -> spot and omits every other path: more bounces, light
+via the occluder or the black board, the target's shadow, and the spot seen directly.
+``path``: Mitsuba's stock path tracer with ``max_depth``, one render per spot from one scene
+load (the other spots switched off through ``mi.traverse``): the faithful reference for any
+geometry. With ``background=subtract`` the stack is the render with the target minus the
+render without it, as the paper measures it.
+
+Targets: the lit cells as rectangles (``render(f)``, linear in f), or a foam-board glyph mesh
+(``render_mesh``, :mod:`nlos_render.meshes`). A specular target uses the ``nlos_phong`` BSDF
+(:mod:`nlos_render.phong_bsdf`), the same normalised Phong lobe as the analytic transport.
 """
 
 from __future__ import annotations
@@ -23,6 +29,8 @@ import math
 
 import numpy as np
 
+from nlos_render.config import ConfigError
+from nlos_render.meshes import TargetMesh
 from nlos_render.mitsuba_variant import select_variant
 from nlos_render.scene import Scene
 from nlos_render.spot import SpotProfile
@@ -30,6 +38,7 @@ from nlos_render.spot import SpotProfile
 SPOT_LIFT = 1e-4  # m above the wall
 POINT_SPOT_SIZE = 1e-3  # m, edge of the emitting square of a `point` spot
 BOARD_GAP = 1e-3  # m between the cells and the black board behind them
+OTHER_SPOTS_SCALE = 1e-30  # radiance factor of the spots not being rendered (path estimator)
 SPOT_ORDER = 8  # spot quadrature order that sizes and normalises the emitter bitmap
 
 
@@ -92,17 +101,39 @@ def spot_emitter(scene: Scene, spot: SpotProfile, l: int, texels: int = 32) -> d
     }
 
 
+def target_bsdf(scene: Scene, value: float) -> dict:
+    """The BSDF of a target surface of value f in [0, 1]: diffuse albedo rho_t f, plus the
+    normalised Phong lobe (``nlos_phong``) when the scene's target is specular."""
+    if scene.target_specular == 0.0:
+        return _diffuse(scene.target_albedo * value)
+    from nlos_render.phong_bsdf import register_phong
+
+    register_phong()
+    return {
+        "type": "nlos_phong",
+        "kd": scene.target_albedo * value,
+        "ks": scene.target_specular * value,
+        "gamma": scene.target_shininess,
+    }
+
+
 def scene_dict(
     scene: Scene,
     spot: SpotProfile,
-    f: np.ndarray,
+    f: np.ndarray | None = None,
     *,
+    mesh: TargetMesh | None = None,
+    mesh_value: float = 1.0,
     integrator: dict,
     spp: int,
     sampler: str = "independent",
     seed: int = 0,
 ) -> dict:
-    """The Mitsuba scene of ``scene`` showing target f (J,) (lit cells only)."""
+    """The Mitsuba scene of ``scene`` showing target f (J,) as lit cells, or the glyph ``mesh``
+    (of value ``mesh_value``), or no target when both are None (the background scene).
+
+    Shapes whose id starts with ``target_`` are the ones the targeted estimator area-samples.
+    """
     mi = _mi()
     T = mi.ScalarTransform4f
     h, w = scene.shape
@@ -142,17 +173,26 @@ def scene_dict(
     for l in range(scene.n_spots):
         d[f"spot_{l:03d}"] = spot_emitter(scene, spot, l)
     half = 0.5 * scene.cell_axes
-    for j in np.flatnonzero(f):
+    for j in np.flatnonzero(f) if f is not None else ():
         m = _frame_matrix(scene.cells[j], half[0], half[1], scene.target_normal)
-        d[f"cell_{j:05d}"] = {
+        d[f"target_cell_{j:05d}"] = {
             "type": "rectangle",
             "to_world": T(m.tolist()),
-            "bsdf": _diffuse(scene.target_albedo * float(f[j])),
+            "bsdf": target_bsdf(scene, float(f[j])),
         }
+    gap = BOARD_GAP
+    if mesh is not None:
+        gap = mesh.thickness + mesh.standoff
+        for key, path in (("target_glyph", mesh.facing), ("glyph_hidden", mesh.hidden)):
+            if path is not None:
+                d[key] = {
+                    "type": "ply",
+                    "filename": str(path),
+                    "face_normals": True,
+                    "bsdf": target_bsdf(scene, mesh_value),
+                }
     b = scene.board
-    m = _frame_matrix(
-        b.center - BOARD_GAP * scene.target_normal, b.half_u, b.half_v, scene.target_normal
-    )
+    m = _frame_matrix(b.center - gap * scene.target_normal, b.half_u, b.half_v, scene.target_normal)
     d["board"] = {"type": "rectangle", "to_world": T(m.tolist()), "bsdf": _diffuse(0.0, True)}
     if scene.occluder is not None:
         o = scene.occluder
@@ -188,7 +228,7 @@ def register_targeted() -> None:
 
         def _targets(self, scene):
             by_id = {s.id(): s for s in scene.shapes()}
-            cells = [s for key, s in sorted(by_id.items()) if key.startswith("cell_")]
+            cells = [s for key, s in sorted(by_id.items()) if key.startswith("target_")]
             spots = [by_id[f"spot_{l:03d}"].emitter() for l in range(self.n_spots)]
             return by_id["wall"], cells, spots
 
@@ -247,10 +287,18 @@ class MitsubaTransport:
         spp: int = 64,
         sampler: str = "independent",
         max_depth: int = 3,
+        background: str = "none",
         seed: int = 0,
         threads: int = 0,
     ):
+        if background == "subtract" and estimator != "path":
+            raise ConfigError(
+                "transport.background",
+                background,
+                "needs transport.estimator=path (the targeted estimator has only target paths)",
+            )
         self.scene, self.spot = scene, spot
+        self.background = background
         self.estimator, self.spp, self.sampler = estimator, int(spp), sampler
         self.max_depth, self.seed, self.threads = int(max_depth), int(seed), int(threads)
         self.shape = (scene.n_spots, *scene.shape, scene.n_cells)
@@ -265,6 +313,7 @@ class MitsubaTransport:
         kw = dict(
             estimator=t.estimator,
             max_depth=t.max_depth,
+            background=t.background,
             spp=r.spp,
             sampler=r.sampler,
             threads=r.threads,
@@ -280,21 +329,42 @@ class MitsubaTransport:
         return {"type": "path", "max_depth": self.max_depth, "hide_emitters": False}
 
     def render(self, f, seed: int | None = None) -> np.ndarray:
-        """y = A f by path tracing; f (J,) or (rows, cols). ``seed`` defaults to the config's."""
-        mi = _mi()
+        """y = A f by path tracing; f (J,) or (rows, cols) lit cells. ``seed`` defaults to the
+        config's."""
+        f = np.asarray(f, dtype=np.float64).reshape(-1)
+        if f.shape != (self.scene.n_cells,):
+            raise ValueError(f"f has {f.size} values, the board has {self.scene.n_cells} cells")
+        return self._stack({"f": f} if np.any(f) else {}, seed)
+
+    A = render
+
+    def render_mesh(self, mesh: TargetMesh, value: float = 1.0, seed: int | None = None):
+        """The stack (L, H, W) float32 of a glyph mesh target of reflectance factor ``value``."""
+        return self._stack({"mesh": mesh, "mesh_value": float(value)}, seed)
+
+    def _stack(self, target: dict, seed: int | None) -> np.ndarray:
+        """Render the scene with ``target`` (scene_dict keywords); with ``background=subtract``
+        minus the same scene without it, from the same seed (paths that miss the target are
+        then identical in both renders and cancel exactly)."""
         import drjit as dr
 
         if self.threads:
             dr.set_thread_count(self.threads)
-        f = np.asarray(f, dtype=np.float64).reshape(-1)
         seed = self.seed if seed is None else int(seed)
         L, (H, W) = self.scene.n_spots, self.scene.shape
-        if not np.any(f):
+        if not target and (self.estimator == "targeted" or self.background == "subtract"):
             return np.zeros((L, H, W), np.float32)
+        y = self._render_dict(target, seed)
+        if self.background == "subtract":
+            y -= self._render_dict({}, seed)
+        return y
+
+    def _render_dict(self, target: dict, seed: int) -> np.ndarray:
+        mi = _mi()
         d = scene_dict(
             self.scene,
             self.spot,
-            f,
+            **target,
             integrator=self._integrator(),
             spp=self.spp,
             sampler=self.sampler,
@@ -304,24 +374,41 @@ class MitsubaTransport:
         if self.estimator == "targeted":
             img = np.array(mi.render(mi_scene, spp=self.spp, seed=mi.UInt32(seed)))
             return np.ascontiguousarray(np.moveaxis(img[..., 1:], -1, 0), dtype=np.float32)
+        return self._render_per_spot(mi_scene, seed)
+
+    def _render_per_spot(self, mi_scene, seed: int) -> np.ndarray:
+        """The stock integrator, one render per spot from one scene load: the other spots'
+        emitters get sampling weight 0 (no next-event samples wasted on them) and radiance x1e-30
+        (not 0: a zero bitmap changes the compiled kernel, one 1-3 s recompile per spot; 1e-30
+        of a spot's radiance is below float32 resolution of any pixel)."""
+        mi = _mi()
+        L, (H, W) = self.scene.n_spots, self.scene.shape
         params = mi.traverse(mi_scene)
-        keys = [
-            k
-            for k in params.keys()
-            if k.startswith("spot_") and k.endswith((".radiance.value", ".radiance.data"))
-        ]
-        keys.sort()
-        originals = {k: type(params[k])(params[k]) for k in keys}
+
+        def spot_keys(suffixes):
+            return sorted(
+                k for k in params.keys() if k.startswith("spot_") and k.endswith(suffixes)
+            )
+
+        radiance = spot_keys((".radiance.value", ".radiance.data"))
+        weights = spot_keys(".emitter.sampling_weight")
+        originals = {k: type(params[k])(params[k]) for k in radiance}
         out = np.empty((L, H, W), np.float32)
+
+        def switch(i: int, on: bool) -> None:
+            params[radiance[i]] = originals[radiance[i]] * (1.0 if on else OTHER_SPOTS_SCALE)
+            params[weights[i]] = 1.0 if on else 0.0
+
+        for i in range(1, L):
+            switch(i, False)
         for l in range(L):
-            for i, k in enumerate(keys):
-                params[k] = originals[k] if i == l else originals[k] * 0.0
+            if l:  # only the two spots that change are updated
+                switch(l - 1, False)
+                switch(l, True)
             params.update()
             img = np.array(mi.render(mi_scene, params, spp=self.spp, seed=mi.UInt32(seed + l)))
             out[l] = img[..., 0]
         return out
-
-    A = render
 
     def to_meta(self) -> dict:
         mi = _mi()
@@ -332,6 +419,11 @@ class MitsubaTransport:
             ]
             if self.estimator == "targeted"
             else [f"paths longer than max_depth={self.max_depth}"]
+            + (
+                ["light that never meets the target (removed by background subtraction)"]
+                if self.background == "subtract"
+                else []
+            )
         )
         return {
             "kind": "mitsuba",
@@ -339,6 +431,7 @@ class MitsubaTransport:
             "spp": self.spp,
             "sampler": self.sampler,
             "max_depth": self.max_depth,
+            "background": self.background,
             "variant": mi.variant(),
             "rfilter": "box",
             "omits": omits,

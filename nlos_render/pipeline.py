@@ -42,6 +42,7 @@ class Rendered:
     background: np.ndarray | None = None  # (L, H, W) float64
     noise: NoiseModel | None = None
     singular_values: dict | None = None
+    mesh: object | None = None  # TargetMesh when a glyph is path traced as a mesh
     timings: dict = field(default_factory=dict)
 
 
@@ -56,6 +57,15 @@ def make_transport(cfg: DictConfig, scene: Scene):
     return AnalyticTransport.from_config(cfg, scene)
 
 
+def glyph_mesh_for(cfg: DictConfig, scene: Scene):
+    """The foam-board mesh a path-traced glyph target uses (None: the target is cells f)."""
+    if cfg.target.kind == "glyph" and cfg.target.mesh and cfg.transport.kind == "mitsuba":
+        from nlos_render.meshes import glyph_mesh
+
+        return glyph_mesh(cfg, scene)
+    return None
+
+
 def render(cfg: DictConfig) -> Rendered:
     """Render the stack of a validated config (see :func:`nlos_render.config.load`)."""
     t = cfg.transport
@@ -67,9 +77,13 @@ def render(cfg: DictConfig) -> Rendered:
     f = make_target(cfg, rng_for(cfg.seed, STREAM_TARGET))
     timings["setup_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    y = np.asarray(transport.render(f), dtype=np.float32)
+    mesh = glyph_mesh_for(cfg, scene)
+    if mesh is not None:
+        y = transport.render_mesh(mesh, value=float(cfg.target.value))
+    else:
+        y = np.asarray(transport.render(f), dtype=np.float32)
     timings["transport_s"] = time.perf_counter() - t0
-    out = Rendered(cfg, scene, spot, transport, f, y, timings=timings)
+    out = Rendered(cfg, scene, spot, transport, f, y, mesh=mesh, timings=timings)
     if cfg.noise.enabled:
         t0 = time.perf_counter()
         out.background = background(scene, spot, float(cfg.noise.ambient_radiance))
@@ -90,6 +104,8 @@ def meta(r: Rendered, outputs: dict[str, str]) -> dict:
     sc = r.scene
     geometry = sc.to_meta()
     geometry["target"]["values"] = r.f.reshape(-1).tolist()
+    if r.mesh is not None:  # the stack shows the mesh; values are its rasterisation
+        geometry["target"]["mesh"] = r.mesh.to_meta()
     m = {
         "units": {"length": "m", "power": "W", "value": "W m^-2 sr^-1", "angle": "rad"},
         **geometry,

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from conftest import small_cfg
 
+from nlos_render.config import ConfigError
 from nlos_render.crosscheck import agreement
 from nlos_render.mitsuba_transport import MitsubaTransport
 from nlos_render.transport import AnalyticTransport
@@ -80,3 +81,44 @@ def test_stack_layout_matches_analytic_spot_order(renders):
     np.testing.assert_array_equal(
         samples.mean(0).mean((1, 2)).argsort(), ref.mean((1, 2)).argsort()
     )
+
+
+@pytest.fixture(scope="module")
+def path_renders():
+    """Stock path tracer, 2x2 spots, occluder in the scene, with and without background
+    subtraction (8 seeds each, 256 spp)."""
+    cfg = small_cfg(**SCENE)
+    out = {"cfg": cfg}
+    for background in ("none", "subtract"):
+        mt = MitsubaTransport.from_config(cfg, spp=256, estimator="path", background=background)
+        out[background] = np.stack([mt.render(F, seed=200 + k) for k in range(8)])
+    return out
+
+
+def test_path_with_background_subtraction_agrees_with_closed_form(path_renders):
+    """Depth 3 minus the target-free render leaves the three-bounce signal (the target's shadow
+    on the occluder's light is below this test's resolution: it is in the benchmark)."""
+    cfg = path_renders["cfg"]
+    ref = AnalyticTransport.from_config(cfg, dtype="float64", cell_order=6).render(F).numpy()
+    result = agreement(path_renders["subtract"], ref)
+    assert result.passed, str(result)
+
+
+def test_path_without_subtraction_sees_the_occluders_light(path_renders):
+    """Light reflected by the occluder reaches the wall whatever the target: the raw path
+    stack is brighter than the closed form by far more than its noise."""
+    cfg = path_renders["cfg"]
+    ref = AnalyticTransport.from_config(cfg, dtype="float64", cell_order=6).render(F).numpy()
+    raw = agreement(path_renders["none"], ref)
+    assert not raw.passed and raw.pooled_z > 3 * raw.pooled_bound, str(raw)
+
+
+def test_subtracting_an_empty_target_is_exactly_zero():
+    cfg = small_cfg(**SCENE)
+    mt = MitsubaTransport.from_config(cfg, spp=4, estimator="path", background="subtract")
+    assert not np.any(mt.render(np.zeros(16)))
+
+
+def test_background_subtraction_needs_the_path_estimator():
+    with pytest.raises(ConfigError, match="transport.background='subtract'"):
+        small_cfg(**{"transport.kind": "mitsuba", "transport.background": "subtract"})
