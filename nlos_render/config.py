@@ -226,6 +226,18 @@ class MitsubaTransportConfig:
 
 
 @dataclass
+class AutoTransportConfig:
+    """The closed form where it is exact for the scene, Mitsuba otherwise (nlos_render.choice)."""
+
+    kind: str = "auto"
+    # relative error accepted from omitted light (bounces, spot model); 0.05 is a third of the
+    # noise at the paper's SNR of 15.76 dB (noise/signal 0.16)
+    tolerance: float = 0.05
+    estimator: str = "path"  # Mitsuba estimator when the closed form is not enough
+    max_depth: int = 9  # upper bound of the depth the choice may pick
+
+
+@dataclass
 class MonteCarloConfig:
     """Monte Carlo settings of the path-traced transport."""
 
@@ -259,6 +271,7 @@ def register_configs() -> None:
     cs.store(group="noise", name="schema", node=NoiseConfig)
     cs.store(group="transport", name="analytic_schema", node=AnalyticTransportConfig)
     cs.store(group="transport", name="mitsuba_schema", node=MitsubaTransportConfig)
+    cs.store(group="transport", name="auto_schema", node=AutoTransportConfig)
 
 
 _TARGET_SCHEMAS = {
@@ -266,7 +279,11 @@ _TARGET_SCHEMAS = {
     "glyph": GlyphTargetConfig,
     "pattern": PatternTargetConfig,
 }
-_TRANSPORT_SCHEMAS = {"analytic": AnalyticTransportConfig, "mitsuba": MitsubaTransportConfig}
+_TRANSPORT_SCHEMAS = {
+    "analytic": AnalyticTransportConfig,
+    "mitsuba": MitsubaTransportConfig,
+    "auto": AutoTransportConfig,
+}
 
 
 def load(cfg: DictConfig | dict | RenderConfig | None = None, **overrides: Any) -> DictConfig:
@@ -500,6 +517,12 @@ def _validate_transport(cfg: DictConfig) -> None:
                 t.background,
                 "needs transport.estimator=path (the targeted estimator has only target paths)",
             )
+        return
+    if t.kind == "auto":
+        _choice(cfg, "transport.estimator", ("targeted", "path"))
+        _in_range(cfg, "transport.max_depth", 3, 64)
+        if not 0.0 < t.tolerance < 1.0:
+            raise ConfigError("transport.tolerance", t.tolerance, "must lie in (0, 1)")
         return
     _choice(cfg, "transport.form", ("radiometric", "paper"))
     _choice(cfg, "transport.dtype", ("float32", "float64"))

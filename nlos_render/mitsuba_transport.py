@@ -106,15 +106,11 @@ def target_bsdf(scene: Scene, value: float) -> dict:
     normalised Phong lobe (``nlos_phong``) when the scene's target is specular."""
     if scene.target_specular == 0.0:
         return _diffuse(scene.target_albedo * value)
-    from nlos_render.phong_bsdf import register_phong
+    from nlos_render.phong_bsdf import phong_dict
 
-    register_phong()
-    return {
-        "type": "nlos_phong",
-        "kd": scene.target_albedo * value,
-        "ks": scene.target_specular * value,
-        "gamma": scene.target_shininess,
-    }
+    return phong_dict(
+        scene.target_albedo * value, scene.target_specular * value, scene.target_shininess
+    )
 
 
 def scene_dict(

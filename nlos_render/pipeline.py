@@ -43,6 +43,7 @@ class Rendered:
     noise: NoiseModel | None = None
     singular_values: dict | None = None
     mesh: object | None = None  # TargetMesh when a glyph is path traced as a mesh
+    choice: object | None = None  # TransportChoice of transport=auto
     timings: dict = field(default_factory=dict)
 
 
@@ -72,18 +73,25 @@ def render(cfg: DictConfig) -> Rendered:
     timings = {}
     t0 = time.perf_counter()
     scene = Scene.from_config(cfg)
-    spot = SpotProfile.from_config(cfg.scene.laser)
-    transport = make_transport(cfg, scene)
     f = make_target(cfg, rng_for(cfg.seed, STREAM_TARGET))
+    choice = None
+    if t.kind == "auto":
+        from nlos_render.choice import resolve
+
+        cfg_used, choice = resolve(cfg, scene, f)
+    else:
+        cfg_used = cfg
+    spot = SpotProfile.from_config(cfg_used.scene.laser)
+    transport = make_transport(cfg_used, scene)
     timings["setup_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    mesh = glyph_mesh_for(cfg, scene)
+    mesh = glyph_mesh_for(cfg_used, scene)
     if mesh is not None:
         y = transport.render_mesh(mesh, value=float(cfg.target.value))
     else:
         y = np.asarray(transport.render(f), dtype=np.float32)
     timings["transport_s"] = time.perf_counter() - t0
-    out = Rendered(cfg, scene, spot, transport, f, y, mesh=mesh, timings=timings)
+    out = Rendered(cfg, scene, spot, transport, f, y, mesh=mesh, choice=choice, timings=timings)
     if cfg.noise.enabled:
         t0 = time.perf_counter()
         out.background = background(scene, spot, float(cfg.noise.ambient_radiance))
@@ -92,7 +100,7 @@ def render(cfg: DictConfig) -> Rendered:
         noisy = out.noise.apply(y, out.background, rng_for(cfg.seed, STREAM_NOISE))
         out.y_noisy = noisy.astype(np.float32)
         timings["noise_s"] = time.perf_counter() - t0
-    if t.kind == "analytic" and t.report_conditioning:
+    if cfg_used.transport.kind == "analytic" and cfg_used.transport.report_conditioning:
         t0 = time.perf_counter()
         out.singular_values = transport.singular_values()
         timings["conditioning_s"] = time.perf_counter() - t0
@@ -118,7 +126,10 @@ def meta(r: Rendered, outputs: dict[str, str]) -> dict:
             "incidence": sc.incidence_angles().tolist(),
             "profile": r.spot.to_meta(sc.spots, r.transport.spot_order),
         },
-        "transport": r.transport.to_meta(),
+        "transport": {
+            **r.transport.to_meta(),
+            **({"auto": r.choice.to_meta()} if r.choice is not None else {}),
+        },
         "stack": {
             "channels": io.channel_names(sc.n_spots),
             "peak": float(np.max(np.abs(r.y))),

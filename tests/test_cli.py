@@ -189,3 +189,29 @@ def test_mitsuba_transport_end_to_end(tmp_path):
     assert meta["transport"]["kind"] == "mitsuba" and meta["transport"]["spp"] == 16
     names, stack = read_stack_exr(tmp_path / "stack.exr")
     assert stack.shape == (9, 24, 20) and np.isfinite(stack).all() and stack.max() > 0
+
+
+@pytest.mark.parametrize(
+    "args, chosen",
+    [
+        (["transport.tolerance=0.1"], "analytic"),
+        (["target=glyph", "target.glyph=L", "render.spp=4", "transport.max_depth=3"], "mitsuba"),
+    ],
+)
+def test_auto_transport_logs_and_records_its_choice(tmp_path, args, chosen):
+    env_cache = {"NLOS_CACHE": str(tmp_path / "cache")}
+    os.environ.update(env_cache)
+    try:
+        proc = run(
+            tmp_path / "out", *SMALL, "transport=auto", "noise=none", "pictures=false", *args
+        )
+    finally:
+        os.environ.pop("NLOS_CACHE")
+    assert f"transport=auto chose {chosen}" in proc.stdout + proc.stderr
+    meta = json.loads((tmp_path / "out" / "meta.json").read_text())
+    assert meta["transport"]["kind"] == chosen and meta["transport"]["auto"]["chosen"] == chosen
+    assert meta["config"]["transport"]["kind"] == "auto"  # the user's config, as given
+    if chosen == "mitsuba":
+        assert meta["target"]["mesh"]["kind"] == "glyph_mesh"
+        assert meta["transport"]["background"] == "subtract"
+        assert list((tmp_path / "cache" / "meshes").glob("*.facing.ply"))

@@ -122,3 +122,18 @@ def test_subtracting_an_empty_target_is_exactly_zero():
 def test_background_subtraction_needs_the_path_estimator():
     with pytest.raises(ConfigError, match="transport.background='subtract'"):
         small_cfg(**{"transport.kind": "mitsuba", "transport.background": "subtract"})
+
+
+@pytest.mark.parametrize("shininess", [5.0, 60.0])
+def test_specular_target_agrees_with_the_phong_closed_form(shininess):
+    """nlos_phong cells (targeted estimator) vs the radiometric closed form with the same
+    normalised lobe; the Lambertian closed form (lobe dropped) is rejected."""
+    spec = {"scene.target.specular": 0.15, "scene.target.shininess": shininess}
+    cfg = small_cfg(**SCENE, **spec)
+    mt = MitsubaTransport.from_config(cfg, spp=32)
+    samples = np.stack([mt.render(F, seed=400 + k) for k in range(12)])
+    ref = AnalyticTransport.from_config(cfg, dtype="float64", cell_order=8).render(F).numpy()
+    result = agreement(samples, ref)
+    assert result.passed, str(result)
+    lambertian = AnalyticTransport.from_config(small_cfg(**SCENE), dtype="float64", cell_order=8)
+    assert not agreement(samples, lambertian.render(F).numpy()).passed

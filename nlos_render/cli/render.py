@@ -64,13 +64,17 @@ def app(cfg: DictConfig) -> None:
     pipeline.write(rendered, outdir)
     sc = rendered.scene
     L, H, W = rendered.y.shape
-    t = cfg.transport
+    m = rendered.transport.to_meta()
     what = (
-        f"{t.form} ({t.dtype})"
-        if t.kind == "analytic"
-        else f"{t.estimator}, {cfg.render.spp} spp, {rendered.transport.to_meta()['variant']}"
+        f"{m['form']} ({m['dtype']})"
+        if m["kind"] == "analytic"
+        else f"{m['estimator']}, {m['spp']} spp, {m['variant']}"
     )
-    print(f"nlos-render: {L} spots x {H}x{W} px, {sc.n_cells} cells, transport {t.kind}/{what}")
+    auto = "auto -> " if cfg.transport.kind == "auto" else ""
+    print(
+        f"nlos-render: {L} spots x {H}x{W} px, {sc.n_cells} cells, "
+        f"transport {auto}{m['kind']}/{what}"
+    )
     print(
         f"  peak radiance {rendered.y.max():.4g} W m^-2 sr^-1, "
         f"transport {rendered.timings['transport_s']:.2f} s, total "

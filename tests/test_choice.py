@@ -1,0 +1,118 @@
+"""transport=auto: the exactness checks, the higher-bounce estimate against path tracing."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import small_cfg
+
+from nlos_render.choice import (
+    choose,
+    depth_for,
+    hull_meets_rectangle,
+    interreflection_estimate,
+    occluder_in_light_paths,
+)
+from nlos_render.config import load
+from nlos_render.scene import Rectangle, Scene
+from nlos_render.spot import SpotProfile
+
+F = np.zeros(16)
+F[[1, 6, 11]] = 1.0
+F[12] = 0.5
+
+
+def test_hull_test_matches_sampled_segments():
+    """Segments between two point sets cross a rectangle iff the LP says their hull meets it."""
+    rng = np.random.default_rng(3)
+    rect = Rectangle(np.array([0.0, 0.0, 0.5]), np.array([0.1, 0, 0]), np.array([0, 0.1, 0]))
+    outcomes = []
+    for _ in range(40):
+        ca, cb = rng.uniform(-0.4, 0.4, (2, 3)) * [1, 1, 0]
+        a = ca + rng.uniform(-0.15, 0.15, (4, 3)) * [1, 1, 0]  # on the wall
+        b = cb + rng.uniform(-0.15, 0.15, (4, 3)) * [1, 1, 0] + [0, 0, 1.0]  # beyond
+        i = rng.integers(0, 4, (4000, 4))
+        t = rng.random((4000, 2))
+        p0 = a[i[:, 0]] * t[:, :1] + a[i[:, 1]] * (1 - t[:, :1])
+        p1 = b[i[:, 2]] * t[:, 1:] + b[i[:, 3]] * (1 - t[:, 1:])
+        outcomes.append(
+            (bool(rect.blocks(p0, p1).any()), hull_meets_rectangle(np.vstack([a, b]), rect))
+        )
+    sampled, exact = np.array(outcomes).T
+    assert not np.any(sampled & ~exact)  # every sampled crossing is one the LP finds
+    assert 5 <= exact.sum() <= 35  # both outcomes occur
+    assert np.sum(exact & ~sampled) <= 4  # sampling rarely misses a crossing the LP finds
+    # a rectangle strictly beyond both sets is never met
+    far = Rectangle(np.array([0.0, 0.0, 2.0]), rect.half_u, rect.half_v)
+    assert not hull_meets_rectangle(np.vstack([a, b]), far)
+
+
+def test_default_scene_is_analytic_and_reasons_are_given():
+    cfg = load(**{"transport.kind": "auto"})
+    scene = Scene.from_config(cfg, log_warnings=False)
+    f = np.zeros(64)
+    f[[3, 10, 20, 27, 40, 50, 60]] = 1
+    c = choose(cfg, scene, f)
+    assert c.kind == "analytic"
+    assert c.checks["occluder"] == {"spot_to_target": False, "target_to_wall": False}
+    assert any("higher bounces" in r for r in c.reasons)
+
+
+@pytest.mark.parametrize(
+    "overrides, reason",
+    [
+        ({"target.kind": "glyph", "target.glyph": "K"}, "foam-board mesh"),
+        ({"scene.occluder.center": [0.0, 0.0, 0.3], "scene.occluder.size": [0.2, 0.2]}, "occluder"),
+        ({"transport.tolerance": 0.002}, "higher bounces"),
+    ],
+)
+def test_scenes_the_closed_form_misses_go_to_mitsuba(overrides, reason):
+    cfg = load(**{"transport.kind": "auto", **overrides})
+    scene = Scene.from_config(cfg, log_warnings=False)
+    f = np.zeros(64)
+    f[[3, 10, 20, 27, 40, 50, 60]] = 1
+    c = choose(cfg, scene, f)
+    assert c.kind == "mitsuba" and any(reason in r for r in c.reasons), c.reasons
+    # the depth leaves less than the tolerance of omitted light (eta^k per omitted order)
+    eta, tol = c.interreflection, cfg.transport.tolerance
+    assert eta ** ((c.max_depth - 1) // 2) <= tol or c.max_depth == cfg.transport.max_depth
+    # at 53.9 m the diffraction spot changes the stack by ~1e-4 of it: a point spot is enough
+    assert c.spot_profile == "point" and c.spot_error < tol
+
+
+def test_occluder_checks_see_both_legs():
+    cfg = small_cfg(**{"scene.occluder.center": [0.5, 0.0, 0.2], "scene.occluder.size": [0.1, 0.1]})
+    scene = Scene.from_config(cfg, log_warnings=False)
+    hit = occluder_in_light_paths(scene, SpotProfile.from_config(cfg.scene.laser))
+    assert hit == {"spot_to_target": False, "target_to_wall": True}
+
+
+def test_depth_for():
+    assert depth_for(0.01, 0.02, 9) == 3
+    assert depth_for(0.01, 0.005, 9) == 5  # 5-bounce term ~1e-2, 7-bounce ~1e-4
+    assert depth_for(0.01, 1e-5, 9) == 7
+    assert depth_for(0.01, 1e-7, 7) == 7  # capped
+    assert depth_for(0.3, 0.01, 64) == 9  # 0.3^4 < 0.01 <= 0.3^3
+
+
+def test_interreflection_estimate_matches_path_traced_higher_bounces():
+    """eta against Mitsuba: (depth 5 - depth 3) / depth 3, same seeds (the difference is the
+    five-bounce light, and the seven-bounce, ~eta^2), 2x2 spots, no occluder."""
+    from nlos_render.mitsuba_transport import MitsubaTransport
+
+    cfg = small_cfg(
+        **{
+            "scene.scan.grid": [2, 2],
+            "scene.camera.resolution": [32, 32],
+            "scene.occluder.enabled": False,
+        }
+    )
+    totals = {}
+    for depth in (3, 5):
+        mt = MitsubaTransport.from_config(cfg, spp=256, estimator="path", max_depth=depth)
+        totals[depth] = np.array([mt.render(F, seed=300 + k).sum() for k in range(4)])
+    ratio = totals[5] / totals[3] - 1
+    measured, se = ratio.mean(), ratio.std(ddof=1) / 2
+    eta = interreflection_estimate(Scene.from_config(cfg, log_warnings=False), F)
+    assert measured > 5 * se
+    assert eta == pytest.approx(measured, rel=0.35), (eta, measured, se)
