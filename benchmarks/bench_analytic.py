@@ -12,17 +12,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import logging
 import resource
 import statistics
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
-
-RESULTS = Path(__file__).resolve().parent / "results"
+from _common import RESULTS, quiet, table
 
 
 def _rss_mb() -> float:
@@ -182,14 +179,6 @@ def spot_model_study() -> list[dict]:
     return rows
 
 
-def _table(rows: list[dict], cols: list[str], fmt: dict) -> str:
-    head = "| " + " | ".join(cols) + " |\n|" + "---|" * len(cols) + "\n"
-    body = "".join(
-        "| " + " | ".join(fmt.get(c, "{}").format(r[c]) for c in cols) + " |\n" for r in rows
-    )
-    return head + body
-
-
 def plots(quad: list[dict], spot: list[dict]) -> None:
     import matplotlib
 
@@ -232,7 +221,7 @@ def main() -> None:
     ap.add_argument("--case")
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
-    logging.getLogger("nlos_render").setLevel(logging.ERROR)  # scene warnings are expected here
+    quiet()
     if args.case:
         print(json.dumps(case(args.case)))
         return
@@ -240,7 +229,7 @@ def main() -> None:
     quad = quadrature_study(args.quick)
     spot = spot_model_study()
     md = "### Analytic transport: time and peak memory (2 threads)\n\n"
-    md += _table(
+    md += table(
         timing,
         ["case", "first_s", "median_s", "peak_rss_mb", "rss_before_mb"],
         {
@@ -256,13 +245,13 @@ def main() -> None:
         f"{cond['cond_all']:.3g}, one spot (median) {cond['cond_per_spot_median']:.3g}\n"
     )
     md += "\n### Quadrature order vs converged reference (float64, f = all 64 cells)\n\n"
-    md += _table(
+    md += table(
         quad,
         ["scene", "knob", "order", "time_s", "max_rel_err"],
         {"time_s": "{:.3f}", "max_rel_err": "{:.2e}"},
     )
     md += "\n### Point spot vs diffraction-limited spot\n\n"
-    md += _table(
+    md += table(
         spot,
         [
             "range_m",

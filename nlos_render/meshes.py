@@ -157,3 +157,34 @@ def glyph_mesh(cfg: DictConfig, scene: Scene, directory: Path | None = None) -> 
         thickness=float(t.thickness),
         standoff=float(t.standoff),
     )
+
+
+def wall_mesh(half_size, holes, directory: Path | None = None) -> Path:
+    """The wall (z = 0, normal +z, +-half_size m) with a rectangular hole (cx, cy, hx, hy) under
+    each spot emitter, as a cached PLY. The emitters lie in the wall plane, filling the holes:
+    no lift above the wall (a lift h biases the three-bounce signal by ~2 h / d for a target d
+    from the wall) and no coplanar overlap for rays to tell apart."""
+    import shapely
+    import trimesh
+
+    hx, hy = (float(v) for v in half_size)
+    holes = [tuple(float(v) for v in h) for h in holes]
+    payload = {"format": MESH_FORMAT, "wall": [hx, hy], "holes": np.round(holes, 12).tolist()}
+    path = (
+        Path(directory) if directory is not None else cache_dir()
+    ) / f"{_digest(payload)}.wall.ply"
+    if path.exists():
+        return path
+    cut = shapely.union_all(
+        [shapely.box(cx - ax, cy - ay, cx + ax, cy + ay) for cx, cy, ax, ay in holes]
+    )
+    wall = shapely.box(-hx, -hy, hx, hy).difference(cut)
+    parts = []
+    for poly in getattr(wall, "geoms", [wall]):
+        v2, faces = trimesh.creation.triangulate_polygon(poly, engine="earcut")
+        mesh = trimesh.Trimesh(np.column_stack([v2, np.zeros(len(v2))]), faces, process=False)
+        if mesh.face_normals[:, 2].mean() < 0:
+            mesh.invert()
+        parts.append(mesh)
+    _write_ply(trimesh.util.concatenate(parts), path)
+    return path

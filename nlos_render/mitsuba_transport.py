@@ -30,12 +30,11 @@ import math
 import numpy as np
 
 from nlos_render.config import ConfigError
-from nlos_render.meshes import TargetMesh
+from nlos_render.meshes import TargetMesh, wall_mesh
 from nlos_render.mitsuba_variant import select_variant
 from nlos_render.scene import Scene
 from nlos_render.spot import SpotProfile
 
-SPOT_LIFT = 1e-4  # m above the wall
 POINT_SPOT_SIZE = 1e-3  # m, edge of the emitting square of a `point` spot
 BOARD_GAP = 1e-3  # m between the cells and the black board behind them
 OTHER_SPOTS_SCALE = 1e-30  # radiance factor of the spots not being rendered (path estimator)
@@ -65,22 +64,30 @@ def _diffuse(albedo: float, twosided: bool = False) -> dict:
     return {"type": "twosided", "bsdf": bsdf} if twosided else bsdf
 
 
+def spot_half_extent(scene: Scene, spot: SpotProfile, l: int) -> tuple[float, float]:
+    """(hx, hy) m: half sides of spot l's emitting rectangle (and of the wall's hole under it)."""
+    if spot.kind == "point":
+        return 0.5 * POINT_SPOT_SIZE, 0.5 * POINT_SPOT_SIZE
+    s = scene.spots[l]
+    extent = np.abs(spot.nodes(s, SPOT_ORDER).points[:, :2] - s[:2]).max(axis=0) * 1.05
+    return float(extent[0]), float(extent[1])
+
+
 def spot_emitter(scene: Scene, spot: SpotProfile, l: int, texels: int = 32) -> dict:
-    """The emitting rectangle of spot l: radiance rho_w E / pi as a raw bitmap (W m^-2 sr^-1)."""
+    """The emitting rectangle of spot l in the wall plane (it fills the wall's hole there):
+    radiance rho_w E / pi as a raw bitmap (W m^-2 sr^-1)."""
     mi = _mi()
     s = scene.spots[l]
-    center = s + np.array([0.0, 0.0, SPOT_LIFT])
+    center = s.copy()
+    hx, hy = spot_half_extent(scene, spot, l)
     if spot.kind == "point":
-        half = 0.5 * POINT_SPOT_SIZE
         radiance = (
             scene.wall_albedo * spot.power * spot.transmission / (math.pi * POINT_SPOT_SIZE**2)
         )
         emitter = {"type": "area", "radiance": {"type": "uniform", "value": radiance}}
-        m = _frame_matrix(center, [half, 0, 0], [0, half, 0], [0, 0, 1])
+        m = _frame_matrix(center, [hx, 0, 0], [0, hy, 0], [0, 0, 1])
     else:
         nodes = spot.nodes(s, SPOT_ORDER)
-        extent = np.abs(nodes.points[:, :2] - s[:2]).max(axis=0) * 1.05
-        hx, hy = float(extent[0]), float(extent[1])
         t = (np.arange(texels) + 0.5) / texels * 2.0 - 1.0
         xx, yy = np.meshgrid(s[0] + t * hx, s[1] - t * hy)  # row 0 at +v (top)
         pts = np.stack([xx.ravel(), yy.ravel(), np.zeros(xx.size)], axis=1)
@@ -161,8 +168,17 @@ def scene_dict(
             "sampler": {"type": sampler, "sample_count": int(spp), "seed": int(seed)},
         },
         "wall": {
-            "type": "rectangle",
-            "to_world": T().scale([scene.wall_half_size[0], scene.wall_half_size[1], 1.0]),
+            "type": "ply",
+            "filename": str(
+                wall_mesh(
+                    scene.wall_half_size,
+                    [
+                        (*scene.spots[l][:2], *spot_half_extent(scene, spot, l))
+                        for l in range(len(scene.spots))
+                    ],
+                )
+            ),
+            "face_normals": True,
             "bsdf": _diffuse(scene.wall_albedo),
         },
     }
@@ -218,6 +234,9 @@ def register_targeted() -> None:
         def __init__(self, props):
             super().__init__(props)
             self.n_spots = int(props.get("n_spots", 1))
+            # basis mode: an opaque mi.UInt32 index of the one target shape to sample (set
+            # between renders without recompiling); None samples all of them by area
+            self.only = None
 
         def aov_names(self):
             return [f"l{l:03d}" for l in range(self.n_spots)]
@@ -235,9 +254,14 @@ def register_targeted() -> None:
             on_wall = active & si_w.is_valid() & (si_w.shape == mi.ShapePtr(wall))
             if not shapes:
                 return mi.Spectrum(0.0), on_wall, [zero] * self.n_spots
-            areas = np.array([s.surface_area()[0] for s in shapes], dtype=np.float64)
-            dist = mi.DiscreteDistribution(mi.Float(areas / areas.sum()))
-            index, _, pmf = dist.sample_reuse_pmf(sampler.next_1d(on_wall), on_wall)
+            if self.only is not None:
+                sampler.next_1d(on_wall)  # the same sample dimensions as the area-sampled mode
+                index = dr.zeros(mi.UInt32, dr.width(on_wall)) + self.only
+                pmf = mi.Float(1.0)
+            else:
+                areas = np.array([s.surface_area()[0] for s in shapes], dtype=np.float64)
+                dist = mi.DiscreteDistribution(mi.Float(areas / areas.sum()))
+                index, _, pmf = dist.sample_reuse_pmf(sampler.next_1d(on_wall), on_wall)
             ptrs = dr.gather(mi.ShapePtr, mi.ShapePtr(shapes), index, on_wall)
             ps = ptrs.sample_position(si_w.time, sampler.next_2d(on_wall), on_wall)
             to_x = ps.p - si_w.p
@@ -333,6 +357,44 @@ class MitsubaTransport:
         return self._stack({"f": f} if np.any(f) else {}, seed)
 
     A = render
+
+    def basis(self, seed: int | None = None) -> np.ndarray:
+        """A as (L, H, W, J) float32 by the targeted estimator, one pass per cell from one scene
+        load: every cell is in the scene, the integrator samples only cell j (an opaque index,
+        so no pass recompiles), and the other cells, in the same plane, block none of cell j's
+        paths. Cell j uses seed ``(seed * 1000003 + j) mod 2^32``."""
+        mi = _mi()
+        import drjit as dr
+
+        if self.estimator != "targeted":
+            raise ConfigError(
+                "transport.estimator", self.estimator, "the basis needs the targeted estimator"
+            )
+        if self.threads:
+            dr.set_thread_count(self.threads)
+        seed = self.seed if seed is None else int(seed)
+        L, (H, W), J = self.scene.n_spots, self.scene.shape, self.scene.n_cells
+        d = scene_dict(
+            self.scene,
+            self.spot,
+            np.ones(J),
+            integrator=self._integrator(),
+            spp=self.spp,
+            sampler=self.sampler,
+            seed=seed,
+        )
+        mi_scene = mi.load_dict(d, optimize=False)
+        integrator = mi_scene.integrator()
+        out = np.empty((L, H, W, J), np.float32)
+        try:
+            for j in range(J):  # target shapes are sorted by id: index j is cell j
+                integrator.only = dr.opaque(mi.UInt32, j)
+                cell_seed = mi.UInt32((seed * 1000003 + j) % 2**32)
+                img = np.array(mi.render(mi_scene, spp=self.spp, seed=cell_seed))
+                out[..., j] = np.moveaxis(img[..., 1:], -1, 0)
+        finally:
+            integrator.only = None
+        return out
 
     def render_mesh(self, mesh: TargetMesh, value: float = 1.0, seed: int | None = None):
         """The stack (L, H, W) float32 of a glyph mesh target of reflectance factor ``value``."""
