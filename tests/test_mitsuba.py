@@ -137,3 +137,22 @@ def test_specular_target_agrees_with_the_phong_closed_form(shininess):
     assert result.passed, str(result)
     lambertian = AnalyticTransport.from_config(small_cfg(**SCENE), dtype="float64", cell_order=8)
     assert not agreement(samples, lambertian.render(F).numpy()).passed
+
+
+def test_targeted_basis_agrees_with_the_closed_form_basis():
+    """One scene load, one pass per cell (no recompiles): every column A_j within noise."""
+    cfg = small_cfg(**SCENE)
+    mt = MitsubaTransport.from_config(cfg, spp=16)
+    samples = np.stack([mt.basis(seed=k) for k in range(6)])  # (K, L, H, W, J)
+    ref = AnalyticTransport.from_config(cfg, dtype="float64", cell_order=6).basis().numpy()
+    result = agreement(
+        np.moveaxis(samples, -1, 1).reshape(6, -1, 32, 32),
+        np.moveaxis(ref, -1, 0).reshape(-1, 32, 32),
+    )
+    assert result.passed, str(result)
+
+
+def test_basis_needs_the_targeted_estimator():
+    cfg = small_cfg(**SCENE)
+    with pytest.raises(ConfigError, match="transport.estimator='path'"):
+        MitsubaTransport.from_config(cfg, estimator="path").basis()
