@@ -1,4 +1,5 @@
-"""``make demo``: render the paper's default scene and a glyph, print where the outputs are."""
+"""``make demo``: render the paper's default scene with both transports, a glyph as cells and
+as a path-traced foam-board mesh, and ``transport=auto``; print the agreement and the paths."""
 
 from __future__ import annotations
 
@@ -10,6 +11,13 @@ RUNS = {
     "outputs/demo/units": ["transport.report_conditioning=true"],
     "outputs/demo/units_mitsuba": ["transport=mitsuba", "render.spp=64"],
     "outputs/demo/glyph_K": ["target=glyph", "target.glyph=K", "scene.target.cells=[32,32]"],
+    "outputs/demo/glyph_K_mitsuba": [  # the foam-board mesh, path traced
+        "target=glyph",
+        "target.glyph=K",
+        "transport=mitsuba",
+        "render.spp=32",
+    ],
+    "outputs/demo/auto": ["transport=auto"],  # logs which transport it picks and why
 }
 
 

@@ -127,15 +127,18 @@ def scene_dict(
     *,
     mesh: TargetMesh | None = None,
     mesh_value: float = 1.0,
+    board_gap: float | None = None,
     integrator: dict,
     spp: int,
     sampler: str = "independent",
     seed: int = 0,
 ) -> dict:
-    """The Mitsuba scene of ``scene`` showing target f (J,) as lit cells, or the glyph ``mesh``
-    (of value ``mesh_value``), or no target when both are None (the background scene).
+    """The Mitsuba scene of ``scene`` showing target f (J,) as cells of albedo rho_t f_j (all
+    J cells, unlit ones black, so every f gives the same scene structure and kernels), or the
+    glyph ``mesh`` (of value ``mesh_value``), or no target when both are None. The black
+    board sits ``board_gap`` behind the target plane (default: behind the cells or the mesh).
 
-    Shapes whose id starts with ``target_`` are the ones the targeted estimator area-samples.
+    Shapes whose id starts with ``target_`` are the ones the targeted estimator samples.
     """
     mi = _mi()
     T = mi.ScalarTransform4f
@@ -185,7 +188,7 @@ def scene_dict(
     for l in range(scene.n_spots):
         d[f"spot_{l:03d}"] = spot_emitter(scene, spot, l)
     half = 0.5 * scene.cell_axes
-    for j in np.flatnonzero(f) if f is not None else ():
+    for j in range(scene.n_cells) if f is not None else ():  # unlit cells are black
         m = _frame_matrix(scene.cells[j], half[0], half[1], scene.target_normal)
         d[f"target_cell_{j:05d}"] = {
             "type": "rectangle",
@@ -203,6 +206,8 @@ def scene_dict(
                     "face_normals": True,
                     "bsdf": target_bsdf(scene, mesh_value),
                 }
+    if board_gap is not None:
+        gap = board_gap
     b = scene.board
     m = _frame_matrix(b.center - gap * scene.target_normal, b.half_u, b.half_v, scene.target_normal)
     d["board"] = {"type": "rectangle", "to_world": T(m.tolist()), "bsdf": _diffuse(0.0, True)}
@@ -234,9 +239,12 @@ def register_targeted() -> None:
         def __init__(self, props):
             super().__init__(props)
             self.n_spots = int(props.get("n_spots", 1))
-            # basis mode: an opaque mi.UInt32 index of the one target shape to sample (set
-            # between renders without recompiling); None samples all of them by area
+            # Set by MitsubaTransport between renders, as opaque JIT values so that no render
+            # recompiles: ``only`` (mi.UInt32) samples one target shape (basis mode); ``pmf``
+            # and ``cdf`` (mi.Float, one per target shape) choose the shape (the cells, by
+            # area x albedo); with neither, shapes are chosen by area.
             self.only = None
+            self.pmf = self.cdf = None
 
         def aov_names(self):
             return [f"l{l:03d}" for l in range(self.n_spots)]
@@ -254,14 +262,20 @@ def register_targeted() -> None:
             on_wall = active & si_w.is_valid() & (si_w.shape == mi.ShapePtr(wall))
             if not shapes:
                 return mi.Spectrum(0.0), on_wall, [zero] * self.n_spots
+            u = sampler.next_1d(on_wall)  # consumed in every mode: the same sample dimensions
             if self.only is not None:
-                sampler.next_1d(on_wall)  # the same sample dimensions as the area-sampled mode
                 index = dr.zeros(mi.UInt32, dr.width(on_wall)) + self.only
                 pmf = mi.Float(1.0)
+            elif self.cdf is not None:
+                cdf = self.cdf
+                index = dr.binary_search(
+                    0, len(shapes) - 1, lambda i: dr.gather(mi.Float, cdf, i, on_wall) <= u
+                )
+                pmf = dr.gather(mi.Float, self.pmf, index, on_wall)
             else:
                 areas = np.array([s.surface_area()[0] for s in shapes], dtype=np.float64)
                 dist = mi.DiscreteDistribution(mi.Float(areas / areas.sum()))
-                index, _, pmf = dist.sample_reuse_pmf(sampler.next_1d(on_wall), on_wall)
+                index, _, pmf = dist.sample_reuse_pmf(u, on_wall)
             ptrs = dr.gather(mi.ShapePtr, mi.ShapePtr(shapes), index, on_wall)
             ps = ptrs.sample_position(si_w.time, sampler.next_2d(on_wall), on_wall)
             to_x = ps.p - si_w.p
@@ -323,6 +337,7 @@ class MitsubaTransport:
         self.max_depth, self.seed, self.threads = int(max_depth), int(seed), int(threads)
         self.shape = (scene.n_spots, *scene.shape, scene.n_cells)
         self.spot_order = SPOT_ORDER
+        self._cell_scene = None  # the loaded Mitsuba scene with every cell, built on first use
 
     @classmethod
     def from_config(cls, cfg, scene: Scene | None = None, **overrides) -> MitsubaTransport:
@@ -349,18 +364,28 @@ class MitsubaTransport:
         return {"type": "path", "max_depth": self.max_depth, "hide_emitters": False}
 
     def render(self, f, seed: int | None = None) -> np.ndarray:
-        """y = A f by path tracing; f (J,) or (rows, cols) lit cells. ``seed`` defaults to the
-        config's."""
+        """y = A f by path tracing; f (J,) or (rows, cols) cell values in [0, 1]. ``seed``
+        defaults to the config's. The scene is loaded once per transport; each f only updates
+        the cells' albedos (``mi.traverse``), so neither a new target nor a new seed loads or
+        compiles anything."""
         f = np.asarray(f, dtype=np.float64).reshape(-1)
         if f.shape != (self.scene.n_cells,):
             raise ValueError(f"f has {f.size} values, the board has {self.scene.n_cells} cells")
-        return self._stack({"f": f} if np.any(f) else {}, seed)
+        seed = self._prepare(seed)
+        L, (H, W) = self.scene.n_spots, self.scene.shape
+        if not np.any(f) and (self.estimator == "targeted" or self.background == "subtract"):
+            return np.zeros((L, H, W), np.float32)
+        mi_scene = self._cells(f)
+        y = self._render_loaded(mi_scene, seed)
+        if self.background == "subtract":  # same scene, cells black: the board alone
+            y -= self._render_loaded(self._cells(np.zeros_like(f)), seed)
+        return y
 
     A = render
 
     def basis(self, seed: int | None = None) -> np.ndarray:
-        """A as (L, H, W, J) float32 by the targeted estimator, one pass per cell from one scene
-        load: every cell is in the scene, the integrator samples only cell j (an opaque index,
+        """A as (L, H, W, J) float32 by the targeted estimator, one pass per cell from the one
+        loaded scene: every cell is lit, the integrator samples only cell j (an opaque index,
         so no pass recompiles), and the other cells, in the same plane, block none of cell j's
         paths. Cell j uses seed ``(seed * 1000003 + j) mod 2^32``."""
         mi = _mi()
@@ -370,20 +395,9 @@ class MitsubaTransport:
             raise ConfigError(
                 "transport.estimator", self.estimator, "the basis needs the targeted estimator"
             )
-        if self.threads:
-            dr.set_thread_count(self.threads)
-        seed = self.seed if seed is None else int(seed)
+        seed = self._prepare(seed)
         L, (H, W), J = self.scene.n_spots, self.scene.shape, self.scene.n_cells
-        d = scene_dict(
-            self.scene,
-            self.spot,
-            np.ones(J),
-            integrator=self._integrator(),
-            spp=self.spp,
-            sampler=self.sampler,
-            seed=seed,
-        )
-        mi_scene = mi.load_dict(d, optimize=False)
+        mi_scene = self._cells(np.ones(J))
         integrator = mi_scene.integrator()
         out = np.empty((L, H, W, J), np.float32)
         try:
@@ -397,38 +411,66 @@ class MitsubaTransport:
         return out
 
     def render_mesh(self, mesh: TargetMesh, value: float = 1.0, seed: int | None = None):
-        """The stack (L, H, W) float32 of a glyph mesh target of reflectance factor ``value``."""
-        return self._stack({"mesh": mesh, "mesh_value": float(value)}, seed)
+        """The stack (L, H, W) float32 of a glyph mesh target of reflectance factor ``value``
+        (one scene load per call; background subtraction renders the board alone at the same
+        depth)."""
+        mi = _mi()
+        seed = self._prepare(seed)
+        kw = {"integrator": self._integrator(), "spp": self.spp, "sampler": self.sampler}
+        d = scene_dict(self.scene, self.spot, mesh=mesh, mesh_value=float(value), **kw)
+        y = self._render_loaded(mi.load_dict(d, optimize=False), seed)
+        if self.background == "subtract":
+            gap = mesh.thickness + mesh.standoff
+            d = scene_dict(self.scene, self.spot, board_gap=gap, **kw)
+            y -= self._render_loaded(mi.load_dict(d, optimize=False), seed)
+        return y
 
-    def _stack(self, target: dict, seed: int | None) -> np.ndarray:
-        """Render the scene with ``target`` (scene_dict keywords); with ``background=subtract``
-        minus the same scene without it, from the same seed (paths that miss the target are
-        then identical in both renders and cancel exactly)."""
+    # ------------------------------------------------------------------ internals
+    def _prepare(self, seed: int | None) -> int:
         import drjit as dr
 
         if self.threads:
             dr.set_thread_count(self.threads)
-        seed = self.seed if seed is None else int(seed)
-        L, (H, W) = self.scene.n_spots, self.scene.shape
-        if not target and (self.estimator == "targeted" or self.background == "subtract"):
-            return np.zeros((L, H, W), np.float32)
-        y = self._render_dict(target, seed)
-        if self.background == "subtract":
-            y -= self._render_dict({}, seed)
-        return y
+        return self.seed if seed is None else int(seed)
 
-    def _render_dict(self, target: dict, seed: int) -> np.ndarray:
+    def _cells(self, f: np.ndarray):
+        """The loaded cell scene (built on first use) showing f: albedos via mi.traverse, and
+        for the targeted estimator the cell-choice pmf proportional to area x albedo."""
         mi = _mi()
-        d = scene_dict(
-            self.scene,
-            self.spot,
-            **target,
-            integrator=self._integrator(),
-            spp=self.spp,
-            sampler=self.sampler,
-            seed=seed,
-        )
-        mi_scene = mi.load_dict(d, optimize=False)  # keep shape ids (no merging)
+        import drjit as dr
+
+        if self._cell_scene is None:
+            d = scene_dict(
+                self.scene,
+                self.spot,
+                np.ones(self.scene.n_cells),
+                integrator=self._integrator(),
+                spp=self.spp,
+                sampler=self.sampler,
+                seed=self.seed,
+            )
+            self._cell_scene = mi.load_dict(d, optimize=False)  # keep shape ids (no merging)
+        params = mi.traverse(self._cell_scene)
+        sc = self.scene
+        for j, v in enumerate(f):
+            key = f"target_cell_{j:05d}.bsdf"
+            if sc.target_specular == 0.0:
+                params[f"{key}.reflectance.value"] = sc.target_albedo * float(v)
+            else:
+                params[f"{key}.kd"] = sc.target_albedo * float(v)
+                params[f"{key}.ks"] = sc.target_specular * float(v)
+        params.update()
+        if self.estimator == "targeted" and np.any(f):
+            pmf = f / f.sum()  # the cells have equal areas
+            cdf = np.cumsum(pmf)
+            cdf[-1] = 1.0
+            integrator = self._cell_scene.integrator()
+            integrator.pmf, integrator.cdf = mi.Float(pmf), mi.Float(cdf)
+            dr.make_opaque(integrator.pmf, integrator.cdf)
+        return self._cell_scene
+
+    def _render_loaded(self, mi_scene, seed: int) -> np.ndarray:
+        mi = _mi()
         if self.estimator == "targeted":
             img = np.array(mi.render(mi_scene, spp=self.spp, seed=mi.UInt32(seed)))
             return np.ascontiguousarray(np.moveaxis(img[..., 1:], -1, 0), dtype=np.float32)
@@ -459,13 +501,18 @@ class MitsubaTransport:
 
         for i in range(1, L):
             switch(i, False)
-        for l in range(L):
-            if l:  # only the two spots that change are updated
-                switch(l - 1, False)
-                switch(l, True)
+        try:
+            for l in range(L):
+                if l:  # only the two spots that change are updated
+                    switch(l - 1, False)
+                    switch(l, True)
+                params.update()
+                seed_l = mi.UInt32(seed + l)
+                out[l] = np.array(mi.render(mi_scene, params, spp=self.spp, seed=seed_l))[..., 0]
+        finally:  # every spot back on: the loaded scene is reused by the next render
+            for i in range(L):
+                switch(i, True)
             params.update()
-            img = np.array(mi.render(mi_scene, params, spp=self.spp, seed=mi.UInt32(seed + l)))
-            out[l] = img[..., 0]
         return out
 
     def to_meta(self) -> dict:

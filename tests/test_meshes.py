@@ -108,3 +108,15 @@ def test_glyph_edges_add_light_beyond_monte_carlo_noise(glyph_renders):
     excess = totals.mean() / ref.sum() - 1
     se = totals.std(ddof=1) / np.sqrt(len(totals)) / ref.sum()
     assert excess > 5 * se and excess > 0.005
+
+
+def test_path_traced_glyph_with_background_subtraction(tmp_path):
+    """The stock path tracer on the mesh, minus the board alone at the same depth: positive
+    light where the closed form has it, and zero for a black glyph."""
+    from nlos_render.mitsuba_transport import MitsubaTransport
+
+    cfg, _, m = built(tmp_path)
+    mt = MitsubaTransport.from_config(cfg, estimator="path", background="subtract", spp=64)
+    y = mt.render_mesh(m, seed=3)
+    assert np.isfinite(y).all() and y.sum() > 0
+    assert not np.any(mt.render_mesh(m, value=0.0, seed=3))

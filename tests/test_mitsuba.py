@@ -156,3 +156,26 @@ def test_basis_needs_the_targeted_estimator():
     cfg = small_cfg(**SCENE)
     with pytest.raises(ConfigError, match="transport.estimator='path'"):
         MitsubaTransport.from_config(cfg, estimator="path").basis()
+
+
+@pytest.mark.parametrize("estimator", ["targeted", "path"])
+def test_no_kernel_is_compiled_again_for_new_seeds_targets_or_spots(estimator):
+    """Dr.Jit's kernel history: after a first stack, another seed and another target (and, for
+    path, every spot of the stack) reuse the compiled kernels."""
+    import drjit as dr
+
+    cfg = small_cfg(**SCENE, **{"scene.laser.profile": "diffraction"})
+    mt = MitsubaTransport.from_config(cfg, spp=4, estimator=estimator)
+    mt.render(F, seed=1)
+    other = np.zeros(16)
+    other[[0, 5, 9, 14]] = 1.0
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        dr.kernel_history_clear()
+        mt.render(other, seed=2)
+        history = dr.kernel_history()
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    launched = [k for k in history if k.get("type") == dr.KernelType.JIT]
+    assert launched, "no kernel launched"
+    assert not [k for k in launched if not k.get("cache_hit", False)]
