@@ -40,7 +40,17 @@ from omegaconf import DictConfig, OmegaConf
 
 from nlos_render import io
 from nlos_render.config import GLYPHS
-from nlos_render.corpus_config import config_hash, identity, transport_key
+from nlos_render.corpus_config import config_hash, transport_key
+from nlos_render.manifest import (  # noqa: F401  (re-exported)
+    DATA,
+    FORMAT,
+    FORMAT_VERSION,
+    MANIFEST,
+    SHARDS,
+    CorpusError,
+    check_matches,
+    read_manifest,
+)
 from nlos_render.noise import background, noise_from_config
 from nlos_render.pipeline import STREAM_NOISE, STREAM_TARGET, make_transport, rng_for
 from nlos_render.scene import Scene
@@ -49,15 +59,9 @@ from nlos_render.targets import make_target, place_glyph, rasterize
 
 log = logging.getLogger(__name__)
 
-FORMAT, FORMAT_VERSION = "nlos-corpus", 1
 STREAM_SAMPLE, STREAM_SPLIT = 2, 3  # beside pipeline's STREAM_TARGET = 0, STREAM_NOISE = 1
 SPLITS = ("train", "val", "test")
 FLOAT16_PEAK = 1024.0  # the all-cells-on stack's peak maps below this after scaling
-DATA, MANIFEST, SHARDS = "data.zarr", "manifest.json", "shards"
-
-
-class CorpusError(ValueError):
-    """A corpus on disk is missing, corrupt, incomplete or does not match; one-line message."""
 
 
 # --------------------------------------------------------------------------------------------
@@ -400,22 +404,6 @@ def _more_versions() -> dict:
     return out
 
 
-def read_manifest(corpus_dir: Path | str) -> dict:
-    path = Path(corpus_dir) / MANIFEST
-    if not path.is_file():
-        raise CorpusError(f"{corpus_dir}: no {MANIFEST}: not a corpus (or not created yet)")
-    try:
-        m = json.loads(path.read_text())
-    except (OSError, ValueError) as err:
-        raise CorpusError(f"{path}: unreadable manifest ({err})") from None
-    if m.get("format") != FORMAT or m.get("format_version") != FORMAT_VERSION:
-        raise CorpusError(
-            f"{path}: written as {m.get('format')} v{m.get('format_version')}, this version "
-            f"reads {FORMAT} v{FORMAT_VERSION}: regenerate it or use a matching nlos"
-        )
-    return m
-
-
 # --------------------------------------------------------------------------------------------
 # writer
 @dataclass
@@ -486,35 +474,6 @@ def _create(corpus_dir: Path, cfg: DictConfig, sampler: Sampler, overrides) -> N
 
 def _attrs(manifest: dict) -> dict:
     return {"nlos": {k: v for k, v in manifest.items() if k != "shards"}}
-
-
-def check_matches(corpus_dir: Path, cfg: DictConfig) -> dict:
-    """The manifest of an existing corpus, if it was written from this config (hash)."""
-    m = read_manifest(corpus_dir)
-    want = config_hash(cfg)
-    if m.get("config_hash") != want:
-        ours, theirs = identity(cfg), m.get("config", {})
-        diff = _first_difference(theirs, ours)
-        raise CorpusError(
-            f"{corpus_dir}: holds a corpus of another config ({diff}); nothing was overwritten: "
-            "choose another hydra.run.dir or delete it"
-        )
-    return m
-
-
-def _first_difference(a, b, prefix: str = "") -> str:
-    if isinstance(a, dict) and isinstance(b, dict):
-        for k in sorted(set(a) | set(b)):
-            key = f"{prefix}.{k}" if prefix else str(k)
-            if k not in b:
-                continue  # an execution key of theirs
-            if k not in a:
-                return f"{key} missing in the corpus"
-            d = _first_difference(a[k], b[k], key)
-            if d:
-                return d
-        return ""
-    return "" if a == b else f"{prefix}: corpus has {a!r}, config has {b!r}"
 
 
 def _marker(corpus_dir: Path, shard: int) -> Path:
@@ -674,6 +633,9 @@ class Corpus:
 
     def __len__(self) -> int:
         return int(self.manifest["n"])
+
+    def __getstate__(self):  # a worker opens its own store
+        return self.__dict__ | {"_group": None, "_pid": None}
 
     @property
     def scale(self) -> float:

@@ -60,7 +60,7 @@ def _cleanup(run_dir: str) -> None:
 
 
 def _check_existing(config: DictConfig, run_dir: str) -> None:
-    from nlos_render.corpus import MANIFEST, check_matches
+    from nlos_render.manifest import MANIFEST, check_matches
 
     corpus_dir = Path(run_dir) / CORPUS
     if (corpus_dir / MANIFEST).exists():
@@ -72,7 +72,7 @@ class ValidateGenerate(Callback):
     this config, before anything is written."""
 
     def on_run_start(self, config: DictConfig, **kwargs) -> None:
-        from nlos_render.corpus import CorpusError
+        from nlos_render.manifest import CorpusError
 
         try:
             validate_generate(without_hydra(config))
@@ -83,7 +83,7 @@ class ValidateGenerate(Callback):
     def on_job_start(self, config: DictConfig, **kwargs) -> None:
         if config.hydra.mode.name != "MULTIRUN":
             return
-        from nlos_render.corpus import CorpusError
+        from nlos_render.manifest import CorpusError
 
         try:
             validate_generate(without_hydra(config))
@@ -102,7 +102,7 @@ class SweepSummary(Callback):
 
 def write_summary(sweep_dir: Path) -> dict:
     from nlos_render import io
-    from nlos_render.corpus import MANIFEST, SHARDS
+    from nlos_render.manifest import MANIFEST, SHARDS
 
     corpora, configs = [], {}
     for manifest_path in sorted(sweep_dir.glob(f"**/{CORPUS}/{MANIFEST}")):

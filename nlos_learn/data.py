@@ -1,0 +1,158 @@
+"""torch Datasets over corpora: a materialised corpus on disk, or samples composed on the fly.
+
+Item layout (``layout="paper"``, the paper's network input, Sec. 2.2.2): ``x`` is
+(3 L', H, W) float32 where L' is the number of spots used and, for the k-th of them,
+
+    x[3k]     the image of that spot, radiance / reference_peak (the all-cells-on stack's peak
+              before noise, so a fully lit board peaks near 1)
+    x[3k + 1] the spot's wall x coordinate, a constant plane, scaled to [-1, 1] over the scan
+    x[3k + 2] the spot's wall y coordinate, likewise
+
+(``layout="stack"``: just the (L', H, W) images.) ``f`` is the target, (1, rows, cols) float32 in
+[0, 1], row 0 at the top as seen from the camera. Spots are in the corpus's stack order
+(``manifest["stack"]["spots"]``); ``spots`` picks a subset: "all", "1" (the grid's centre spot,
+the paper's position 13), "3x3" (rows and columns 0, mid, last of the grid: the paper's
+positions 1, 3, 5, 11, 13, 15, 21, 23, 25), or explicit indices.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+from torch.utils.data import Dataset
+
+from nlos_render.corpus import Corpus, Sampler, encode, storage_scale
+
+LAYOUTS = ("paper", "stack")
+
+
+def spot_subset(spot_grid, spots="all") -> np.ndarray:
+    """Indices (into the stack order) of a spot subset; ``spot_grid`` (L, 2) grid (row, col)."""
+    grid = np.asarray(spot_grid)
+    if isinstance(spots, str):
+        rows, cols = grid.max(axis=0) + 1
+        if spots == "all":
+            return np.arange(len(grid))
+        picks = {
+            "1": ({rows // 2}, {cols // 2}),
+            "3x3": ({0, rows // 2, rows - 1}, {0, cols // 2, cols - 1}),
+        }
+        if spots not in picks:
+            raise ValueError(f"spots={spots!r}: choose 'all', '1', '3x3' or a list of indices")
+        r_set, c_set = picks[spots]
+        return np.array([i for i, (r, c) in enumerate(grid) if r in r_set and c in c_set])
+    idx = np.asarray(spots, dtype=int).reshape(-1)
+    if idx.size == 0 or idx.min() < 0 or idx.max() >= len(grid):
+        raise ValueError(f"spots={list(idx)}: indices must lie in [0, {len(grid) - 1}]")
+    return idx
+
+
+class _Layout:
+    """Turns a radiance stack (L, H, W) into the item layout."""
+
+    def __init__(self, spots_xy, spot_grid, reference_peak: float, spots, layout: str):
+        if layout not in LAYOUTS:
+            raise ValueError(f"layout={layout!r}: choose one of {list(LAYOUTS)}")
+        self.idx = spot_subset(spot_grid, spots)
+        self.layout, self.reference = layout, float(reference_peak)
+        xy = np.asarray(spots_xy, dtype=np.float64)[:, :2]
+        lo, hi = xy.min(axis=0), xy.max(axis=0)
+        half = np.where(hi > lo, (hi - lo) / 2, 1.0)
+        self.coords = ((xy - (lo + hi) / 2) / half).astype(np.float32)[self.idx]  # (L', 2)
+
+    def __call__(self, stack: np.ndarray) -> torch.Tensor:
+        images = torch.from_numpy(np.ascontiguousarray(stack[self.idx])) / self.reference
+        if self.layout == "stack":
+            return images
+        Lp, H, W = images.shape
+        out = torch.empty((Lp, 3, H, W), dtype=torch.float32)
+        out[:, 0] = images
+        out[:, 1:] = torch.from_numpy(self.coords)[:, :, None, None]
+        return out.view(3 * Lp, H, W)
+
+
+class CorpusDataset(Dataset):
+    """A materialised corpus (``nlos-generate``'s ``<run dir>/corpus``); item ``k`` is
+    ``(x, f)`` of the k-th sample of ``split`` ("train", "val", "test" or None: all).
+    The zarr store opens lazily in each DataLoader worker."""
+
+    def __init__(
+        self,
+        corpus_dir,
+        split: str | None = "train",
+        spots="all",
+        layout: str = "paper",
+        clean: bool = False,
+        check: str = "size",
+    ):
+        self.corpus = Corpus(corpus_dir, check=check)
+        m = self.corpus.manifest
+        if clean and "y_clean" not in m["arrays"]:
+            raise ValueError(f"{corpus_dir}: holds no y_clean (corpus.store_clean=false)")
+        self.clean = clean
+        self.index = self.corpus.indices(split)
+        st = m["stack"]
+        self.transform = _Layout(
+            st["spots"], st["spot_grid"], m["normalisation"]["reference_peak"], spots, layout
+        )
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def __getitem__(self, k: int) -> tuple[torch.Tensor, torch.Tensor]:
+        i = int(self.index[k])
+        x = self.transform(self.corpus.stack(i, clean=self.clean))
+        f = torch.from_numpy(self.corpus.target(i).astype(np.float32))[None]
+        return x, f
+
+
+class BasisStream(Dataset):
+    """Samples composed on the fly (nothing materialised): item ``i`` equals sample ``i`` of
+    the corpus the same config would write (same seeds, the same dtype rounding), from the
+    cached basis (or the transport per sample). ``n`` defaults to ``corpus.n``."""
+
+    def __init__(
+        self,
+        cfg: DictConfig,
+        n: int | None = None,
+        spots="all",
+        layout: str = "paper",
+        clean: bool = False,
+        basis_cache=None,
+    ):
+        self.cfg, self.n = cfg, int(cfg.corpus.n if n is None else n)
+        self.spots, self.layout, self.clean, self.basis_cache = spots, layout, clean, basis_cache
+        self._sampler = None
+        self._build()
+
+    @classmethod
+    def from_corpus(cls, corpus_dir, **kw) -> BasisStream:
+        """The stream of an existing corpus's config (its manifest)."""
+        from nlos_render.corpus import read_manifest
+
+        return cls(OmegaConf.create(read_manifest(corpus_dir)["config"]), **kw)
+
+    def _build(self) -> None:
+        self._sampler = Sampler(self.cfg, self.basis_cache)
+        sc = self._sampler.scene
+        self.reference_peak = self._sampler.reference_peak()
+        self.dtype = str(self.cfg.corpus.dtype)
+        self.scale = storage_scale(self.dtype, self.reference_peak)
+        self.transform = _Layout(
+            sc.spots, sc.spot_grid, self.reference_peak, self.spots, self.layout
+        )
+
+    def __getstate__(self):
+        return {k: v for k, v in self.__dict__.items() if k != "_sampler"} | {"_sampler": None}
+
+    def __len__(self) -> int:
+        return self.n
+
+    def __getitem__(self, i: int) -> tuple[torch.Tensor, torch.Tensor]:
+        if self._sampler is None:  # in a DataLoader worker: memory-map the cached basis
+            self._build()
+        s = self._sampler.sample(int(i))
+        stored = encode(s.y_clean if self.clean else s.y, self.dtype, self.scale)
+        stack = stored.astype(np.float32) / np.float32(self.scale)
+        return self.transform(stack), torch.from_numpy(s.f)[None]

@@ -1,0 +1,468 @@
+"""Corpora: format and manifest, per-sample regeneration, determinism over jobs, kill and
+resume, validation errors, datasets (2 workers, spot subsets, on-the-fly stream), sweeps and
+launchers. Small stacks (16x16 or 48x48 px) keep it fast."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import zarr
+from torch.utils.data import DataLoader
+
+from nlos_learn.data import BasisStream, CorpusDataset, spot_subset
+from nlos_render.config import GLYPHS, ConfigError
+from nlos_render.corpus import (
+    FLOAT16_PEAK,
+    Corpus,
+    CorpusError,
+    Sampler,
+    generate,
+    regenerate,
+    split_codes,
+)
+from nlos_render.corpus_config import compose, config_hash
+from nlos_render.transport import AnalyticTransport
+
+SMALL = [
+    "corpus=units_small",
+    "scene.camera.resolution=[16,16]",
+    "corpus.n=24",
+    "corpus.shard_size=4",
+    "corpus.dtype=float16",
+    "corpus.split.test=4",
+]
+
+
+def small(tmp: Path, *extra: str):
+    return compose([*SMALL, f"corpus.basis_cache={tmp / 'basis'}", *extra])
+
+
+def shard_digests(corpus_dir: Path) -> dict:
+    """{file: sha256} of every shard file, from the manifest."""
+    m = json.loads((corpus_dir / "manifest.json").read_text())
+    return {rel: f["sha256"] for sh in m["shards"] for rel, f in sh["files"].items()}
+
+
+@pytest.fixture(scope="module")
+def corpus(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("corpus")
+    cfg = small(tmp)
+    report = generate(cfg, tmp / "run" / "corpus", overrides=SMALL)
+    assert report.complete and report.written == list(range(6))
+    return tmp, cfg, tmp / "run" / "corpus"
+
+
+# ------------------------------------------------------------------------------ format
+def test_arrays_shards_and_manifest(corpus):
+    tmp, cfg, path = corpus
+    g = zarr.open_group(path / "data.zarr", mode="r")
+    y = g["y"]
+    assert y.shape == (24, 25, 16, 16) and y.dtype == np.float16
+    assert y.chunks == (1, 25, 16, 16) and y.shards == (4, 25, 16, 16)
+    assert g["f"].shape == (24, 8, 8) and g["y_clean"].shape == y.shape
+    assert sorted(os.listdir(path / "data.zarr" / "y" / "c")) == [str(i) for i in range(6)]
+    m = json.loads((path / "manifest.json").read_text())
+    assert m["complete"] and m["n_shards"] == 6 and m["config_hash"] == config_hash(cfg)
+    assert m["overrides"] == SMALL and m["config"]["corpus"]["n"] == 24
+    for key in ("mitsuba", "drjit", "torch", "numpy", "zarr"):
+        assert key in m["versions"]
+    assert set(m["git"]) == {"commit", "dirty"}
+    assert m["composition"]["method"] == "basis" and "linearity" in m["composition"]["how"]
+    assert m["split"]["counts"] == {"train": 16, "val": 4, "test": 4}
+    # per-shard checksums are those of the files; root attrs mirror the manifest
+    for rel, digest in shard_digests(path).items():
+        assert hashlib.sha256((path / rel).read_bytes()).hexdigest() == digest
+    assert g.attrs["nlos"]["config_hash"] == m["config_hash"]
+    assert "shards" not in g.attrs["nlos"]
+
+
+def test_float16_scale_keeps_values_normal(corpus):
+    tmp, cfg, path = corpus
+    c = Corpus(path)
+    scale, peak = c.scale, c.manifest["normalisation"]["reference_peak"]
+    assert scale == 2.0 ** round(np.log2(scale)) and scale == c.group["y"].attrs["scale"]
+    assert FLOAT16_PEAK / 2 < peak * scale <= FLOAT16_PEAK
+    sampler = Sampler(cfg)
+    for i in (0, 7):
+        exact = sampler.sample(i).y_clean  # float32 radiance
+        stored = c.read_array("y_clean", i)
+        big = np.abs(exact) > 1e-3 * peak
+        assert np.all(np.abs(stored[big].astype(np.float32)) >= np.finfo(np.float16).tiny)
+        rel = np.abs(c.stack(i, clean=True)[big] - exact[big]) / np.abs(exact[big])
+        assert rel.max() <= 2.0**-11  # float16 rounding only, no subnormal loss
+
+
+def test_paper_presets_compose(tmp_path):
+    units = compose(["corpus=units_paper"])
+    assert (units.corpus.n, list(units.scene.camera.resolution)) == (10_000, [256, 256])
+    assert units.target.kind == "units" and units.corpus.split.test == 400
+    glyphs = compose(["corpus=glyphs", "transport=mitsuba"])
+    assert glyphs.target.kind == "glyph" and glyphs.transport.kind == "mitsuba"
+    assert (glyphs.corpus.n, list(glyphs.scene.target.cells)) == (540, [32, 32])
+    counts = np.bincount(split_codes(10_000, 400, [4, 1], 0), minlength=3)
+    assert counts.tolist() == [7680, 1920, 400]
+    counts = np.bincount(split_codes(540, 18, [8, 1], 0), minlength=3)
+    assert counts.tolist() == [464, 58, 18]
+
+
+# ------------------------------------------------------------------------------ samples
+def test_regenerate_one_sample_alone(corpus):
+    tmp, cfg, path = corpus
+    c = Corpus(path)
+    for i in (0, 13, 23):
+        r = regenerate(path, i, basis_cache=tmp / "basis")
+        assert r["y"].tobytes() == c.read_array("y", i).tobytes()
+        assert r["y_clean"].tobytes() == c.read_array("y_clean", i).tobytes()
+        assert r["f"].tobytes() == c.target(i).tobytes()
+        assert r["noise_k"] == c.read_array("noise_k", i)
+        assert r["params"]["n_units"] == c.read_array("params/n_units", i)
+        assert 5 <= r["params"]["n_units"] <= 20
+
+
+def test_basis_composition_is_the_transport(corpus):
+    tmp, cfg, _ = corpus
+    sampler = Sampler(cfg)
+    A = AnalyticTransport.from_config(cfg)
+    for i in (1, 2):
+        s = sampler.sample(i)
+        y = A.render(s.f).numpy()
+        assert np.allclose(s.y_clean, y, rtol=1e-5, atol=1e-6 * np.abs(y).max())
+        assert not np.array_equal(s.y, s.y_clean)  # the noise is there
+
+
+def test_same_bytes_whatever_the_jobs(corpus, tmp_path):
+    tmp, cfg, path = corpus
+    other = tmp_path / "corpus"
+    for shards in ([5, 1], [0], [2, 3, 4]):  # three "jobs", out of order
+        report = generate(cfg, other, overrides=SMALL, shards=shards)
+    assert report.complete
+    assert shard_digests(other) == shard_digests(path)
+
+
+def test_glyph_corpus_analytic(tmp_path):
+    cfg = compose(
+        [
+            "corpus=glyphs",
+            "corpus.n=4",
+            "corpus.shard_size=2",
+            "corpus.split.test=1",
+            "scene.camera.resolution=[16,16]",
+            "scene.scan.grid=[3,3]",
+            f"corpus.basis_cache={tmp_path / 'basis'}",
+        ]
+    )
+    generate(cfg, tmp_path / "c")
+    c = Corpus(tmp_path / "c")
+    assert c.read_array("params/glyph").tolist() == [0, 1, 2, 3]
+    f = c.target(3)
+    assert f.shape == (32, 32) and np.any((f > 0) & (f < 1))  # area coverage
+    rot = c.read_array("params/rotation")
+    assert np.all((rot >= -15) & (rot <= 15)) and len(set(rot.tolist())) == 4
+    # the per-sample render agrees with the basis composition
+    render = Sampler(compose([*_glyph_small(tmp_path), "corpus.compose=render"]))
+    basis = Sampler(cfg)
+    assert render.compose == "render" and basis.compose == "basis"
+    a, b = render.sample(2).y_clean, basis.sample(2).y_clean
+    assert np.allclose(a, b, rtol=1e-4, atol=1e-6 * np.abs(b).max())
+    assert GLYPHS[2] == "2"
+
+
+def _glyph_small(tmp):
+    return [
+        "corpus=glyphs",
+        "corpus.n=4",
+        "corpus.shard_size=2",
+        "corpus.split.test=1",
+        "scene.camera.resolution=[16,16]",
+        "scene.scan.grid=[3,3]",
+        f"corpus.basis_cache={tmp / 'basis'}",
+    ]
+
+
+# ------------------------------------------------------------------------------ validation
+@pytest.mark.parametrize(
+    "override, key",
+    [
+        ("corpus.dtype=float8", "corpus.dtype"),
+        ("corpus.n=0", "corpus.n"),
+        ("corpus.split.test=99", "corpus.split.test"),
+        ("corpus.job=6", "corpus.job"),
+        ("corpus.augment.rotation=[10,-10]", "corpus.augment.rotation"),
+        ("target=pattern", "target.kind"),
+    ],
+)
+def test_bad_corpus_values(tmp_path, override, key):
+    with pytest.raises(ConfigError) as err:
+        small(tmp_path, override)
+    assert str(err.value).startswith(key) and "\n" not in str(err.value)
+
+
+def test_basis_needs_analytic(tmp_path):
+    with pytest.raises(ConfigError, match="corpus.compose"):
+        compose(["corpus=glyphs", "transport=mitsuba", "corpus.compose=basis"])
+
+
+def _copy(path: Path, tmp: Path) -> Path:
+    dst = tmp / "copy"
+    shutil.copytree(path, dst)
+    return dst
+
+
+def _one_line(err) -> str:
+    msg = str(err.value)
+    assert "\n" not in msg
+    return msg
+
+
+def test_truncated_and_corrupt_shards(corpus, tmp_path):
+    tmp, cfg, path = corpus
+    dst = _copy(path, tmp_path)
+    shard = dst / "data.zarr" / "y" / "c" / "2" / "0" / "0" / "0"
+    good = shard.read_bytes()
+    shard.write_bytes(good[: len(good) // 2])  # truncated
+    with pytest.raises(CorpusError) as err:
+        Corpus(dst)
+    assert "shard 2" in _one_line(err) and "truncated" in str(err.value)
+    with pytest.raises(CorpusError) as err:  # resuming stops, overwrites nothing
+        generate(cfg, dst)
+    assert "corpus.repair=true" in _one_line(err)
+    assert shard.read_bytes() == good[: len(good) // 2]
+    # same size, one byte changed: the sha256 check names it, a read fails its crc32c
+    bad = bytearray(good)
+    bad[100] ^= 0xFF
+    shard.write_bytes(bytes(bad))
+    with pytest.raises(CorpusError) as err:
+        Corpus(dst, check="sha256")
+    assert "shard 2" in _one_line(err) and "sha256" in str(err.value)
+    with pytest.raises(CorpusError) as err:
+        Corpus(dst).stack(8)
+    assert "cannot read y[8]" in _one_line(err)
+    # repair regenerates exactly the original bytes
+    report = generate(
+        compose([*SMALL, f"corpus.basis_cache={tmp / 'basis'}", "corpus.repair=true"]), dst
+    )
+    assert report.repaired == [2] and shard.read_bytes() == good
+    Corpus(dst, check="sha256")
+
+
+def test_manifest_of_another_config_or_version(corpus, tmp_path):
+    tmp, cfg, path = corpus
+    dst = _copy(path, tmp_path)
+    before = {p: p.stat().st_mtime_ns for p in dst.rglob("*") if p.is_file()}
+    with pytest.raises(CorpusError) as err:
+        generate(small(tmp, "noise.snr_db=20"), dst)
+    assert "noise.snr_db" in _one_line(err) and "nothing was overwritten" in str(err.value)
+    manifest = json.loads((dst / "manifest.json").read_text())
+    manifest["format_version"] = 99
+    (dst / "manifest.json").write_text(json.dumps(manifest))
+    for call in (lambda: Corpus(dst), lambda: generate(cfg, dst)):
+        with pytest.raises(CorpusError) as err:
+            call()
+        assert "v99" in _one_line(err)
+    after = {p: p.stat().st_mtime_ns for p in dst.rglob("*") if p.is_file()}
+    del before[dst / "manifest.json"], after[dst / "manifest.json"]
+    assert before == after
+
+
+# ------------------------------------------------------------------------------ CLI
+def cli(*args: str, mode: str = "run", timeout: int = 300, **popen):
+    env = {**os.environ, "HYDRA_FULL_ERROR": "0", "OMP_NUM_THREADS": "1"}
+    cmd = [sys.executable, "-m", "nlos_render.cli.generate", *args]
+    if popen:
+        return subprocess.Popen(cmd, env=env, **popen)
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env)
+
+
+KILL = [
+    "corpus=units_small",
+    "scene.camera.resolution=[48,48]",
+    "corpus.n=64",
+    "corpus.shard_size=4",
+    "corpus.dtype=float16",
+    "corpus.split.test=8",
+]
+
+
+def test_kill_mid_way_then_resume(tmp_path):
+    run_dir = tmp_path / "run"
+    cache = f"corpus.basis_cache={tmp_path / 'basis'}"
+    proc = cli(
+        *KILL,
+        cache,
+        f"hydra.run.dir={run_dir}",
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    markers = run_dir / "corpus" / "shards"
+    deadline = time.monotonic() + 120
+    while not (markers.is_dir() and any(markers.glob("*.json"))):
+        assert proc.poll() is None and time.monotonic() < deadline, "no shard landed"
+        time.sleep(0.002)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    done = {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in markers.glob("*.json")}
+    assert 1 <= len(done) < 16, "the kill should land mid-way"
+    with pytest.raises(CorpusError, match="incomplete"):
+        Corpus(run_dir / "corpus")
+    resumed = cli(*KILL, cache, f"hydra.run.dir={run_dir}")
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"{len(done)} already done" in resumed.stdout
+    for name, (content, mtime) in done.items():  # finished shards were not redone
+        p = markers / name
+        assert p.read_bytes() == content and p.stat().st_mtime_ns == mtime
+    assert len(list(markers.glob("*.json"))) == 16
+    Corpus(run_dir / "corpus", check="sha256")
+    # the same bytes as an uninterrupted generation
+    ref = tmp_path / "ref"
+    generate(compose([*KILL, cache]), ref)
+    assert shard_digests(run_dir / "corpus") == shard_digests(ref)
+
+
+def test_cli_errors_one_line_nothing_written(corpus, tmp_path):
+    tmp, cfg, path = corpus
+    proc = cli(*SMALL, "corpus.dtype=int8", f"hydra.run.dir={tmp_path / 'bad'}")
+    assert proc.returncode == 2 and not (tmp_path / "bad").exists()
+    assert proc.stderr.strip().splitlines() == [
+        "nlos-generate: invalid config: corpus.dtype='int8': choose one of ['float16', 'float32']"
+    ]
+    run_dir = tmp_path / "existing"
+    shutil.copytree(path.parent, run_dir, ignore=shutil.ignore_patterns(".hydra"))
+    before = (run_dir / "corpus" / "manifest.json").read_bytes()
+    proc = cli(*SMALL, "seed=9", f"hydra.run.dir={run_dir}")
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "seed: corpus has 0, config has 9" in lines[0]
+    assert (run_dir / "corpus" / "manifest.json").read_bytes() == before
+    assert not (run_dir / ".hydra").exists()  # failed before Hydra wrote anything
+
+
+def test_sweep_summary_and_shared_basis(tmp_path):
+    sweep = tmp_path / "sweep"
+    proc = cli(
+        "-m",
+        *[o for o in SMALL if not o.startswith("corpus.n=")],
+        "corpus.n=8",
+        f"corpus.basis_cache={tmp_path / 'basis'}",
+        "noise.snr_db=10,20",
+        "scene.target.distance=0.5,0.6",
+        f"hydra.sweep.dir={sweep}",
+    )
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((sweep / "summary.json").read_text())
+    assert summary["varying_keys"] == ["noise.snr_db", "scene.target.distance"]
+    assert len(summary["corpora"]) == 4 and all(c["complete"] for c in summary["corpora"])
+    for c in summary["corpora"]:
+        run_dir = sweep / Path(c["path"]).parent
+        assert (run_dir / ".hydra" / "overrides.yaml").is_file()
+        assert c["n"] == 8 and c["bytes"] > 0
+    assert {
+        (c["values"]["noise.snr_db"], c["values"]["scene.target.distance"])
+        for c in summary["corpora"]
+    } == {(10.0, 0.5), (10.0, 0.6), (20.0, 0.5), (20.0, 0.6)}
+    # noise-only variations share a basis: two geometries -> two bases, computed once each
+    assert len(list((tmp_path / "basis").glob("*.npy"))) == 2
+    assert proc.stdout.count("basis computed") == 2
+    assert proc.stdout.count("basis from cache") == 2
+
+
+def test_joblib_launcher_shards_same_bytes(corpus, tmp_path):
+    tmp, cfg, path = corpus
+    sweep = tmp_path / "sweep"
+    proc = cli(
+        "-m",
+        *SMALL,
+        f"corpus.basis_cache={tmp / 'basis'}",
+        "corpus.job=range(0,2)",
+        "corpus.shards_per_job=3",
+        "hydra/launcher=joblib",
+        "hydra.launcher.n_jobs=2",
+        f"hydra.sweep.dir={sweep}",
+    )
+    assert proc.returncode == 0, proc.stderr
+    corpus_dir = next(sweep.glob("*/corpus"))
+    assert sorted(p.name for p in (corpus_dir.parent / ".hydra").iterdir()) == [
+        "job-0",
+        "job-1",
+    ]
+    assert shard_digests(corpus_dir) == shard_digests(path)
+
+
+def test_slurm_launcher_config_composes():
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    from nlos_render.corpus_config import CONF_DIR, register_generate_configs
+
+    register_generate_configs()
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(version_base="1.3", config_dir=CONF_DIR):
+        cfg = hydra_compose(
+            config_name="generate",
+            overrides=["corpus=units_paper", "hydra/launcher=slurm", "corpus.job=0"],
+            return_hydra_config=True,
+        )
+    launcher = cfg.hydra.launcher
+    assert launcher._target_.endswith("SlurmLauncher")
+    assert launcher.array_parallelism == 256 and launcher.cpus_per_task == 2
+    GlobalHydra.instance().clear()
+
+
+# ------------------------------------------------------------------------------ datasets
+def test_dataset_layout_and_two_workers(corpus):
+    tmp, cfg, path = corpus
+    ds = CorpusDataset(path, split="train")
+    assert len(ds) == 16
+    x, f = ds[0]
+    assert x.shape == (75, 16, 16) and f.shape == (1, 8, 8) and x.dtype == torch.float32
+    i = int(ds.index[0])
+    c = Corpus(path)
+    peak = c.manifest["normalisation"]["reference_peak"]
+    assert torch.equal(x[0::3], torch.from_numpy(c.stack(i)) / peak)
+    spots = np.array(c.manifest["stack"]["spots"])[:, :2]
+    lo, hi = spots.min(0), spots.max(0)
+    want = (spots - (lo + hi) / 2) / ((hi - lo) / 2)
+    assert np.allclose(x[1::3, 0, 0].numpy(), want[:, 0]) and torch.all(
+        x[1::3].amin((1, 2)) == x[1::3].amax((1, 2))
+    )
+    assert np.allclose(x[2::3, 5, 7].numpy(), want[:, 1])
+    serial = torch.cat([ds[k][0][None] for k in range(len(ds))])
+    loaded = torch.cat([b[0] for b in DataLoader(ds, batch_size=4, num_workers=2)])
+    assert torch.equal(serial, loaded)
+    assert len(CorpusDataset(path, split="test")) == 4
+
+
+def test_spot_subsets_are_the_papers(corpus):
+    tmp, cfg, path = corpus
+    grid = Corpus(path).manifest["stack"]["spot_grid"]  # paper scan order, 5x5
+    assert spot_subset(grid, "1").tolist() == [12]  # position 13
+    assert spot_subset(grid, "3x3").tolist() == [0, 2, 4, 10, 12, 14, 20, 22, 24]
+    assert len(spot_subset(grid, "all")) == 25
+    x, _ = CorpusDataset(path, spots="3x3", layout="stack")[0]
+    assert x.shape == (9, 16, 16)
+    with pytest.raises(ValueError, match="spots"):
+        spot_subset(grid, [25])
+
+
+def test_stream_equals_materialised(corpus):
+    tmp, cfg, path = corpus
+    ds = CorpusDataset(path, split=None, spots="3x3")
+    stream = BasisStream.from_corpus(path, spots="3x3", basis_cache=tmp / "basis")
+    assert len(stream) == 24
+    for i in (0, 9, 23):
+        xs, fs = stream[i]
+        xd, fd = ds[i]
+        assert torch.equal(xs, xd) and torch.equal(fs, fd)
+    loaded = next(iter(DataLoader(stream, batch_size=4, num_workers=2)))[0]
+    assert torch.equal(loaded, torch.stack([ds[k][0] for k in range(4)]))
