@@ -4,7 +4,8 @@ Item layout (``layout="paper"``, the paper's network input, Sec. 2.2.2): ``x`` i
 (3 L', H, W) float32 where L' is the number of spots used and, for the k-th of them,
 
     x[3k]     the image of that spot, radiance / reference_peak (the all-cells-on stack's peak
-              before noise, so a fully lit board peaks near 1)
+              before noise, so a fully lit board peaks near 1), computed in float32 as
+              stored value x 1 / (scale x reference_peak)
     x[3k + 1] the spot's wall x coordinate, a constant plane, scaled to [-1, 1] over the scan
     x[3k + 2] the spot's wall y coordinate, likewise
 
@@ -49,27 +50,30 @@ def spot_subset(spot_grid, spots="all") -> np.ndarray:
 
 
 class _Layout:
-    """Turns a radiance stack (L, H, W) into the item layout."""
+    """Turns a stored stack (L, H, W), radiance x ``scale``, into the item layout."""
 
-    def __init__(self, spots_xy, spot_grid, reference_peak: float, spots, layout: str):
+    def __init__(self, spots_xy, spot_grid, reference_peak: float, scale: float, spots, layout):
         if layout not in LAYOUTS:
             raise ValueError(f"layout={layout!r}: choose one of {list(LAYOUTS)}")
         self.idx = spot_subset(spot_grid, spots)
-        self.layout, self.reference = layout, float(reference_peak)
+        self.all = np.array_equal(self.idx, np.arange(len(spot_grid)))
+        self.layout = layout
+        self.factor = np.float32(1.0 / (float(reference_peak) * float(scale)))
         xy = np.asarray(spots_xy, dtype=np.float64)[:, :2]
         lo, hi = xy.min(axis=0), xy.max(axis=0)
         half = np.where(hi > lo, (hi - lo) / 2, 1.0)
         self.coords = ((xy - (lo + hi) / 2) / half).astype(np.float32)[self.idx]  # (L', 2)
 
-    def __call__(self, stack: np.ndarray) -> torch.Tensor:
-        images = torch.from_numpy(np.ascontiguousarray(stack[self.idx])) / self.reference
-        if self.layout == "stack":
-            return images
+    def __call__(self, stored: np.ndarray) -> torch.Tensor:
+        """x = stored x 1 / (scale x reference_peak) in one float32 pass, plus the planes."""
+        images = stored if self.all else stored[self.idx]
         Lp, H, W = images.shape
-        out = torch.empty((Lp, 3, H, W), dtype=torch.float32)
-        out[:, 0] = images
-        out[:, 1:] = torch.from_numpy(self.coords)[:, :, None, None]
-        return out.view(3 * Lp, H, W)
+        if self.layout == "stack":
+            return torch.from_numpy(np.multiply(images, self.factor, dtype=np.float32))
+        out = np.empty((Lp, 3, H, W), dtype=np.float32)
+        np.multiply(images, self.factor, out=out[:, 0], dtype=np.float32)
+        out[:, 1:] = self.coords[:, :, None, None]
+        return torch.from_numpy(out.reshape(3 * Lp, H, W))
 
 
 class CorpusDataset(Dataset):
@@ -92,9 +96,10 @@ class CorpusDataset(Dataset):
             raise ValueError(f"{corpus_dir}: holds no y_clean (corpus.store_clean=false)")
         self.clean = clean
         self.index = self.corpus.indices(split)
-        st = m["stack"]
+        self._f = None  # all targets, read once per process (N x rows x cols float32)
+        st, norm = m["stack"], m["normalisation"]
         self.transform = _Layout(
-            st["spots"], st["spot_grid"], m["normalisation"]["reference_peak"], spots, layout
+            st["spots"], st["spot_grid"], norm["reference_peak"], norm["scale"], spots, layout
         )
 
     def __len__(self) -> int:
@@ -102,9 +107,13 @@ class CorpusDataset(Dataset):
 
     def __getitem__(self, k: int) -> tuple[torch.Tensor, torch.Tensor]:
         i = int(self.index[k])
-        x = self.transform(self.corpus.stack(i, clean=self.clean))
-        f = torch.from_numpy(self.corpus.target(i).astype(np.float32))[None]
-        return x, f
+        if self._f is None:
+            self._f = self.corpus.read_array("f")
+        x = self.transform(self.corpus.read_array("y_clean" if self.clean else "y", i))
+        return x, torch.from_numpy(self._f[i].copy())[None]
+
+    def __getstate__(self):  # workers read the targets themselves
+        return self.__dict__ | {"_f": None}
 
 
 class BasisStream(Dataset):
@@ -140,7 +149,7 @@ class BasisStream(Dataset):
         self.dtype = str(self.cfg.corpus.dtype)
         self.scale = storage_scale(self.dtype, self.reference_peak)
         self.transform = _Layout(
-            sc.spots, sc.spot_grid, self.reference_peak, self.spots, self.layout
+            sc.spots, sc.spot_grid, self.reference_peak, self.scale, self.spots, self.layout
         )
 
     def __getstate__(self):
@@ -154,5 +163,4 @@ class BasisStream(Dataset):
             self._build()
         s = self._sampler.sample(int(i))
         stored = encode(s.y_clean if self.clean else s.y, self.dtype, self.scale)
-        stack = stored.astype(np.float32) / np.float32(self.scale)
-        return self.transform(stack), torch.from_numpy(s.f)[None]
+        return self.transform(stored), torch.from_numpy(s.f)[None]

@@ -225,8 +225,16 @@ class Sampler:
         return np.asarray(y, dtype=np.float32).reshape(self.stack_shape)
 
     def reference_peak(self) -> float:
-        """max of the all-cells-on clean stack (W m^-2 sr^-1): the corpus's normalisation."""
-        return float(np.max(np.abs(self.stack(np.ones(self.cells)))))
+        """max of the all-cells-on clean stack (W m^-2 sr^-1): the corpus's normalisation.
+        A path-traced corpus takes it from the closed form it must agree with (noise-free,
+        the same for every job)."""
+        ones = np.ones(self.cells)
+        if self.cfg.transport.kind == "analytic":
+            return float(np.max(np.abs(self.stack(ones))))
+        from nlos_render.transport import AnalyticTransport
+
+        closed_form = AnalyticTransport(self.scene, self.spot)
+        return float(closed_form.render(ones).abs().max())
 
 
 def storage_scale(dtype: str, reference_peak: float) -> float:
@@ -572,9 +580,14 @@ def _write_shard(group, corpus_dir, cfg, layout: Layout, sampler: Sampler, s: in
         if name.startswith("params/"):
             key = name.split("/", 1)[1]
             data[name] = np.array([x.params[key] for x in samples])
-    for name, values in data.items():
-        arr = group[name]
-        arr[idx.start : idx.stop] = values.astype(arr.dtype)
+    import zarr
+
+    # Every shard file is written, even one of all fill values (e.g. noise_k without noise),
+    # so that a missing file always means a missing shard.
+    with zarr.config.set({"array.write_empty_chunks": True}):
+        for name, values in data.items():
+            arr = group[name]
+            arr[idx.start : idx.stop] = values.astype(arr.dtype)
     files = {}
     for rel in _shard_files(group, layout, cfg, s):
         path = corpus_dir / rel

@@ -141,6 +141,14 @@ def test_basis_composition_is_the_transport(corpus):
         assert not np.array_equal(s.y, s.y_clean)  # the noise is there
 
 
+def test_noise_free_corpus_has_every_shard_file(tmp_path):
+    cfg = small(tmp_path, "noise.enabled=false", "corpus.n=8", "corpus.split.test=1")
+    generate(cfg, tmp_path / "c")
+    c = Corpus(tmp_path / "c", check="sha256")
+    assert np.all(c.read_array("noise_k") == 0)  # all fill values, yet its shards exist
+    assert np.array_equal(c.read_array("y"), c.read_array("y_clean"))
+
+
 def test_same_bytes_whatever_the_jobs(corpus, tmp_path):
     tmp, cfg, path = corpus
     other = tmp_path / "corpus"
@@ -429,7 +437,7 @@ def test_dataset_layout_and_two_workers(corpus):
     i = int(ds.index[0])
     c = Corpus(path)
     peak = c.manifest["normalisation"]["reference_peak"]
-    assert torch.equal(x[0::3], torch.from_numpy(c.stack(i)) / peak)
+    assert torch.allclose(x[0::3], torch.from_numpy(c.stack(i)) / peak, rtol=1e-6, atol=0)
     spots = np.array(c.manifest["stack"]["spots"])[:, :2]
     lo, hi = spots.min(0), spots.max(0)
     want = (spots - (lo + hi) / 2) / ((hi - lo) / 2)
