@@ -320,7 +320,9 @@ def _shard_files(group, layout: Layout, cfg: DictConfig, shard: int) -> list[str
 
 # --------------------------------------------------------------------------------------------
 # manifest
-def manifest_base(cfg: DictConfig, sampler: Sampler, overrides=(), scale: float = 1.0) -> dict:
+def manifest_base(
+    cfg: DictConfig, sampler: Sampler, overrides, scale: float, reference_peak: float
+) -> dict:
     """The manifest without shard checksums (also the zarr root attributes)."""
     layout = layout_for(cfg)
     sc = sampler.scene
@@ -345,7 +347,7 @@ def manifest_base(cfg: DictConfig, sampler: Sampler, overrides=(), scale: float 
         },
         "normalisation": {
             "scale": scale,
-            "reference_peak": sampler.reference_peak(),
+            "reference_peak": reference_peak,
             "reference": "max of the all-cells-on stack before noise, W m^-2 sr^-1",
         },
         "stack": {
@@ -437,8 +439,9 @@ def _create(corpus_dir: Path, cfg: DictConfig, sampler: Sampler, overrides) -> N
     corpus_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{corpus_dir.name}.", dir=corpus_dir.parent))
     try:
-        scale = storage_scale(str(cfg.corpus.dtype), sampler.reference_peak())
-        manifest = manifest_base(cfg, sampler, overrides, scale)
+        peak = sampler.reference_peak()
+        scale = storage_scale(str(cfg.corpus.dtype), peak)
+        manifest = manifest_base(cfg, sampler, overrides, scale, peak)
         manifest |= {"complete": False, "shards": []}
         group = zarr.open_group(tmp / DATA, mode="w", zarr_format=3)
         S, n = layout.shard_size, layout.n
@@ -468,6 +471,10 @@ def _create(corpus_dir: Path, cfg: DictConfig, sampler: Sampler, overrides) -> N
             )
             arr[:] = values
         manifest["split"]["counts"] = {s: int(np.sum(codes == i)) for i, s in enumerate(SPLITS)}
+        manifest["files"] = {  # written once, with the skeleton: seeds and split
+            rel: {"sha256": _sha256(tmp / rel), "bytes": (tmp / rel).stat().st_size}
+            for rel in (f"{DATA}/seed/c/0", f"{DATA}/split/c/0")
+        }
         group.attrs.update(_attrs(manifest))
         (tmp / SHARDS).mkdir()
         io.write_json(tmp / MANIFEST, manifest)
@@ -666,7 +673,8 @@ class Corpus:
     def verify(self, sha256: bool = True) -> None:
         """Raise CorpusError naming the first shard file that is missing, truncated or (with
         ``sha256``) altered."""
-        for shard in self.manifest["shards"]:
+        skeleton = {"shard": "seed/split", "files": self.manifest["files"]}
+        for shard in [skeleton, *self.manifest["shards"]]:
             for rel, want in shard["files"].items():
                 path = self.dir / rel
                 if not path.is_file():

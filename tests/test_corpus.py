@@ -256,6 +256,12 @@ def test_truncated_and_corrupt_shards(corpus, tmp_path):
     with pytest.raises(CorpusError) as err:
         Corpus(dst).stack(8)
     assert "cannot read y[8]" in _one_line(err)
+    split_file = dst / "data.zarr" / "split" / "c" / "0"
+    split_bytes = split_file.read_bytes()
+    split_file.write_bytes(split_bytes[:-1] + bytes([split_bytes[-1] ^ 1]))
+    with pytest.raises(CorpusError, match="seed/split: data.zarr/split/c/0 fails its sha256"):
+        Corpus(dst, check="sha256")
+    split_file.write_bytes(split_bytes)
     # repair regenerates exactly the original bytes
     report = generate(
         compose([*SMALL, f"corpus.basis_cache={tmp / 'basis'}", "corpus.repair=true"]), dst
