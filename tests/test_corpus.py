@@ -480,3 +480,24 @@ def test_stream_equals_materialised(corpus):
         assert torch.equal(xs, xd) and torch.equal(fs, fd)
     loaded = next(iter(DataLoader(stream, batch_size=4, num_workers=2)))[0]
     assert torch.equal(loaded, torch.stack([ds[k][0] for k in range(4)]))
+
+
+@pytest.mark.slow
+def test_mitsuba_glyph_corpus_dispatch_and_regenerate(tmp_path):
+    """Path-traced corpus through pipeline.make_transport (slow: Mitsuba start-up)."""
+    cfg = compose(
+        [
+            *_glyph_small(tmp_path)[:-1],
+            "transport=mitsuba",
+            "corpus.n=2",
+            "corpus.shard_size=1",
+            "render.spp=4",
+        ]
+    )
+    generate(cfg, tmp_path / "c")
+    c = Corpus(tmp_path / "c", check="sha256")
+    m = c.manifest
+    assert m["composition"]["method"] == "render" and m["mitsuba"]["spp"] == 4
+    assert m["mitsuba"]["estimator"] == "targeted" and m["mitsuba"]["variant"]
+    r = regenerate(tmp_path / "c", 1)
+    assert r["y"].tobytes() == c.read_array("y", 1).tobytes()
