@@ -75,10 +75,18 @@ def sample_seed(seed: int, index: int) -> int:
     return int(ss.generate_state(1, np.uint64)[0])
 
 
-def split_codes(n: int, test: int, train_val, seed: int) -> np.ndarray:
-    """(n,) uint8, 0 train / 1 val / 2 test: a permutation from ``default_rng([seed, 3])``; the
-    first ``test`` samples of it are test, the rest split ``train_val`` (ratio, rounded)."""
+def split_codes(n: int, test: int, train_val, seed: int, classes: int = 0) -> np.ndarray:
+    """(n,) uint8, 0 train / 1 val / 2 test, from a permutation by ``default_rng([seed, 3])``:
+    its first ``test`` samples are test (with ``classes`` > 0, sample i being of class
+    i mod classes: the first test/classes of each class, so every glyph is tested alike), and
+    the rest split ``train_val`` (ratio, rounded) in permutation order."""
     order = rng_for(seed, STREAM_SPLIT).permutation(n)
+    if classes:
+        cls = order % classes
+        rank = np.empty(n, dtype=np.int64)  # rank of each sample within its class's order
+        for c in range(classes):
+            rank[cls == c] = np.arange(np.count_nonzero(cls == c))
+        order = order[np.lexsort((np.arange(n), rank))]  # round-robin over the classes
     rest = n - test
     n_val = int(round(rest * train_val[1] / (train_val[0] + train_val[1])))
     codes = np.zeros(n, dtype=np.uint8)
@@ -362,7 +370,8 @@ def manifest_base(
             "sample_seed": "numpy.random.SeedSequence([seed, 2, i]).generate_state(1, uint64)[0]",
             "target": "numpy.random.default_rng([sample_seed, 0])",
             "noise": "numpy.random.default_rng([sample_seed, 1])",
-            "split": "numpy.random.default_rng([seed, 3]).permutation(n)",
+            "split": "numpy.random.default_rng([seed, 3]).permutation(n); glyph corpora take "
+            "the test samples round-robin over the glyphs (nlos_render.corpus.split_codes)",
             "regenerate": "nlos_render.corpus.regenerate(corpus_dir, i)",
         },
         "split": {
@@ -462,8 +471,9 @@ def _create(corpus_dir: Path, cfg: DictConfig, sampler: Sampler, overrides) -> N
                 attributes=attrs,
             )
         seeds = np.array([sample_seed(cfg.seed, i) for i in range(n)], dtype=np.uint64)
+        classes = len(GLYPHS) if cfg.target.kind == "glyph" else 0
         codes = split_codes(
-            n, int(cfg.corpus.split.test), list(cfg.corpus.split.train_val), cfg.seed
+            n, int(cfg.corpus.split.test), list(cfg.corpus.split.train_val), cfg.seed, classes
         )
         for name, values in (("seed", seeds), ("split", codes)):
             arr = group.create_array(

@@ -112,8 +112,10 @@ def test_paper_presets_compose(tmp_path):
     assert (glyphs.corpus.n, list(glyphs.scene.target.cells)) == (540, [32, 32])
     counts = np.bincount(split_codes(10_000, 400, [4, 1], 0), minlength=3)
     assert counts.tolist() == [7680, 1920, 400]
-    counts = np.bincount(split_codes(540, 18, [8, 1], 0), minlength=3)
-    assert counts.tolist() == [464, 58, 18]
+    codes = split_codes(540, 18, [8, 1], 0, classes=len(GLYPHS))
+    assert np.bincount(codes, minlength=3).tolist() == [464, 58, 18]
+    test = np.flatnonzero(codes == 2)
+    assert sorted(test % 18) == list(range(18))  # one test target per glyph, as in the paper
 
 
 # ------------------------------------------------------------------------------ samples
