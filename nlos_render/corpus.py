@@ -99,14 +99,16 @@ def split_codes(n: int, test: int, train_val, seed: int, classes: int = 0) -> np
 # the basis, cached on disk
 def basis_columns(cfg: DictConfig, cache_dir: str | Path | None = None) -> tuple[np.ndarray, dict]:
     """A as (J, L*H*W) float32 (column j = the stack of cell j alone, flattened L, H, W),
-    memory-mapped from ``<cache>/<transport_key>.npy``; computed once and written atomically.
+    memory-mapped from ``<cache>/<transport_key>.npy``; computed once and written atomically,
+    with its sha256 in ``<key>.json`` (checked on every load; a bad file is recomputed).
 
-    Returns (columns, info) with info {"key", "path", "cached": bool, "seconds"}."""
+    Returns (columns, info) with info {"key", "path", "sha256", "cached": bool, "seconds"}."""
     key = transport_key(cfg)
     cache = Path(os.path.expanduser(str(cache_dir or cfg.corpus.basis_cache)))
-    path = cache / f"{key}.npy"
+    path, side = cache / f"{key}.npy", cache / f"{key}.json"
     t0 = time.perf_counter()
-    cached = path.exists()
+    digest = _cached_digest(path, side)
+    cached = digest is not None
     if not cached:
         from nlos_render.transport import AnalyticTransport
 
@@ -116,18 +118,38 @@ def basis_columns(cfg: DictConfig, cache_dir: str | Path | None = None) -> tuple
         with io.atomic_path(path) as tmp:
             with open(tmp, "wb") as fh:
                 np.save(fh, cols)
-        io.write_json(
-            cache / f"{key}.json",
-            {
+            digest = _sha256(tmp)
+            meta = {
+                "sha256": digest,
                 "shape": [int(v) for v in A.shape],
                 "layout": "(J, L*H*W)",
                 "scene": OmegaConf.to_container(cfg.scene, resolve=True),
                 "transport": transport.to_meta(),
-            },
-        )
-    cols = np.load(path, mmap_mode="r")
-    info = {"key": key, "path": str(path), "cached": cached, "seconds": time.perf_counter() - t0}
+            }
+            io.write_json(side, meta)  # before the .npy lands: a .npy always has its digest
+            cols = np.load(tmp, mmap_mode="r")  # this very file, whoever renames last
+    else:
+        cols = np.load(path, mmap_mode="r")
+    info = {
+        "key": key,
+        "path": str(path),
+        "sha256": digest,
+        "cached": cached,
+        "seconds": time.perf_counter() - t0,
+    }
     return cols, info
+
+
+def _cached_digest(path: Path, side: Path) -> str | None:
+    """The sha256 of a cached basis if the file matches its sidecar, else None."""
+    try:
+        want = json.loads(side.read_text())["sha256"]
+    except (OSError, ValueError, KeyError):
+        return None
+    if not path.is_file() or _sha256(path) != want:
+        log.warning("basis cache %s does not match its checksum: recomputing it", path)
+        return None
+    return want
 
 
 # --------------------------------------------------------------------------------------------
@@ -405,6 +427,7 @@ def _composition(sampler: Sampler) -> dict:
             "how": "linearity: the unit basis A (one stack per cell) computed once; y_clean = "
             "sum over lit cells j, in index order, of f_j A_j (float32)",
             "basis_key": sampler.basis_info.get("key"),
+            "basis_sha256": sampler.basis_info.get("sha256"),
             "basis_key_of": "sha256 of the scene (less camera noise settings and occluder) "
             "and transport config",
         }
@@ -548,6 +571,13 @@ def generate(
     if not (corpus_dir / MANIFEST).exists():
         _create(corpus_dir, cfg, sampler, overrides)
         check_matches(corpus_dir, cfg)
+    started = read_manifest(corpus_dir)["composition"].get("basis_sha256")
+    if started != sampler.basis_info.get("sha256"):
+        raise CorpusError(
+            f"{corpus_dir}: the basis of this process (sha256 {sampler.basis_info.get('sha256')}) "
+            f"is not the one the corpus was started with ({started}); share corpus.basis_cache "
+            "between jobs"
+        )
     report = Report(corpus_dir, composition=sampler.compose)
     report.basis_cached = sampler.basis_info.get("cached")
     group = zarr.open_group(corpus_dir / DATA, mode="r+")

@@ -27,6 +27,7 @@ from nlos_render.corpus import (
     Corpus,
     CorpusError,
     Sampler,
+    basis_columns,
     generate,
     regenerate,
     split_codes,
@@ -289,6 +290,26 @@ def test_manifest_of_another_config_or_version(corpus, tmp_path):
     after = {p: p.stat().st_mtime_ns for p in dst.rglob("*") if p.is_file()}
     del before[dst / "manifest.json"], after[dst / "manifest.json"]
     assert before == after
+
+
+def test_basis_cache_checked(corpus, tmp_path):
+    tmp, cfg, path = corpus
+    cache = tmp_path / "basis"
+    shutil.copytree(tmp / "basis", cache)
+    (npy,) = cache.glob("*.npy")
+    good = npy.read_bytes()
+    npy.write_bytes(good[:-4] + b"\0\0\0\0")  # damaged: recomputed, same bytes as before
+    _, info = basis_columns(cfg, cache)
+    assert not info["cached"] and npy.read_bytes() == good
+    # a consistent but different basis (another machine's bits) cannot extend the corpus
+    npy.write_bytes(good[:-4] + b"\0\0\0\0")
+    side = npy.with_suffix(".json")
+    meta = json.loads(side.read_text())
+    meta["sha256"] = hashlib.sha256(npy.read_bytes()).hexdigest()
+    side.write_text(json.dumps(meta))
+    with pytest.raises(CorpusError) as err:
+        generate(small(tmp, f"corpus.basis_cache={cache}"), _copy(path, tmp_path))
+    assert "not the one the corpus was started with" in _one_line(err)
 
 
 # ------------------------------------------------------------------------------ CLI
