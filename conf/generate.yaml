@@ -14,12 +14,12 @@ seed: 0  # one global seed; sample i draws from its own seed (manifest.json: see
 
 # The run directory is a function of the command line (less the execution keys), so running
 # the same command again resumes the same corpus; a sweep puts one corpus per point under
-# corpora/<name>/ and writes corpora/<name>/summary.json.
+# outputs/corpora/<name>/ and writes outputs/corpora/<name>/summary.json.
 hydra:
   run:
-    dir: corpora/${corpus.name}/${nlos_dirname:${hydra.job.override_dirname}}
+    dir: outputs/corpora/${corpus.name}/${nlos_dirname:${hydra.job.override_dirname}}
   sweep:
-    dir: corpora/${corpus.name}
+    dir: outputs/corpora/${corpus.name}
     subdir: ${nlos_dirname:${hydra.job.override_dirname}}
   output_subdir: ${nlos_hydra_subdir:${corpus.job}}
   job:
