@@ -11,9 +11,9 @@ Item layout (``layout="paper"``, the paper's network input, Sec. 2.2.2): ``x`` i
 
 (``layout="stack"``: just the (L', H, W) images.) ``f`` is the target, (1, rows, cols) float32 in
 [0, 1], row 0 at the top as seen from the camera. Spots are in the corpus's stack order
-(``manifest["stack"]["spots"]``); ``spots`` picks a subset: "all", "1" (the grid's centre spot,
-the paper's position 13), "3x3" (rows and columns 0, mid, last of the grid: the paper's
-positions 1, 3, 5, 11, 13, 15, 21, 23, 25), or explicit indices.
+(``manifest["stack"]["spots"]``); ``spots`` picks a subset: "all" (or "5x5"), "1" (the
+grid's centre spot, the paper's position 13), "3x3" (rows and columns 0, mid, last of the
+grid: the paper's positions 1, 3, 5, 11, 13, 15, 21, 23, 25), or explicit indices.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ def spot_subset(spot_grid, spots="all") -> np.ndarray:
     grid = np.asarray(spot_grid)
     if isinstance(spots, str):
         rows, cols = grid.max(axis=0) + 1
-        if spots == "all":
+        if spots in ("all", f"{rows}x{cols}"):
             return np.arange(len(grid))
         picks = {
             "1": ({rows // 2}, {cols // 2}),

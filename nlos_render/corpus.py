@@ -386,6 +386,7 @@ def manifest_base(
             "spot_grid": sc.spot_grid.tolist(),
             "scan_order": str(cfg.scene.scan.order),
         },
+        "geometry": sc.to_meta(),  # as in nlos-render's meta.json: pixels, cells, wall, ...
         "composition": _composition(sampler),
         "seeds": {
             "seed": int(cfg.seed),

@@ -79,6 +79,9 @@ def test_arrays_shards_and_manifest(corpus):
     for key in ("mitsuba", "drjit", "torch", "numpy", "zarr"):
         assert key in m["versions"]
     assert set(m["git"]) == {"commit", "dirty"}
+    assert (
+        m["geometry"]["pixels"]["shape"] == [16, 16] and len(m["geometry"]["target"]["cells"]) == 64
+    )
     assert m["composition"]["method"] == "basis" and "linearity" in m["composition"]["how"]
     assert m["split"]["counts"] == {"train": 16, "val": 4, "test": 4}
     # per-shard checksums are those of the files; root attrs mirror the manifest
@@ -485,7 +488,7 @@ def test_spot_subsets_are_the_papers(corpus):
     grid = Corpus(path).manifest["stack"]["spot_grid"]  # paper scan order, 5x5
     assert spot_subset(grid, "1").tolist() == [12]  # position 13
     assert spot_subset(grid, "3x3").tolist() == [0, 2, 4, 10, 12, 14, 20, 22, 24]
-    assert len(spot_subset(grid, "all")) == 25
+    assert spot_subset(grid, "all").tolist() == spot_subset(grid, "5x5").tolist() == list(range(25))
     x, _ = CorpusDataset(path, spots="3x3", layout="stack")[0]
     assert x.shape == (9, 16, 16)
     with pytest.raises(ValueError, match="spots"):
