@@ -46,6 +46,7 @@ from nlos_render.manifest import (  # noqa: F401  (re-exported)
     FORMAT,
     FORMAT_VERSION,
     MANIFEST,
+    MARKERS,
     SHARDS,
     CorpusError,
     check_matches,
@@ -639,6 +640,8 @@ def _write_shard(group, corpus_dir, cfg, layout: Layout, sampler: Sampler, s: in
     files = {}
     for rel in _shard_files(group, layout, cfg, s):
         path = corpus_dir / rel
+        for stale in path.parent.glob(f"{path.name}.*.partial"):  # a killed write's temporary
+            stale.unlink(missing_ok=True)
         files[rel] = {"sha256": _sha256(path), "bytes": path.stat().st_size}
     io.write_json(
         _marker(corpus_dir, s),
@@ -682,7 +685,7 @@ class Corpus:
         self.dir = Path(corpus_dir)
         self.manifest = read_manifest(self.dir)
         if not self.manifest.get("complete"):
-            done = len(list((self.dir / SHARDS).glob("*.json")))
+            done = len(list((self.dir / SHARDS).glob(MARKERS)))
             raise CorpusError(
                 f"{self.dir}: incomplete ({done} of {self.manifest['n_shards']} shards done): "
                 "rerun the same nlos-generate command to finish it"

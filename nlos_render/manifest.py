@@ -15,6 +15,7 @@ from nlos_render.corpus_config import config_hash, identity
 
 FORMAT, FORMAT_VERSION = "nlos-corpus", 1
 DATA, MANIFEST, SHARDS = "data.zarr", "manifest.json", "shards"  # inside a corpus directory
+MARKERS = "[0-9]*.json"  # done-markers in SHARDS (not the dot-named temporaries of a write)
 
 
 class CorpusError(ValueError):

@@ -33,6 +33,7 @@ from nlos_render.corpus import (
     split_codes,
 )
 from nlos_render.corpus_config import compose, config_hash
+from nlos_render.manifest import MARKERS
 from nlos_render.transport import AnalyticTransport
 
 SMALL = [
@@ -346,12 +347,12 @@ def test_kill_mid_way_then_resume(tmp_path):
     )
     markers = run_dir / "corpus" / "shards"
     deadline = time.monotonic() + 120
-    while not (markers.is_dir() and any(markers.glob("*.json"))):
+    while not (markers.is_dir() and any(markers.glob(MARKERS))):
         assert proc.poll() is None and time.monotonic() < deadline, "no shard landed"
         time.sleep(0.002)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    done = {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in markers.glob("*.json")}
+    done = {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in markers.glob(MARKERS)}
     assert 1 <= len(done) < 16, "the kill should land mid-way"
     with pytest.raises(CorpusError, match="incomplete"):
         Corpus(run_dir / "corpus")
@@ -361,8 +362,9 @@ def test_kill_mid_way_then_resume(tmp_path):
     for name, (content, mtime) in done.items():  # finished shards were not redone
         p = markers / name
         assert p.read_bytes() == content and p.stat().st_mtime_ns == mtime
-    assert len(list(markers.glob("*.json"))) == 16
+    assert len(list(markers.glob(MARKERS))) == 16
     Corpus(run_dir / "corpus", check="sha256")
+    assert not list((run_dir / "corpus").rglob("*.partial"))  # no half-written leftovers
     # the same bytes as an uninterrupted generation
     ref = tmp_path / "ref"
     generate(compose([*KILL, cache]), ref)

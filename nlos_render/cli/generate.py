@@ -102,7 +102,7 @@ class SweepSummary(Callback):
 
 def write_summary(sweep_dir: Path) -> dict:
     from nlos_render import io
-    from nlos_render.manifest import MANIFEST, SHARDS
+    from nlos_render.manifest import MANIFEST, MARKERS, SHARDS
 
     corpora, configs = [], {}
     for manifest_path in sorted(sweep_dir.glob(f"**/{CORPUS}/{MANIFEST}")):
@@ -118,7 +118,7 @@ def write_summary(sweep_dir: Path) -> dict:
                 "n": m["n"],
                 "y": m["arrays"]["y"],
                 "complete": bool(m.get("complete")),
-                "shards_done": len(list((corpus_dir / SHARDS).glob("*.json"))),
+                "shards_done": len(list((corpus_dir / SHARDS).glob(MARKERS))),
                 "n_shards": m["n_shards"],
                 "bytes": m.get("total_bytes"),
                 "config_hash": m["config_hash"],
