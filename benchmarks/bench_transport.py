@@ -285,7 +285,7 @@ def main() -> None:
     agree = agreement(np.stack([mt.render(f, seed=50 + k) for k in range(4)]), ref)
 
     ref_basis = AnalyticTransport.from_config(cfg, dtype="float64", cell_order=6).basis().numpy()
-    basis = basis_rows(cfg, ref_basis, (4, 8), "ldsampler")
+    basis = basis_rows(cfg, ref_basis, (4, 16), "ldsampler")
     basis += basis_rows(cfg, ref_basis, (16,), "independent")
     del ref_basis
     design = by_design_rows(args.design_res)

@@ -497,6 +497,21 @@ def _validate_noise(cfg: DictConfig) -> None:
     _choice(cfg, "noise.background_subtraction", ("captured", "ideal", "none"))
 
 
+def check_sample_count(spp: int, sampler: str) -> None:
+    """Mitsuba silently rounds sample counts these samplers cannot use; refuse them instead, so
+    that meta.json's spp is the one rendered."""
+    root = math.isqrt(spp)
+    square = root * root == spp
+    if sampler == "ldsampler" and not (square and root & (root - 1) == 0):
+        raise ConfigError("render.spp", spp, "ldsampler needs 4^k samples (1, 4, 16, 64, ...)")
+    if sampler in ("stratified", "multijitter") and not square:
+        raise ConfigError("render.spp", spp, f"{sampler} needs a square sample count")
+    if sampler == "orthogonal" and not (
+        square and root > 1 and all(root % d for d in range(2, math.isqrt(root) + 1))
+    ):
+        raise ConfigError("render.spp", spp, "orthogonal needs a prime squared (4, 9, 25, ...)")
+
+
 def _validate_transport(cfg: DictConfig) -> None:
     t = cfg.transport
     _positive(cfg, "render.spp")
@@ -507,6 +522,7 @@ def _validate_transport(cfg: DictConfig) -> None:
     )
     if cfg.render.threads < 0:
         raise ConfigError("render.threads", cfg.render.threads, "must be >= 0")
+    check_sample_count(cfg.render.spp, cfg.render.sampler)
     if t.kind == "mitsuba":
         _choice(cfg, "transport.estimator", ("targeted", "path"))
         _in_range(cfg, "transport.max_depth", 3, 64)

@@ -23,6 +23,7 @@ how shards are spread over jobs.
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 import logging
@@ -111,11 +112,17 @@ def basis_columns(cfg: DictConfig, cache_dir: str | Path | None = None) -> tuple
     digest = _cached_digest(path, side)
     cached = digest is not None
     if not cached:
-        from nlos_render.transport import AnalyticTransport
+        if cfg.transport.kind == "mitsuba":  # targeted estimator, one pass per cell
+            from nlos_render.mitsuba_transport import MitsubaTransport
 
-        transport = AnalyticTransport.from_config(cfg)
-        A = transport.basis()  # (L, H, W, J)
-        cols = np.ascontiguousarray(A.reshape(-1, A.shape[-1]).T.numpy(), dtype=np.float32)
+            transport = MitsubaTransport.from_config(cfg)
+            A = np.asarray(transport.basis())  # (L, H, W, J), the config's seed
+        else:
+            from nlos_render.transport import AnalyticTransport
+
+            transport = AnalyticTransport.from_config(cfg)
+            A = transport.basis().numpy()  # (L, H, W, J)
+        cols = np.ascontiguousarray(A.reshape(-1, A.shape[-1]).T, dtype=np.float32)
         with io.atomic_path(path) as tmp:
             with open(tmp, "wb") as fh:
                 np.save(fh, cols)
@@ -193,12 +200,21 @@ class Sampler:
         )
         self._fov = self.scene.fov_rectangle().center
 
+    @property
+    def uses_mesh(self) -> bool:
+        """A path-traced glyph corpus renders each pose's foam-board mesh (not linear in f)."""
+        t = self.cfg.target
+        return t.kind == "glyph" and bool(t.mesh) and self.cfg.transport.kind == "mitsuba"
+
     def _compose_mode(self, basis_bytes: int) -> str:
         c = self.cfg.corpus
         if c.compose != "auto":
             return str(c.compose)
-        analytic = self.cfg.transport.kind == "analytic"
-        return "basis" if analytic and basis_bytes <= c.basis_max_bytes else "render"
+        t = self.cfg.transport
+        linear = t.kind == "analytic" or (t.kind == "mitsuba" and t.estimator == "targeted")
+        if self.uses_mesh or not linear:
+            return "render"
+        return "basis" if basis_bytes <= c.basis_max_bytes else "render"
 
     @property
     def transport(self):
@@ -230,7 +246,7 @@ class Sampler:
         """Sample ``index`` (glyph corpora cycle through the glyphs: glyph = index mod 18)."""
         seed = sample_seed(self.cfg.seed, index)
         f, params = self.target(seed, index % len(GLYPHS))
-        y_clean = self.stack(f, seed)
+        y_clean = self.stack(f, seed, params)
         y, k = y_clean, 0.0
         if self.background is not None:
             model = noise_from_config(
@@ -240,8 +256,20 @@ class Sampler:
             y, k = y.astype(np.float32), float(model.k)
         return Sample(f.astype(np.float32), y_clean, y, params, k)
 
-    def stack(self, f: np.ndarray, seed: int = 0) -> np.ndarray:
-        """y_clean (L, H, W) float32 = A f."""
+    def stack(self, f: np.ndarray, seed: int = 0, params: dict | None = None) -> np.ndarray:
+        """y_clean (L, H, W) float32 = A f; a path-traced glyph corpus (``target.mesh``)
+        renders the posed foam-board mesh of ``params`` instead of the cells f."""
+        if self.uses_mesh and params is not None:
+            from nlos_render.meshes import glyph_mesh
+
+            pose = copy.deepcopy(self.cfg)
+            pose.target.glyph = GLYPHS[int(params["glyph"])]
+            pose.target.rotation = float(params["rotation"])
+            pose.target.shift = [float(v) for v in params["shift"]]
+            pose.target.height = float(params["height"])
+            mesh = glyph_mesh(pose, self.scene)
+            y = self.transport.render_mesh(mesh, self.cfg.target.value, seed=seed % 2**31)
+            return np.asarray(y, dtype=np.float32).reshape(self.stack_shape)
         flat = np.asarray(f, dtype=np.float64).reshape(-1)
         if self.compose == "basis":
             y = np.zeros(self._cols.shape[1], dtype=np.float32)

@@ -138,16 +138,23 @@ def config_hash(cfg: DictConfig) -> str:
 
 
 def transport_key(cfg: DictConfig) -> str:
-    """sha256 of what the analytic basis depends on: the scene (less camera noise settings and
-    the occluder, which the closed form ignores) and the transport (less threads)."""
+    """sha256 of what the basis depends on: the scene (less camera noise settings, and for the
+    closed form the occluder, which it ignores) and the transport (less threads); a path-traced
+    basis also on its Monte Carlo settings and seed."""
     scene = OmegaConf.to_container(cfg.scene, resolve=True)
     for k in ("aperture_diameter", "exposure", "quantum_efficiency", "transmission"):
         scene["camera"].pop(k, None)
-    scene.pop("occluder", None)
     transport = OmegaConf.to_container(cfg.transport, resolve=True)
     for k in ("threads", "report_conditioning"):
         transport.pop(k, None)
-    return hashlib.sha256(_canonical({"scene": scene, "transport": transport})).hexdigest()
+    payload = {"scene": scene, "transport": transport}
+    if cfg.transport.kind == "mitsuba":
+        render = OmegaConf.to_container(cfg.render, resolve=True)
+        render.pop("threads", None)
+        payload.update(render=render, seed=int(cfg.seed))
+    else:
+        scene.pop("occluder", None)
+    return hashlib.sha256(_canonical(payload)).hexdigest()
 
 
 def _canonical(obj) -> bytes:

@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-from nlos_render.config import ConfigError
+from nlos_render.config import ConfigError, check_sample_count
 from nlos_render.meshes import TargetMesh, wall_mesh
 from nlos_render.mitsuba_variant import select_variant
 from nlos_render.scene import Scene
@@ -325,6 +325,7 @@ class MitsubaTransport:
         seed: int = 0,
         threads: int = 0,
     ):
+        check_sample_count(int(spp), sampler)
         if background == "subtract" and estimator != "path":
             raise ConfigError(
                 "transport.background",

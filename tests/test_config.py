@@ -96,3 +96,11 @@ def test_mitsuba_transport_values():
         load(**{"transport.kind": "mitsuba", "transport.estimator": "bdpt"})
     with pytest.raises(ConfigError, match=r"^transport\.max_depth=2: must lie in"):
         load(**{"transport.kind": "mitsuba", "transport.max_depth": 2})
+
+
+@pytest.mark.parametrize(
+    "sampler, spp", [("ldsampler", 8), ("stratified", 10), ("orthogonal", 16), ("multijitter", 2)]
+)
+def test_sample_counts_mitsuba_would_round_are_refused(sampler, spp):
+    with pytest.raises(ConfigError, match=rf"^render\.spp={spp}: {sampler} needs"):
+        load(**{"render.sampler": sampler, "render.spp": spp})
