@@ -458,10 +458,14 @@ def _composition(sampler: Sampler) -> dict:
             "sum over lit cells j, in index order, of f_j A_j (float32)",
             "basis_key": sampler.basis_info.get("key"),
             "basis_sha256": sampler.basis_info.get("sha256"),
-            "basis_key_of": "sha256 of the scene (less camera noise settings and occluder) "
-            "and transport config",
+            "basis_key_of": "sha256 of the scene (less camera noise settings; less the occluder "
+            "for the closed form) and transport config (path traced: also spp, sampler, seed)",
+            "basis_transport": sampler.cfg.transport.kind,
         }
-    return {"method": "render", "how": f"{sampler.cfg.transport.kind} transport per sample"}
+    how = f"{sampler.cfg.transport.kind} transport per sample"
+    if sampler.uses_mesh:
+        how += ": the posed foam-board glyph mesh (nlos_render.meshes), f is its rasterisation"
+    return {"method": "render", "how": how}
 
 
 def _more_versions() -> dict:

@@ -529,3 +529,27 @@ def test_mitsuba_glyph_corpus_dispatch_and_regenerate(tmp_path):
     assert m["mitsuba"]["estimator"] == "targeted" and m["mitsuba"]["variant"]
     r = regenerate(tmp_path / "c", 1)
     assert r["y"].tobytes() == c.read_array("y", 1).tobytes()
+
+
+def test_path_traced_unit_corpus_composes_from_a_path_traced_basis(tmp_path):
+    """transport=mitsuba (targeted, linear in f): the basis is rendered once, one pass per cell,
+    and every sample is its superposition: y_clean = sum_j f_j A_j exactly."""
+    cfg = small(
+        tmp_path,
+        "transport=mitsuba",
+        "render.spp=4",
+        "scene.scan.grid=[2,2]",
+        "corpus.n=4",
+        "corpus.store_clean=true",
+        "corpus.dtype=float32",
+        "noise=none",
+    )
+    generate(cfg, tmp_path / "c")
+    c = Corpus(tmp_path / "c", check="sha256")
+    comp = c.manifest["composition"]
+    assert comp["method"] == "basis" and comp["basis_transport"] == "mitsuba"
+    cols = np.load(next((tmp_path / "basis").glob("*.npy")))  # (J, L*H*W)
+    for i in range(4):
+        f = c.target(i).reshape(-1).astype(np.float64)
+        expect = (f @ cols.astype(np.float64)).reshape(c.stack(i, clean=True).shape)
+        np.testing.assert_allclose(c.stack(i, clean=True), expect, rtol=1e-5, atol=1e-12)
