@@ -14,11 +14,13 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf, open_dict
 
+CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")  # the Hydra config groups
 GLYPHS = tuple("0123456789AHVXFLKZ")
 
 

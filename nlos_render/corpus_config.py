@@ -11,13 +11,13 @@ import hashlib
 import json
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
 from nlos_render.config import (
+    CONF_DIR,
     ConfigError,
     MonteCarloConfig,
     NoiseConfig,
@@ -26,8 +26,6 @@ from nlos_render.config import (
     register_configs,
     validate,
 )
-
-CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")
 
 # Keys that say how a corpus is produced, not what it holds: excluded from the config hash
 # and from the run directory name, so every shard job of one corpus agrees on both.

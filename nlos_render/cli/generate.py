@@ -10,7 +10,6 @@ bad value, or an existing corpus of another config, prints one line and exits 2.
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import hydra
@@ -18,6 +17,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
+from nlos_render.cli import fail
 from nlos_render.config import ConfigError, without_hydra
 from nlos_render.corpus_config import (
     CONF_DIR,
@@ -43,20 +43,8 @@ OmegaConf.register_new_resolver("nlos_hydra_subdir", _hydra_subdir, replace=True
 
 
 def _fail(err: Exception, run_dir: str | None = None) -> None:
-    if run_dir is not None:
-        _cleanup(run_dir)
     kind = "invalid config" if isinstance(err, ConfigError) else "corpus"
-    print(f"nlos-generate: {kind}: {err}", file=sys.stderr)
-    raise SystemExit(2)
-
-
-def _cleanup(run_dir: str) -> None:
-    """Remove ``run_dir`` if it holds nothing but Hydra's own files."""
-    import shutil
-
-    path = Path(run_dir)
-    if path.is_dir() and all(p.name == ".hydra" or p.suffix == ".log" for p in path.iterdir()):
-        shutil.rmtree(path, ignore_errors=True)
+    fail("nlos-generate", kind, err, run_dir)
 
 
 def _check_existing(config: DictConfig, run_dir: str) -> None:

@@ -6,8 +6,6 @@ prints one line naming the key and exits 2 with nothing written.
 
 from __future__ import annotations
 
-import shutil
-import sys
 import time
 from pathlib import Path
 
@@ -16,19 +14,12 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
+from nlos_render.cli import CONF_DIR, fail
 from nlos_render.config import ConfigError, register_configs, validate, without_hydra
-
-CONF_DIR = str(Path(__file__).resolve().parents[2] / "conf")
 
 
 def _fail(err: ConfigError, run_dir: str | None = None) -> None:
-    """One line on stderr, exit 2; remove ``run_dir`` if it holds only Hydra's own files."""
-    if run_dir is not None:
-        path = Path(run_dir)
-        if path.is_dir() and all(p.name == ".hydra" or p.suffix == ".log" for p in path.iterdir()):
-            shutil.rmtree(path, ignore_errors=True)
-    print(f"nlos-render: invalid config: {err}", file=sys.stderr)
-    raise SystemExit(2)
+    fail("nlos-render", "invalid config", err, run_dir)
 
 
 class ValidateConfig(Callback):
