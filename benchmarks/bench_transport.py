@@ -78,9 +78,11 @@ def mitsuba_rows(cfg, f, ref, estimator, sampler, spps, **kw) -> list[dict]:
     L = len(ref)
     rows = []
     # Compile first: the independent sampler's kernels do not depend on spp (one warm-up at
-    # 1 spp serves every row); other samplers bake the sample count in (warm-up per row).
+    # the first row's spp serves every row); other samplers bake the sample count in (warm-up
+    # per row). Every time below is of a second, warm render.
     if sampler == "independent":
-        MitsubaTransport.from_config(cfg, estimator=estimator, spp=1, **kw).render(f, seed=999)
+        warm = MitsubaTransport.from_config(cfg, estimator=estimator, spp=spps[0], **kw)
+        warm.render(f, seed=999)
     for spp in spps:
         mt = MitsubaTransport.from_config(
             cfg, estimator=estimator, sampler=sampler, spp=spp, threads=THREADS, **kw

@@ -8,8 +8,9 @@ wall -> planar Lambertian-or-Phong cells -> spot with nothing in between. It is 
 2. the occluder is clear of every light path: it does not meet the convex hull of the spots'
    quadrature nodes and the board (all spot -> cell segments lie in it) nor that of the board
    and the field of view (all cell -> wall segments), tested exactly by a linear program;
-3. the light it omits is below ``transport.tolerance``: higher bounces (wall -> target -> wall
-   -> target -> spot and so on), estimated by :func:`interreflection_estimate` (eta).
+3. the light it omits is below ``transport.tolerance``: higher bounces, eta = the wall -> target
+   round trip (:func:`interreflection_estimate`) plus the occluder relaying the target's light
+   on the wall back to the field of view (:func:`occluder_relay_estimate`).
 
 Otherwise Mitsuba's stock ``path`` estimator with background subtraction renders the scene, with
 the smallest odd ``max_depth`` whose omitted bounces are below the tolerance (each extra
@@ -21,6 +22,7 @@ the analytic transport at 16 x 16 pixels for this target).
 from __future__ import annotations
 
 import copy
+import dataclasses
 import logging
 import math
 from dataclasses import dataclass, field
@@ -136,6 +138,94 @@ def interreflection_estimate(scene: Scene, f: np.ndarray, n: int = 16) -> float:
     return scene.wall_albedo * (scene.target_albedo + scene.target_specular) * mean_form
 
 
+def _closed_form_at(scene: Scene, spot: SpotProfile, f, center, size, n: int = 16):
+    """(patch scene, L3) with L3 (n, n) the all-spots three-bounce radiance (W m^-2 sr^-1,
+    closed form) on an n x n pixel grid covering ``size`` (m) around ``center`` (x, y) on the
+    wall (the scene with only its pixel grid replaced: no camera is involved)."""
+    from nlos_render.transport import AnalyticTransport
+
+    (cx, cy), (sx, sy) = center, size
+    patch = dataclasses.replace(
+        scene,
+        shape=(n, n),
+        pixel_origin=np.array([cx - sx / 2, cy + sy / 2, 0.0]),
+        du=np.array([sx / n, 0.0, 0.0]),
+        dv=np.array([0.0, -sy / n, 0.0]),
+    )
+    y = AnalyticTransport(patch, spot, dtype="float64").render(f).numpy().sum(axis=0)
+    return patch, y
+
+
+def _transfer(src: np.ndarray, dst: np.ndarray, n_src, n_dst, blockers) -> np.ndarray:
+    """(S, D) cos_src cos_dst / r^2 between point sets with normals, 0 where a blocker
+    (Rectangles) cuts the segment or a cosine is negative."""
+    d = dst[None, :, :] - src[:, None, :]
+    r2 = (d * d).sum(-1)
+    cs = np.maximum(d @ n_src, 0.0) / np.sqrt(r2)
+    cd = np.maximum(-(d @ n_dst), 0.0) / np.sqrt(r2)
+    g = cs * cd / r2
+    p0 = np.broadcast_to(src[:, None, :], d.shape).reshape(-1, 3)
+    p1 = np.broadcast_to(dst[None, :, :], d.shape).reshape(-1, 3)
+    for rect in blockers:
+        g = np.where(rect.blocks(p0, p1).reshape(g.shape), 0.0, g)
+    return g
+
+
+def occluder_relay_estimate(scene: Scene, spot: SpotProfile, f: np.ndarray, n: int = 8) -> float:
+    """eta_occ: five-bounce light through the occluder, relative to the three-bounce signal in
+    the field of view, for its two orders (closed-form quadratures; the occluder as n x n nodes,
+    diffuse on its wall-facing side; the black board blocks what it hides):
+
+    - relay: the target's light on the wall reaches the occluder and comes back to the FOV,
+      camera <- FOV <- occluder <- wall <- target <- spot;
+    - indirect light on the target: spot light reflected by the occluder onto the wall lights
+      the target, camera <- FOV <- target <- wall <- occluder <- spot (background subtraction
+      keeps it: it needs the target).
+
+    The target's light on the wall is the closed form on a 2 m x 2 m patch around the occluder
+    (clipped to the wall); the same patch carries the occluder's light."""
+    o = scene.occluder
+    if o is None or not np.any(f):
+        return 0.0
+    f = np.asarray(f, dtype=np.float64).reshape(-1)
+    hx, hy = scene.wall_half_size
+    lo = np.maximum(o.center[:2] - 1.0, [-hx, -hy])
+    hi = np.minimum(o.center[:2] + 1.0, [hx, hy])
+    patch, l3_patch = _closed_form_at(scene, spot, f, (lo + hi) / 2, hi - lo)
+    t = (np.arange(n) + 0.5) / n * 2 - 1
+    nodes = (o.center + t[:, None, None] * o.half_u + t[None, :, None] * o.half_v).reshape(-1, 3)
+    a_o = 4 * np.linalg.norm(o.half_u) * np.linalg.norm(o.half_v) / len(nodes)
+    down = np.array([0.0, 0.0, -1.0])  # the occluder's wall-facing side
+    wall_pts = patch.pixel_centers().reshape(-1, 3)
+    g_wo = _transfer(wall_pts, nodes, WALL_NORMAL, down, [scene.board])  # (P, O)
+    fov = scene.fov_rectangle()
+    fov_size = 2 * np.abs([fov.half_u[0], fov.half_v[1]])
+    fsc, l3_fov = _closed_form_at(scene, spot, f, fov.center[:2], fov_size)
+    fov_pts = fsc.pixel_centers().reshape(-1, 3)
+    rho_w, rho_o = scene.wall_albedo, scene.occluder_albedo
+    # relay: E(o) from the target light on the wall, back to the FOV
+    e_occ = (l3_patch.reshape(-1) @ g_wo) * patch.pixel_area  # (O,) W m^-2
+    g_of = _transfer(nodes, fov_pts, down, WALL_NORMAL, [scene.board])  # (O, F)
+    relay = rho_w * rho_o / math.pi**2 * (e_occ @ g_of).sum() * a_o
+    # indirect: spot -> occluder -> wall patch -> cells -> FOV, against spot -> cells -> FOV
+    power = spot.power * spot.transmission  # W per spot, as a point
+    g_so = _transfer(scene.spots, nodes, WALL_NORMAL, down, [scene.board])  # (L, O)
+    e_o = rho_w * power / math.pi * g_so  # (L, O) irradiance at the occluder
+    l_wall = rho_w * rho_o / math.pi**2 * (e_o @ g_wo.T) * a_o  # (L, P) wall radiance
+    cells = scene.cells
+    g_wc = _transfer(wall_pts, cells, WALL_NORMAL, scene.target_normal, [])  # (P, J)
+    e_ind = (l_wall @ g_wc) * patch.pixel_area  # (L, J)
+    e_dir = (
+        rho_w
+        * power
+        / math.pi
+        * _transfer(scene.spots, cells, WALL_NORMAL, scene.target_normal, [])
+    )
+    g_cf = _transfer(cells, fov_pts, scene.target_normal, WALL_NORMAL, []).sum(-1)  # (J,)
+    indirect = (e_ind @ (f * g_cf)).sum() / (e_dir @ (f * g_cf)).sum()
+    return float(relay / l3_fov.sum() + indirect)
+
+
 def depth_for(eta: float, tolerance: float, cap: int) -> int:
     """Smallest odd max_depth >= 3 whose first omitted order (eta^k) is below ``tolerance``."""
     depth, omitted = 3, eta
@@ -170,10 +260,18 @@ def choose(cfg: DictConfig, scene: Scene, f: np.ndarray) -> TransportChoice:
     t = cfg.transport
     tol = float(t.tolerance)
     spot = SpotProfile.from_config(cfg.scene.laser)
-    eta = interreflection_estimate(scene, f)
+    eta_target = interreflection_estimate(scene, f)
+    eta_occluder = occluder_relay_estimate(scene, spot, f)
+    eta = eta_target + eta_occluder
     blocked = occluder_in_light_paths(scene, spot)
     mesh = cfg.target.kind == "glyph" and bool(cfg.target.mesh)
-    checks = {"glyph_mesh": mesh, "occluder": blocked, "tolerance": tol}
+    checks = {
+        "glyph_mesh": mesh,
+        "occluder": blocked,
+        "tolerance": tol,
+        "eta_target": eta_target,
+        "eta_occluder": eta_occluder,
+    }
     reasons = []
     if mesh:
         reasons.append(

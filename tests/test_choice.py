@@ -12,6 +12,7 @@ from nlos_render.choice import (
     hull_meets_rectangle,
     interreflection_estimate,
     occluder_in_light_paths,
+    occluder_relay_estimate,
 )
 from nlos_render.config import load
 from nlos_render.scene import Rectangle, Scene
@@ -95,24 +96,30 @@ def test_depth_for():
     assert depth_for(0.3, 0.01, 64) == 9  # 0.3^4 < 0.01 <= 0.3^3
 
 
-def test_interreflection_estimate_matches_path_traced_higher_bounces():
+@pytest.mark.parametrize("occluder", [False, True])
+def test_interreflection_estimate_matches_path_traced_higher_bounces(occluder):
     """eta against Mitsuba: (depth 5 - depth 3) / depth 3, same seeds (the difference is the
-    five-bounce light, and the seven-bounce, ~eta^2), 2x2 spots, no occluder."""
+    five-bounce light: the wall-target round trip, and with the occluder its relay and the
+    target lit by the occluder's light), background subtracted, 2x2 spots."""
     from nlos_render.mitsuba_transport import MitsubaTransport
 
     cfg = small_cfg(
         **{
             "scene.scan.grid": [2, 2],
             "scene.camera.resolution": [32, 32],
-            "scene.occluder.enabled": False,
+            "scene.occluder.enabled": occluder,
         }
     )
     totals = {}
     for depth in (3, 5):
-        mt = MitsubaTransport.from_config(cfg, spp=256, estimator="path", max_depth=depth)
+        mt = MitsubaTransport.from_config(
+            cfg, spp=256, estimator="path", max_depth=depth, background="subtract"
+        )
         totals[depth] = np.array([mt.render(F, seed=300 + k).sum() for k in range(4)])
     ratio = totals[5] / totals[3] - 1
     measured, se = ratio.mean(), ratio.std(ddof=1) / 2
-    eta = interreflection_estimate(Scene.from_config(cfg, log_warnings=False), F)
+    scene = Scene.from_config(cfg, log_warnings=False)
+    spot = SpotProfile.from_config(cfg.scene.laser)
+    eta = interreflection_estimate(scene, F) + occluder_relay_estimate(scene, spot, F)
     assert measured > 5 * se
     assert eta == pytest.approx(measured, rel=0.35), (eta, measured, se)
