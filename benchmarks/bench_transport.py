@@ -163,7 +163,7 @@ def by_design_rows(res: int) -> list[dict]:
     ratio_row(
         "path depth 3, background subtracted / analytic",
         totals[3, "subtract"],
-        "expectation 1 minus the target's shadow",
+        "expectation 1: cells on the board cast no extra shadow (see README)",
     )
     ratio_row(
         "occluder light: (no subtraction - subtracted) / analytic",
@@ -242,26 +242,7 @@ def plots(rows: list[dict]) -> None:
     fig.savefig(RESULTS / "transport.png", dpi=110)
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--res", type=int, default=256)
-    ap.add_argument("--design-res", type=int, default=16)
-    args = ap.parse_args()
-    quiet()
-    torch.set_num_threads(THREADS)
-    import drjit as dr
-
-    from nlos_render.mitsuba_transport import _mi
-
-    variant = _mi().variant()
-    dr.set_thread_count(THREADS)
-    cfg = load(**{"scene.camera.resolution": [args.res, args.res], "noise.enabled": False})
-    f = make_target(cfg, rng_for(0, STREAM_TARGET)).reshape(-1)
-    reference = AnalyticTransport.from_config(
-        cfg, dtype="float64", cell_order=6, spot_order=12, pixel_order=2
-    )
-    ref = reference.render(f).numpy()
-
+def speed_section(cfg, f, ref) -> dict:
     rows = analytic_rows(cfg, f, ref)
     rows += mitsuba_rows(cfg, f, ref, "targeted", "independent", (4, 16, 64))
     rows += mitsuba_rows(cfg, f, ref, "targeted", "ldsampler", (4, 16, 64))
@@ -279,57 +260,103 @@ def main() -> None:
         for r in rows
         if r["method"].startswith("targeted")
     ]
-
     # Monte Carlo agreement at full resolution: 4 seeds of the targeted estimator
     from nlos_render.mitsuba_transport import MitsubaTransport
 
     mt = MitsubaTransport.from_config(cfg, spp=16, threads=THREADS)
     agree = agreement(np.stack([mt.render(f, seed=50 + k) for k in range(4)]), ref)
+    return {
+        "rows": rows,
+        "variance_ratios": ratios,
+        "path_best": path_best["setting"],
+        "agreement": str(agree),
+        "agreement_passed": bool(agree.passed),
+    }
 
-    ref_basis = AnalyticTransport.from_config(cfg, dtype="float64", cell_order=6).basis().numpy()
-    basis = basis_rows(cfg, ref_basis, (4, 16), "ldsampler")
-    basis += basis_rows(cfg, ref_basis, (16,), "independent")
-    del ref_basis
-    design = by_design_rows(args.design_res)
 
-    md = f"### Transport speed vs accuracy ({args.res}x{args.res}, 25 spots, {variant}, "
-    md += f"{THREADS} threads)\n\n"
+def report(p: dict) -> str:
+    res, design_res = p["res"], p["design_res"]
+    md = f"### Transport speed vs accuracy ({res}x{res}, 25 spots, {p['variant']}, "
+    md += f"{p['threads']} threads)\n\n"
     md += table(
-        rows,
+        p["rows"],
         ["method", "setting", "time_s", "rel_l2", "pixel_err", "samples_per_s"],
         {"time_s": "{:.2f}", "rel_l2": "{:.2e}", "pixel_err": "{:.2e}", "samples_per_s": "{:.3g}"},
     )
-    md += f"\nVariance ratio at equal time, vs the best `path` row ({path_best['setting']}):\n\n"
-    md += table(
-        ratios, ["estimator", "variance_ratio_vs_path"], {"variance_ratio_vs_path": "{:.3g}"}
+    best = (
+        p.get("path_best")
+        or max(
+            (r for r in p["rows"] if r["method"].startswith("path")),
+            key=lambda r: 1.0 / (r["rel_l2"] ** 2 * r["time_s"]),
+        )["setting"]
     )
+    md += f"\nVariance ratio at equal time, vs the best `path` row ({best}):\n\n"
+    md += table(
+        p["variance_ratios"],
+        ["estimator", "variance_ratio_vs_path"],
+        {"variance_ratio_vs_path": "{:.3g}"},
+    )
+    verdict = {True: " -> agrees within Monte Carlo noise", False: " -> DISAGREES"}
     md += (
-        f"\nTargeted 16 spp, 4 seeds vs the closed form: {agree} -> "
-        f"{'agrees' if agree.passed else 'DISAGREES'} within Monte Carlo noise\n"
+        f"\nTargeted 16 spp, 4 seeds vs the closed form: {p['agreement']}"
+        f"{verdict.get(p.get('agreement_passed'), '')}\n"
     )
-    md += f"\n### Unit basis (64 cells x 25 spots, {args.res}x{args.res}) by path tracing\n\n"
+    md += f"\n### Unit basis (64 cells x 25 spots, {res}x{res}) by path tracing\n\n"
     md += table(
-        basis,
+        p["basis"],
         ["basis", "spp", "time_s", "pixel_noise", "rel_l2", "mean_ratio"],
         {"time_s": "{:.1f}", "pixel_noise": "{:.2e}", "rel_l2": "{:.2e}", "mean_ratio": "{:.5f}"},
     )
-    md += f"\n### Differences by design ({args.design_res}x{args.design_res}, total signal)\n\n"
-    md += table(design, ["difference", "value", "se", "note"], {"value": "{:.4g}", "se": "{:.2g}"})
+    md += f"\n### Differences by design ({design_res}x{design_res}, total signal)\n\n"
+    md += table(
+        p["by_design"], ["difference", "value", "se", "note"], {"value": "{:.4g}", "se": "{:.2g}"}
+    )
+    return md
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--res", type=int, default=256)
+    ap.add_argument("--design-res", type=int, default=16)
+    ap.add_argument(
+        "--sections",
+        default="speed,basis,design",
+        help="comma-separated subset to rerun; the others are kept from results/transport.json",
+    )
+    args = ap.parse_args()
+    sections = set(args.sections.split(","))
+    quiet()
+    torch.set_num_threads(THREADS)
+    import drjit as dr
+
+    from nlos_render.mitsuba_transport import _mi
+
+    dr.set_thread_count(THREADS)
+    out = RESULTS / "transport.json"
+    payload = json.loads(out.read_text()) if sections != {"speed", "basis", "design"} else {}
+    payload.update(variant=_mi().variant(), threads=THREADS, res=args.res)
+    payload["design_res"] = args.design_res
+    cfg = load(**{"scene.camera.resolution": [args.res, args.res], "noise.enabled": False})
+    f = make_target(cfg, rng_for(0, STREAM_TARGET)).reshape(-1)
+    if "speed" in sections:
+        reference = AnalyticTransport.from_config(
+            cfg, dtype="float64", cell_order=6, spot_order=12, pixel_order=2
+        )
+        payload.update(speed_section(cfg, f, reference.render(f).numpy()))
+    if "basis" in sections:
+        ref_basis = AnalyticTransport.from_config(cfg, dtype="float64", cell_order=6).basis()
+        ref_basis = ref_basis.numpy()
+        payload["basis"] = basis_rows(cfg, ref_basis, (4, 16), "ldsampler")
+        payload["basis"] += basis_rows(cfg, ref_basis, (16,), "independent")
+        del ref_basis
+    if "design" in sections:
+        payload["by_design"] = by_design_rows(args.design_res)
+    md = report(payload)
     print(md)
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "transport.md").write_text(md)
-    payload = {
-        "rows": rows,
-        "variance_ratios": ratios,
-        "agreement": str(agree),
-        "basis": basis,
-        "by_design": design,
-        "variant": variant,
-        "threads": THREADS,
-        "res": args.res,
-    }
-    (RESULTS / "transport.json").write_text(json.dumps(payload, indent=1))
-    plots(rows)
+    out.write_text(json.dumps(payload, indent=1))
+    plots(payload["rows"])
 
 
 if __name__ == "__main__":
