@@ -1,0 +1,15 @@
+# @package _global_
+# A couple of minutes on 2 CPU cores: the CPU UNet on 512 unit targets at 32x32 px composed on
+# the fly (the units_small corpus config with corpus.n=512), the paper's loss, a 20x larger lr.
+defaults:
+  - override /model: unet_cpu
+  - override /optim: cpu
+  - override /data: units_small
+name: units_cpu
+data:
+  generate: [corpus=units_small, corpus.n=512, corpus.split.test=32]
+train:
+  epochs: 8
+  batch_size: 4
+  patience: 3
+  threads: 2

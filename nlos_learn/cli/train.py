@@ -1,0 +1,92 @@
+"""``nlos-train``: train (or resume) a reconstruction model (Hydra app; ``-m`` sweeps).
+
+The run directory ``outputs/train/<name>/<overrides>`` is a function of the command line (less
+execution keys such as ``train.epochs``), so the same command resumes from
+``checkpoints/last.pt``. Values are validated before Hydra writes anything (a callback); a bad
+value, or data that do not fit the model, prints one line and exits 2.
+"""
+
+from __future__ import annotations
+
+import shutil
+import sys
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from hydra.experimental.callback import Callback
+from omegaconf import DictConfig, OmegaConf
+
+from nlos_learn.config import CONF_DIR, register_train_configs, validate_train
+from nlos_render.config import ConfigError, without_hydra
+
+OmegaConf.register_new_resolver("nlos_dirname", lambda s: s or "default", replace=True)
+
+
+def _fail(err: Exception, run_dir: str | None = None) -> None:
+    """One line on stderr, exit 2; remove ``run_dir`` if it holds only Hydra's own files."""
+    if run_dir is not None:
+        path = Path(run_dir)
+        if path.is_dir() and all(p.name == ".hydra" or p.suffix == ".log" for p in path.iterdir()):
+            shutil.rmtree(path, ignore_errors=True)
+    kind = "invalid config" if isinstance(err, ConfigError) else "error"
+    print(f"nlos-train: {kind}: {err}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+class ValidateTrain(Callback):
+    """Validate the composed config before anything is written."""
+
+    def on_run_start(self, config: DictConfig, **kwargs) -> None:
+        try:
+            validate_train(without_hydra(config))
+        except ConfigError as err:
+            _fail(err)
+
+    def on_job_start(self, config: DictConfig, **kwargs) -> None:
+        if config.hydra.mode.name != "MULTIRUN":
+            return
+        try:
+            validate_train(without_hydra(config))
+        except ConfigError as err:
+            _fail(err, config.hydra.runtime.output_dir)
+
+
+@hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="train")
+def app(cfg: DictConfig) -> None:
+    from nlos_learn.train import train
+    from nlos_render.corpus import CorpusError
+
+    outdir = Path(HydraConfig.get().runtime.output_dir)
+    task = without_hydra(cfg)
+    try:
+        result = train(task, outdir)
+    except (ConfigError, CorpusError, ValueError) as err:
+        _fail(err, str(outdir))
+    info, hist = result["data"], result["history"]
+    print(
+        f"nlos-train: {task.name}: {task.model.name} on {info.spots} spots x "
+        f"{info.size[0]}x{info.size[1]} px -> {info.cells[0]}x{info.cells[1]} cells ({info.source})"
+    )
+    for e in hist:
+        val = (
+            f", val loss {e['val_loss']:.4f}, val SSIM {e['val_ssim']:.4f}"
+            if "val_ssim" in e
+            else ""
+        )
+        print(
+            f"  epoch {e['epoch']}: lr {e['lr']:.3g}, train loss {e['train_loss']:.4f}{val}, "
+            f"{e['seconds']:.1f} s"
+        )
+    if result["stopped_early"]:
+        print(f"  stopped early (train.patience={task.train.patience})")
+    print(f"  run: {outdir} (checkpoints/best.pt, checkpoints/last.pt, history.json)")
+
+
+def main() -> None:
+    register_train_configs()
+    app()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,256 @@
+"""Typed config of ``nlos-train`` / ``nlos-eval`` (Hydra structured configs) and its checks.
+
+Groups in ``conf/``: ``model`` (the UNet's shape), ``loss``, ``optim``, ``data`` and ``experiment``
+(presets in Hydra's experiment style, ``# @package _global_``). Value errors raise
+:class:`nlos_render.config.ConfigError`, one line naming key and value.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, DictConfig, OmegaConf, open_dict
+
+from nlos_learn.models.unet import HEADS, N_SCALES
+from nlos_render.config import ConfigError, plain
+
+CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")
+
+# Keys that say how a run executes, not what it computes: left out of the run directory name,
+# so `train.epochs=20` on the same command line continues the same run.
+EXECUTION_KEYS = (
+    "experiment",
+    "train.epochs",
+    "train.resume",
+    "train.threads",
+    "train.tensorboard",
+    "data.workers",
+    "data.basis_cache",
+)
+
+
+@dataclass
+class ModelConfig:
+    """The UNet (nlos_learn/models/unet.py). ``resolution`` / ``spots``: what the model is built
+    for; None takes the data's, a value that differs from the data's is an error."""
+
+    name: str = "unet"
+    depth: int = 8  # encoder (and decoder) layers; H, W must be multiples of 2^depth
+    base: int = 64  # channels of the first encoder layer, doubling per layer ...
+    cap: int = 512  # ... up to this
+    head: str = "sigmoid"  # sigmoid (paper), tanh (Chen et al. 2019), identity
+    dropout: float = 0.0  # on the innermost decoder layers (Chen et al. 2019 / pix2pix: 0.5)
+    dropout_layers: int = 3
+    resolution: list[int] | None = None  # noqa: UP007  (H, W) px of the stacks
+    spots: int | None = None  # noqa: UP007  number of laser spots in the input
+
+
+@dataclass
+class LossConfig:
+    """sum_k gamma_k MSE_k + alpha sum_k beta_k (1 - SSIM_k), k = 3 scales, coarse to fine."""
+
+    gamma: list[float] = field(default_factory=lambda: [0.6, 0.8, 1.0])
+    beta: list[float] = field(default_factory=lambda: [0.6, 0.8, 1.0])
+    alpha: float = 0.05
+    data_range: float = 1.0  # of f (cell values in [0, 1])
+    sigma: float = 1.5  # SSIM Gaussian window (11 px)
+
+
+@dataclass
+class OptimConfig:
+    """Adam with lr(epoch) = lr / (1 + decay epoch), epoch from 0 (paper: 5e-5, 1/3)."""
+
+    lr: float = 5.0e-5
+    decay: float = 0.3333333333333333
+    betas: list[float] = field(default_factory=lambda: [0.9, 0.999])
+    weight_decay: float = 0.0
+
+
+@dataclass
+class DataConfig:
+    """``source=corpus``: a materialised corpus (``<run dir>/corpus`` of nlos-generate) and its
+    split; ``source=stream``: samples composed on the fly (BasisStream) from the corpus config
+    that ``nlos-generate <generate>`` would write, with the split that corpus would have."""
+
+    source: str = "stream"
+    corpus_dir: str = ""
+    generate: list[str] = field(default_factory=lambda: ["corpus=units_small"])
+    spots: str = "all"  # "all", "1" (centre), "3x3" (the paper's ablation)
+    clean: bool = False  # train on y_clean (noise-free) instead of y
+    limit_train: int = 0  # use only the first n training samples (0: all)
+    limit_val: int = 0
+    workers: int = 0  # DataLoader workers (the data are the same for any number)
+    basis_cache: str = "~/.cache/nlos/basis"
+
+
+@dataclass
+class TrainLoopConfig:
+    epochs: int = 10
+    batch_size: int = 4  # paper
+    patience: int = 0  # early stopping: epochs without a better val SSIM; 0 disables
+    min_delta: float = 0.0  # "better" = above the best so far by more than this
+    threads: int = 0  # torch intra-op threads; 0 keeps torch's default
+    device: str = "cpu"
+    resume: bool = True  # continue from <run dir>/checkpoints/last.pt when it exists
+    tensorboard: bool = True  # <run dir>/tb (when tensorboard is installed)
+
+
+@dataclass
+class TrainConfig:
+    """Top-level config of ``nlos-train``."""
+
+    name: str = "default"  # run directory: outputs/train/<name>/<overrides>
+    model: ModelConfig = MISSING
+    loss: LossConfig = MISSING
+    optim: OptimConfig = MISSING
+    data: DataConfig = MISSING
+    train: TrainLoopConfig = field(default_factory=TrainLoopConfig)
+    seed: int = 0
+
+
+@dataclass
+class SolverConfig:
+    """Parameters of the numerical baselines (nlos_learn/solvers.py)."""
+
+    rel_lambda: float = 1.0e-6  # tikhonov: lambda / s_max^2
+    rtol: float = 1.0e-6  # tsvd: keep s_i > rtol s_max
+    rel_mu: float = 1.0e-4  # fista: mu / |A^T y|_inf
+    iterations: int = 2000  # fista
+
+
+@dataclass
+class EvalConfig:
+    """Top-level config of ``nlos-eval``: a trained run (or a solver) on a split of the run's
+    data (its provenance.json)."""
+
+    run_dir: str = MISSING  # an nlos-train run directory
+    checkpoint: str = "best"  # best or last (method=model)
+    method: str = "model"  # model, tikhonov, tsvd, fista
+    split: str = "test"
+    limit: int = 0  # first n samples of the split (0: all)
+    figure: int = 6  # samples shown in figure.png (0: no figure)
+    warmup: int = 5  # FPS: untimed forwards (batch 1) before the timed ones
+    fps_iters: int = 20
+    threads: int = 0  # torch intra-op threads; 0 keeps torch's default
+    device: str = "cpu"
+    out_dir: str = ""  # default: <run_dir>/eval/<split>-<method>
+    solver: SolverConfig = field(default_factory=SolverConfig)
+
+
+METHODS = ("model", "tikhonov", "tsvd", "fista")
+
+
+def validate_eval(cfg: DictConfig) -> None:
+    """Check an eval config; raise :class:`ConfigError` on the first bad value."""
+    if OmegaConf.is_missing(cfg, "run_dir"):
+        raise ConfigError("run_dir", None, "is required: an nlos-train run directory")
+    if not (Path(cfg.run_dir) / "provenance.json").is_file():
+        raise ConfigError(
+            "run_dir", cfg.run_dir, "holds no provenance.json (not an nlos-train run)"
+        )
+    if cfg.method not in METHODS:
+        raise ConfigError("method", cfg.method, f"choose one of {list(METHODS)}")
+    if cfg.checkpoint not in ("best", "last"):
+        raise ConfigError("checkpoint", cfg.checkpoint, "choose one of ['best', 'last']")
+    ckpt = Path(cfg.run_dir) / "checkpoints" / f"{cfg.checkpoint}.pt"
+    if cfg.method == "model" and not ckpt.is_file():
+        raise ConfigError("checkpoint", cfg.checkpoint, f"{ckpt} does not exist")
+    if cfg.split not in ("train", "val", "test"):
+        raise ConfigError("split", cfg.split, "choose one of ['train', 'val', 'test']")
+    for key in (
+        "limit",
+        "figure",
+        "warmup",
+        "threads",
+        "solver.rel_lambda",
+        "solver.rtol",
+        "solver.rel_mu",
+    ):
+        _positive(cfg, key, allow_zero=True)
+    for key in ("fps_iters", "solver.iterations"):
+        _positive(cfg, key)
+
+
+def register_train_configs() -> None:
+    cs = ConfigStore.instance()
+    cs.store(name="train_schema", node=TrainConfig)
+    cs.store(name="eval_schema", node=EvalConfig)
+    cs.store(group="model", name="schema", node=ModelConfig)
+    cs.store(group="loss", name="schema", node=LossConfig)
+    cs.store(group="optim", name="schema", node=OptimConfig)
+    cs.store(group="data", name="schema", node=DataConfig)
+
+
+def compose(overrides: list[str] | tuple[str, ...] = (), config_name: str = "train") -> DictConfig:
+    """The validated config ``nlos-train <overrides>`` (``config_name="eval"``: ``nlos-eval``)
+    would run (no Hydra node)."""
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    register_train_configs()
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(version_base="1.3", config_dir=CONF_DIR):
+        cfg = hydra_compose(config_name=config_name, overrides=list(overrides))
+    with open_dict(cfg):
+        cfg.pop("hydra", None)
+    (validate_eval if config_name == "eval" else validate_train)(cfg)
+    return cfg
+
+
+def _positive(cfg: DictConfig, key: str, allow_zero: bool = False) -> None:
+    v = OmegaConf.select(cfg, key)
+    if not (v >= 0 if allow_zero else v > 0) or not math.isfinite(v):
+        raise ConfigError(key, v, "must be >= 0" if allow_zero else "must be > 0")
+
+
+def validate_train(cfg: DictConfig) -> None:
+    """Check a composed train config; raise :class:`ConfigError` on the first bad value."""
+    m = cfg.model
+    for key in ("model.depth", "model.base", "model.cap", "train.epochs", "train.batch_size"):
+        _positive(cfg, key)
+    if m.depth < N_SCALES:
+        raise ConfigError("model.depth", m.depth, f"needs >= {N_SCALES} (three prediction heads)")
+    if m.head not in HEADS:
+        raise ConfigError("model.head", m.head, f"choose one of {list(HEADS)}")
+    if not 0 <= m.dropout < 1:
+        raise ConfigError("model.dropout", m.dropout, "must lie in [0, 1)")
+    if m.resolution is not None:
+        res = plain(m.resolution)
+        if len(res) != 2 or any(v % 2**m.depth for v in res) or min(res) <= 0:
+            raise ConfigError(
+                "model.resolution", res, f"needs (H, W), multiples of 2^depth = {2**m.depth}"
+            )
+    if m.spots is not None and m.spots <= 0:
+        raise ConfigError("model.spots", m.spots, "must be > 0")
+    for key in ("loss.gamma", "loss.beta"):
+        w = plain(OmegaConf.select(cfg, key))
+        if len(w) != N_SCALES or min(w) < 0:
+            raise ConfigError(key, w, f"needs {N_SCALES} weights >= 0, coarse to fine")
+    for key in (
+        "loss.alpha",
+        "optim.decay",
+        "optim.weight_decay",
+        "train.patience",
+        "train.min_delta",
+    ):
+        _positive(cfg, key, allow_zero=True)
+    for key in ("loss.data_range", "loss.sigma", "optim.lr"):
+        _positive(cfg, key)
+    betas = plain(cfg.optim.betas)
+    if len(betas) != 2 or not all(0 <= b < 1 for b in betas):
+        raise ConfigError("optim.betas", betas, "needs two values in [0, 1)")
+    d = cfg.data
+    if d.source not in ("corpus", "stream"):
+        raise ConfigError("data.source", d.source, "choose one of ['corpus', 'stream']")
+    if d.source == "corpus" and not d.corpus_dir:
+        raise ConfigError("data.corpus_dir", d.corpus_dir, "data.source=corpus needs a directory")
+    if d.source == "corpus" and not (Path(d.corpus_dir) / "manifest.json").is_file():
+        raise ConfigError("data.corpus_dir", d.corpus_dir, "holds no manifest.json (no corpus)")
+    for key in ("data.limit_train", "data.limit_val", "data.workers", "train.threads"):
+        _positive(cfg, key, allow_zero=True)
+    if cfg.train.device != "cpu" and not cfg.train.device.startswith("cuda"):
+        raise ConfigError("train.device", cfg.train.device, "choose 'cpu' or 'cuda[:k]'")

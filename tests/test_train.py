@@ -1,0 +1,175 @@
+"""Training: determinism, exact resume, early stopping, data/model mismatch errors, the CLI.
+Tiny runs: 25 spots x 16x16 px stacks composed on the fly, a 4-layer UNet 4 -> 8 channels."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from nlos_learn.config import compose
+from nlos_learn.train import learning_rate, train
+from nlos_render.config import ConfigError
+
+GEN = '["corpus=units_small","scene.camera.resolution=[16,16]","corpus.n=20","corpus.split.test=4"]'
+TINY = [
+    "model=unet_cpu",
+    "model.depth=4",
+    "model.base=4",
+    "model.cap=8",
+    "optim=cpu",
+    "train.epochs=2",
+    "train.tensorboard=false",
+    "train.threads=1",
+    f"data.generate={GEN}",
+]
+
+
+def tiny(tmp: Path, *extra: str):
+    return compose([*TINY, f"data.basis_cache={tmp / 'basis'}", *extra])
+
+
+def weights(run: Path, name: str = "last.pt") -> dict:
+    return torch.load(run / "checkpoints" / name, weights_only=False)["model"]
+
+
+def same(a: dict, b: dict) -> bool:
+    return a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+
+
+def strip(history):
+    return [{k: v for k, v in e.items() if k != "seconds"} for e in history]
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """Four tiny runs: two with seed 0 (2 epochs), seed 1, and 1 epoch resumed to 2."""
+    tmp = tmp_path_factory.mktemp("train")
+    out = {}
+    for key, extra in (("a", []), ("b", []), ("seed1", ["seed=1"]), ("r", ["train.epochs=1"])):
+        out[key] = train(tiny(tmp, *extra), tmp / key)
+    out["resumed"] = train(tiny(tmp), tmp / "r")
+    return tmp, out
+
+
+def test_same_seed_same_weights(runs):
+    tmp, out = runs
+    assert same(weights(tmp / "a"), weights(tmp / "b"))
+    assert strip(out["a"]["history"]) == strip(out["b"]["history"])
+    assert not same(weights(tmp / "a"), weights(tmp / "seed1"))
+
+
+def test_resume_is_exact(runs):
+    tmp, out = runs
+    assert out["r"]["epochs"] == 1 and out["resumed"]["epochs"] == 2
+    assert same(weights(tmp / "a"), weights(tmp / "r"))
+    assert strip(out["a"]["history"]) == strip(out["resumed"]["history"])
+
+
+def test_outputs_and_provenance(runs):
+    tmp, out = runs
+    run = tmp / "a"
+    prov = json.loads((run / "provenance.json").read_text())
+    assert prov["seed"] == 0 and prov["config"]["model"]["depth"] == 4
+    assert prov["identity"]["in_channels"] == 75 and prov["identity"]["size"] == [16, 16]
+    assert prov["data"]["n"] == {"train": 13, "val": 3, "test": 4}
+    assert "commit" in prov["git"] and prov["versions"]["torch"]
+    hist = json.loads((run / "history.json").read_text())
+    assert [e["epoch"] for e in hist] == [0, 1]
+    assert [e["lr"] for e in hist] == [1e-3, 1e-3 / (1 + 1 / 3)]
+    assert all(-1 <= e["val_ssim"] <= 1 and e["train_loss"] > 0 for e in hist)
+    assert hist[1]["train_loss"] < hist[0]["train_loss"]  # it learns
+    best = torch.load(run / "checkpoints" / "best.pt", weights_only=False)
+    assert best["val_ssim"] == max(e["val_ssim"] for e in hist)
+    assert not list(run.glob("**/*.tmp*"))  # atomic writes leave no temporaries
+
+
+def test_learning_rate_schedule():
+    cfg = compose([])
+    assert [learning_rate(cfg.optim, e) for e in (0, 3, 6)] == pytest.approx(
+        [5e-5, 2.5e-5, 5e-5 / 3]
+    )
+
+
+def test_early_stopping(tmp_path):
+    # min_delta 1: no epoch can beat the first by a whole SSIM unit
+    result = train(
+        tiny(tmp_path, "train.epochs=6", "train.patience=2", "train.min_delta=1.0"),
+        tmp_path / "run",
+    )
+    assert result["stopped_early"] and result["epochs"] == 3
+    assert torch.load(tmp_path / "run/checkpoints/best.pt", weights_only=False)["epoch"] == 1
+
+
+def test_data_model_mismatch_is_one_line(tmp_path):
+    cases = [
+        (
+            ["model.resolution=[32,32]"],
+            "model.resolution=[32, 32]: the data's stacks are 16x16 px (stream: ",
+        ),
+        (["model.spots=9"], "model.spots=9: the data has 25 spots"),
+        (["data.spots=3x3", "model.spots=25"], "model.spots=25: the data has 9 spots"),
+        (
+            ["model.depth=5"],
+            "model.depth=5: the data's 16x16 px stacks are not multiples of 2^depth",
+        ),
+    ]
+    for extra, message in cases:
+        with pytest.raises(ConfigError) as err:
+            train(tiny(tmp_path, *extra), tmp_path / "run")
+        assert str(err.value).startswith(message) and "\n" not in str(err.value)
+    assert not (tmp_path / "run").exists()
+
+
+def test_resume_refuses_another_model(tmp_path):
+    train(tiny(tmp_path, "train.epochs=1"), tmp_path / "run")
+    with pytest.raises(ValueError, match="another model"):
+        train(tiny(tmp_path, "model.base=8"), tmp_path / "run")
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("model.head=relu", "model.head='relu': choose one of ['sigmoid', 'tanh', 'identity']"),
+        ("loss.gamma=[1.0,1.0]", "loss.gamma=[1.0, 1.0]: needs 3 weights >= 0"),
+        ("optim.lr=0", "optim.lr=0.0: must be > 0"),
+        ("data.source=corpus", "data.corpus_dir='': data.source=corpus needs a directory"),
+    ],
+)
+def test_config_errors(override, message):
+    with pytest.raises(ConfigError, match=None) as err:
+        compose([override])
+    assert str(err.value).startswith(message)
+
+
+def run_cli(tmp: Path, *args: str) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, "-m", "nlos_learn.cli.train", f"hydra.run.dir={tmp / 'run'}", *args]
+    env = {**os.environ, "HYDRA_FULL_ERROR": "0"}
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
+
+
+def test_cli_trains_and_fails_in_one_line(tmp_path):
+    proc = run_cli(tmp_path, *TINY, "train.epochs=1", f"data.basis_cache={tmp_path / 'basis'}")
+    assert proc.returncode == 0, proc.stderr
+    assert "nlos-train: default: unet_cpu on 25 spots x 16x16 px -> 8x8 cells" in proc.stdout
+    assert "epoch 0: lr 0.001" in proc.stdout
+    assert (tmp_path / "run/checkpoints/best.pt").is_file()
+    assert (tmp_path / "run/provenance.json").is_file() and (tmp_path / "run/.hydra").is_dir()
+    bad = run_cli(tmp_path / "bad", "model.head=relu")
+    assert bad.returncode == 2 and not (tmp_path / "bad/run").exists()
+    assert bad.stderr.strip().splitlines() == [
+        "nlos-train: invalid config: model.head='relu': "
+        "choose one of ['sigmoid', 'tanh', 'identity']"
+    ]
+    mismatch = run_cli(
+        tmp_path / "mm", *TINY, "model.spots=9", f"data.basis_cache={tmp_path / 'basis'}"
+    )
+    assert mismatch.returncode == 2 and not (tmp_path / "mm/run").exists()
+    assert mismatch.stderr.strip().startswith(
+        "nlos-train: invalid config: model.spots=9: the data has 25"
+    )
