@@ -27,7 +27,7 @@ def generate_config(d: DictConfig) -> DictConfig:
     """The corpus config ``nlos-generate <d.generate>`` composes (validated)."""
     from nlos_render.corpus_config import compose
 
-    return compose([*plain(d.generate), f"corpus.basis_cache={d.basis_cache}"])
+    return compose([*plain(d.generate), f"corpus.basis_cache='{d.basis_cache}'"])
 
 
 def split_datasets(d: DictConfig) -> tuple[dict[str, Dataset], DataInfo]:

@@ -1,0 +1,60 @@
+"""``nlos-eval``: SSIM / PSNR / FPS of a trained run or a numerical baseline on a split of the
+run's data; writes ``metrics.csv`` (per sample), ``summary.json`` (means, FPS setup,
+provenance) and ``figure.png`` to ``<run_dir>/eval/<split>-<method>`` (or ``out_dir``).
+A bad value prints one line and exits 2."""
+
+from __future__ import annotations
+
+import sys
+
+import hydra
+from hydra.experimental.callback import Callback
+from omegaconf import DictConfig
+
+from nlos_learn.config import CONF_DIR, register_train_configs, validate_eval
+from nlos_render.config import ConfigError, without_hydra
+
+
+def _fail(err: Exception) -> None:
+    kind = "invalid config" if isinstance(err, ConfigError) else "error"
+    print(f"nlos-eval: {kind}: {err}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+class ValidateEval(Callback):
+    def on_run_start(self, config: DictConfig, **kwargs) -> None:
+        try:
+            validate_eval(without_hydra(config))
+        except ConfigError as err:
+            _fail(err)
+
+
+@hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="eval")
+def app(cfg: DictConfig) -> None:
+    from nlos_learn.evaluate import evaluate
+    from nlos_render.corpus import CorpusError
+
+    try:
+        s = evaluate(without_hydra(cfg))
+    except (ConfigError, CorpusError, ValueError) as err:
+        _fail(err)
+    psnr = (
+        f"{s['psnr_mean']:.2f} +- {s['psnr_std']:.2f} dB" if s["psnr_mean"] is not None else "inf"
+    )
+    fs = s["fps_setup"]
+    print(f"nlos-eval: {s['method']} on {s['split']} ({s['n']} samples, {s['data']})")
+    print(f"  SSIM {s['ssim_mean']:.4f} +- {s['ssim_std']:.4f}, PSNR {psnr}")
+    print(
+        f"  {s['fps']:.1f} FPS (batch 1, {fs['device']}, {fs['threads']} threads, "
+        f"after {fs['warmup']} warm-up)"
+    )
+    print(f"  outputs: {s['out_dir']} (metrics.csv, summary.json, figure.png)")
+
+
+def main() -> None:
+    register_train_configs()
+    app()
+
+
+if __name__ == "__main__":
+    main()

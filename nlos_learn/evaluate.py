@@ -1,0 +1,244 @@
+"""Evaluation: SSIM and PSNR (scikit-image, data_range 1) of reconstructions on the image grid,
+FPS at batch 1, a per-sample CSV and a Fig.-5-like picture.
+
+Each reconstruction is compared with the target f nearest-upsampled to the (H, W) image grid
+(:func:`nlos_learn.models.unet.target_images`); the model's is its finest head, a solver's is its
+f (rows, cols) upsampled the same way. Predictions are clipped to [0, 1] before scoring (the
+sigmoid head never leaves it; least-squares solvers do). SSIM: Gaussian window sigma 1.5
+(``use_sample_covariance=False``), shrunk for images smaller than 11 px as in the loss.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+from skimage.metrics import peak_signal_noise_ratio, structural_similarity
+
+from nlos_learn.data import spot_subset
+from nlos_learn.losses import fitting_sigma
+from nlos_learn.models.unet import target_images
+from nlos_render import io
+
+
+def image_metrics(pred: np.ndarray, target: np.ndarray) -> dict:
+    """SSIM and PSNR (dB) of two (H, W) images in [0, 1], data_range 1, and their MSE."""
+    sigma = fitting_sigma(1.5, min(target.shape))
+    s = structural_similarity(
+        pred,
+        target,
+        gaussian_weights=True,
+        sigma=sigma,
+        use_sample_covariance=False,
+        data_range=1.0,
+    )
+    mse = float(np.mean((pred - target) ** 2))
+    psnr = float(peak_signal_noise_ratio(target, pred, data_range=1.0)) if mse > 0 else float("inf")
+    return {"ssim": float(s), "psnr": psnr, "mse": mse}
+
+
+class ModelMethod:
+    """x (1, C, H, W) -> image (H, W) with a trained UNet."""
+
+    def __init__(self, model, device):
+        self.model, self.device = model, device
+
+    @torch.no_grad()
+    def __call__(self, x: torch.Tensor) -> np.ndarray:
+        return self.model.reconstruct(x.to(self.device))[0, 0].float().cpu().numpy()
+
+
+class SolverMethod:
+    """x (1, 3 L', H, W) (paper layout) -> image (H, W) by a solver on the analytic basis, A
+    scaled like x (radiance / reference peak), rows in the order of x's images."""
+
+    def __init__(self, solver_cls, corpus_config: dict, spots, size, cells, basis_cache=None, **kw):
+        from nlos_render.corpus import Sampler
+
+        cfg = OmegaConf.create(corpus_config)
+        sampler = Sampler(cfg, basis_cache)
+        if sampler.compose != "basis":
+            raise ValueError("solvers need the analytic basis (a corpus composed from it)")
+        L, H, W = sampler.stack_shape
+        cols = np.asarray(sampler._cols, dtype=np.float64)  # (J, L H W)
+        idx = spot_subset(sampler.scene.spot_grid, spots)
+        A = cols.T.reshape(L, H * W, -1)[idx].reshape(len(idx) * H * W, -1)
+        self.solver = solver_cls(A / sampler.reference_peak(), **kw)
+        self.size, self.cells = tuple(size), tuple(cells)
+
+    def __call__(self, x: torch.Tensor) -> np.ndarray:
+        y = x[0, 0::3].double().numpy().reshape(-1)
+        f = torch.from_numpy(self.solver(y).reshape(1, 1, *self.cells))
+        return target_images(f, [self.size])[0][0, 0].numpy()
+
+
+def frames_per_second(method, x: torch.Tensor, warmup: int, iters: int) -> float:
+    """Reconstructions per second at batch 1 (``x`` (1, C, H, W)), after ``warmup`` untimed
+    calls; the model's forward (or the solver) only, no data loading."""
+    for _ in range(warmup):
+        method(x)
+    t0 = time.perf_counter()
+    for _ in range(iters):
+        method(x)
+    return iters / (time.perf_counter() - t0)
+
+
+def figure(xs, targets, preds, title: str):
+    """Columns = samples; rows: target, stack spot 1, stack spot L (last), reconstruction."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = len(xs)
+    L = xs[0].shape[0] // 3
+    rows = [("target", targets, "gray"), ("spot 1", [x[0] for x in xs], "inferno")]
+    rows += [
+        (f"spot {L}", [x[3 * (L - 1)] for x in xs], "inferno"),
+        ("reconstruction", preds, "gray"),
+    ]
+    fig, axes = plt.subplots(
+        4, n, figsize=(1.6 * n + 0.6, 6.8), dpi=100, squeeze=False, constrained_layout=True
+    )
+    for r, (label, images, cmap) in enumerate(rows):
+        for c in range(n):
+            ax = axes[r, c]
+            kw = {"vmin": 0.0, "vmax": 1.0} if cmap == "gray" else {}
+            ax.imshow(np.asarray(images[c]), cmap=cmap, interpolation="nearest", **kw)
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if c == 0:
+                ax.set_ylabel(label, fontsize=8)
+    fig.suptitle(title, fontsize=9)
+    return fig
+
+
+def sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def evaluate(cfg: DictConfig) -> dict:
+    """Run ``cfg`` (:class:`nlos_learn.config.EvalConfig`); write metrics.csv, summary.json and
+    figure.png to the output directory; return the summary."""
+    from nlos_learn.train import torch_settings
+
+    with torch_settings(int(cfg.threads), deterministic=False):
+        return _evaluate(cfg)
+
+
+def _evaluate(cfg: DictConfig) -> dict:
+    import json
+
+    from torch.utils.data import Subset
+
+    from nlos_learn.datasets import split_datasets
+    from nlos_learn.solvers import FISTA, Tikhonov, TruncatedSVD
+    from nlos_learn.train import load_model
+
+    run_dir = Path(cfg.run_dir)
+    prov = json.loads((run_dir / "provenance.json").read_text())
+    train_cfg = OmegaConf.create(prov["config"])
+    parts, info = split_datasets(train_cfg.data)
+    data = parts[cfg.split]
+    if cfg.limit and cfg.limit < len(data):
+        data = Subset(data, range(int(cfg.limit)))
+    device = torch.device(cfg.device)
+    provenance: dict = {}
+    if cfg.method == "model":
+        ckpt = run_dir / "checkpoints" / f"{cfg.checkpoint}.pt"
+        model, state = load_model(ckpt, device)
+        if (
+            state["identity"]["in_channels"] != 3 * info.spots
+            or tuple(state["identity"]["size"]) != info.size
+        ):
+            raise ValueError(f"{ckpt}: built for another input than the run's data ({info.source})")
+        method = ModelMethod(model, device)
+        provenance = {
+            "checkpoint": str(ckpt),
+            "checkpoint_sha256": sha256(ckpt),
+            "epoch": state["epoch"],
+        }
+    else:
+        s = cfg.solver
+        cls, kw = {
+            "tikhonov": (Tikhonov, {"rel_lambda": s.rel_lambda}),
+            "tsvd": (TruncatedSVD, {"rtol": s.rtol}),
+            "fista": (FISTA, {"rel_mu": s.rel_mu, "iterations": s.iterations}),
+        }[cfg.method]
+        method = SolverMethod(
+            cls,
+            info.corpus_config,
+            train_cfg.data.spots,
+            info.size,
+            info.cells,
+            train_cfg.data.basis_cache,
+            **kw,
+        )
+        provenance = {"solver": OmegaConf.to_container(s)}
+    out_dir = Path(cfg.out_dir or run_dir / "eval" / f"{cfg.split}-{cfg.method}")
+    rows, shown = [], ([], [], [])
+    for k in range(len(data)):
+        x, f = data[k]
+        pred = np.clip(method(x[None]), 0.0, 1.0)
+        target = target_images(f[None], [info.size])[0][0, 0].numpy()
+        rows.append(
+            {"index": k, **image_metrics(pred.astype(np.float64), target.astype(np.float64))}
+        )
+        if k < cfg.figure:
+            for store, v in zip(shown, (x.numpy(), target, pred), strict=True):
+                store.append(v)
+    x0 = data[0][0][None]
+    fps = frames_per_second(method, x0, int(cfg.warmup), int(cfg.fps_iters))
+    ssims, psnrs = np.array([r["ssim"] for r in rows]), np.array([r["psnr"] for r in rows])
+    summary = {
+        "method": cfg.method,
+        "split": cfg.split,
+        "n": len(rows),
+        "ssim_mean": float(ssims.mean()),
+        "ssim_std": float(ssims.std()),
+        "psnr_mean": float(psnrs[np.isfinite(psnrs)].mean()) if np.isfinite(psnrs).any() else None,
+        "psnr_std": float(psnrs[np.isfinite(psnrs)].std()) if np.isfinite(psnrs).any() else None,
+        "fps": fps,
+        "fps_setup": {
+            "batch": 1,
+            "warmup": int(cfg.warmup),
+            "iters": int(cfg.fps_iters),
+            "device": str(device),
+            "threads": torch.get_num_threads(),
+        },
+        "data": info.source,
+        "metrics": "scikit-image SSIM (gaussian, sigma 1.5, population covariance) and PSNR, "
+        "data_range 1, on the (H, W) image grid, predictions clipped to [0, 1]",
+        "config": OmegaConf.to_container(cfg, resolve=True),
+        "versions": io.versions() | {"scikit-image": _version("scikit-image")},
+        "git": io.git_state(),
+    } | provenance
+    with io.atomic_path(out_dir / "metrics.csv") as tmp:
+        with open(tmp, "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=["index", "ssim", "psnr", "mse"])
+            w.writeheader()
+            w.writerows(rows)
+    io.write_json(out_dir / "summary.json", summary)
+    if cfg.figure:
+        title = f"{cfg.method} on {cfg.split}: SSIM {summary['ssim_mean']:.3f}, {info.source}"
+        io.write_png(out_dir / "figure.png", figure(*shown, title=title))
+    summary["out_dir"] = str(out_dir)
+    return summary
+
+
+def _version(name: str) -> str | None:
+    from importlib import metadata
+
+    try:
+        return metadata.version(name)
+    except metadata.PackageNotFoundError:
+        return None

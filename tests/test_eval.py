@@ -1,0 +1,125 @@
+"""nlos-eval: metrics against scikit-image, solvers through the same harness, the CLI."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+from skimage.metrics import peak_signal_noise_ratio, structural_similarity
+from test_train import tiny
+
+from nlos_learn.config import compose
+from nlos_learn.datasets import split_datasets
+from nlos_learn.evaluate import evaluate, image_metrics
+from nlos_learn.models.unet import target_images
+from nlos_learn.train import load_model, train
+from nlos_render.config import ConfigError
+
+# 4x4 cells: cond(A) ~ 1.6e5, so float32 clean stacks are invertible (with 8x8 cells at 16x16 px
+# cond(A) ~ 2e8 and TSVD of the float32 stack misses cells by up to 0.5, even without noise)
+GEN4 = (
+    '["corpus=units_small","scene.camera.resolution=[16,16]","scene.target.cells=[4,4]",'
+    '"target.max_units=8","corpus.n=20","corpus.split.test=4"]'
+)
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("eval")
+    cfg = tiny(tmp, "train.epochs=1", "data.clean=true", f"data.generate={GEN4}")
+    train(cfg, tmp / "run")
+    return tmp / "run", cfg
+
+
+def read_csv(path):
+    with open(path) as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_model_eval_metrics_and_outputs(run):
+    run_dir, cfg = run
+    s = evaluate(compose([f"run_dir={run_dir}", "fps_iters=3", "warmup=1"], config_name="eval"))
+    out = run_dir / "eval" / "test-model"
+    rows = read_csv(out / "metrics.csv")
+    assert s["n"] == len(rows) == 4
+    assert s["ssim_mean"] == pytest.approx(np.mean([float(r["ssim"]) for r in rows]), rel=1e-12)
+    # row 0 recomputed independently: the checkpoint's finest head vs the upsampled target
+    parts, info = split_datasets(cfg.data)
+    x, f = parts["test"][0]
+    model, _ = load_model(run_dir / "checkpoints" / "best.pt")
+    with torch.no_grad():
+        pred = model(x[None])[-1][0, 0].double().numpy()
+    target = target_images(f[None], [info.size])[0][0, 0].double().numpy()
+    sigma = 1.5  # 16 px: the 11-px window fits
+    want = structural_similarity(
+        pred,
+        target,
+        gaussian_weights=True,
+        sigma=sigma,
+        use_sample_covariance=False,
+        data_range=1.0,
+    )
+    assert float(rows[0]["ssim"]) == pytest.approx(want, abs=1e-6)
+    assert float(rows[0]["psnr"]) == pytest.approx(
+        peak_signal_noise_ratio(target, pred, data_range=1.0), abs=1e-4
+    )
+    summ = json.loads((out / "summary.json").read_text())
+    assert summ["fps"] > 0 and summ["fps_setup"]["batch"] == 1 and summ["fps_setup"]["threads"] >= 1
+    assert len(summ["checkpoint_sha256"]) == 64 and summ["git"]
+    assert (out / "figure.png").stat().st_size > 1000
+
+
+def test_solver_on_clean_data_recovers_targets(run):
+    run_dir, _ = run
+    good = evaluate(
+        compose(
+            [f"run_dir={run_dir}", "method=tsvd", "solver.rtol=1e-7", "fps_iters=2"],
+            config_name="eval",
+        )
+    )
+    assert good["ssim_mean"] > 0.99 and good["psnr_mean"] > 40
+    crude = evaluate(
+        compose(
+            [f"run_dir={run_dir}", "method=tsvd", "solver.rtol=0.1", "fps_iters=2"],
+            config_name="eval",
+        )
+    )
+    assert crude["ssim_mean"] < good["ssim_mean"] - 0.1
+
+
+def test_image_metrics_perfect_and_errors(run):
+    run_dir, _ = run
+    img = np.random.default_rng(0).random((16, 16))
+    m = image_metrics(img, img)
+    assert m["ssim"] == pytest.approx(1.0) and m["psnr"] == float("inf") and m["mse"] == 0
+    with pytest.raises(ConfigError, match="method='svd': choose one of"):
+        compose([f"run_dir={run_dir}", "method=svd"], config_name="eval")
+    with pytest.raises(ConfigError, match="split='dev': choose one of"):
+        compose([f"run_dir={run_dir}", "split=dev"], config_name="eval")
+    with pytest.raises(ConfigError, match="holds no provenance.json"):
+        compose([f"run_dir={run_dir / 'nope'}"], config_name="eval")
+
+
+def test_eval_cli(run):
+    run_dir, _ = run
+    cmd = [
+        sys.executable,
+        "-m",
+        "nlos_learn.cli.eval",
+        f"run_dir={run_dir}",
+        "fps_iters=2",
+        "figure=2",
+    ]
+    env = {**os.environ, "HYDRA_FULL_ERROR": "0"}
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert (
+        "nlos-eval: model on test (4 samples, stream: " in proc.stdout
+        and "FPS (batch 1, cpu," in proc.stdout
+    )
