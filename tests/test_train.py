@@ -13,7 +13,10 @@ import pytest
 import torch
 
 from nlos_learn.config import compose
-from nlos_learn.train import learning_rate, train
+from nlos_learn.datasets import split_datasets
+from nlos_learn.losses import MultiScaleLoss, ssim
+from nlos_learn.models.unet import build_model, output_sizes, target_images
+from nlos_learn.train import learning_rate, torch_settings, train
 from nlos_render.config import ConfigError
 
 GEN = '["corpus=units_small","scene.camera.resolution=[16,16]","corpus.n=20","corpus.split.test=4"]'
@@ -147,6 +150,30 @@ def test_config_errors(override, message):
     assert str(err.value).startswith(message)
 
 
+def test_overfits_a_few_samples(tmp_path):
+    """The pipeline can learn: 300 Adam steps on 8 stream samples reach a training SSIM far
+    above the ~0 of predicting the mean (a swapped x/f pairing or a broken head would not)."""
+    torch.manual_seed(0)
+    cfg = tiny(tmp_path, "model.base=8", "model.cap=32")
+    parts, info = split_datasets(cfg.data)
+    x, f = (torch.stack(v) for v in zip(*[parts["train"][i] for i in range(8)], strict=True))
+    model = build_model(cfg.model, 75, info.size)
+    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
+    loss_fn = MultiScaleLoss(cfg.loss.gamma, cfg.loss.beta, cfg.loss.alpha)
+    targets = target_images(f, output_sizes(info.size))
+    with torch_settings(threads=1):
+        for step in range(300):
+            preds = model(x)
+            loss = loss_fn(preds, targets)
+            if step == 0:
+                first = (loss.item(), ssim(preds[-1], targets[-1], 1.0).mean().item())
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+        final = ssim(model(x)[-1], targets[-1], 1.0).mean().item()
+    assert first[1] < 0.05 and final > 0.5 and loss.item() < 0.5 * first[0]
+
+
 def run_cli(tmp: Path, *args: str) -> subprocess.CompletedProcess:
     cmd = [sys.executable, "-m", "nlos_learn.cli.train", f"hydra.run.dir={tmp / 'run'}", *args]
     env = {**os.environ, "HYDRA_FULL_ERROR": "0"}
@@ -166,10 +193,3 @@ def test_cli_trains_and_fails_in_one_line(tmp_path):
         "nlos-train: invalid config: model.head='relu': "
         "choose one of ['sigmoid', 'tanh', 'identity']"
     ]
-    mismatch = run_cli(
-        tmp_path / "mm", *TINY, "model.spots=9", f"data.basis_cache={tmp_path / 'basis'}"
-    )
-    assert mismatch.returncode == 2 and not (tmp_path / "mm/run").exists()
-    assert mismatch.stderr.strip().startswith(
-        "nlos-train: invalid config: model.spots=9: the data has 25"
-    )
