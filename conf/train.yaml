@@ -3,7 +3,7 @@
 # anything is written.
 defaults:
   - train_schema
-  - model: unet_paper
+  - model: unet_cpu
   - loss: paper
   - optim: paper
   - data: units_small

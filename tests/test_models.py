@@ -53,7 +53,7 @@ def test_dropout_and_tanh_heads_chen2019():
 
 
 def test_paper_model_shapes():
-    cfg = compose([])  # model=unet_paper
+    cfg = compose(["model=unet_paper"])
     m = build_model(cfg.model, 75, (256, 256)).eval()
     assert len(m.down) == 8 and m.down[-1][0].out_channels == 512
     with torch.no_grad():
