@@ -130,6 +130,7 @@ class EvalConfig:
     checkpoint: str = "best"  # best or last (method=model)
     method: str = "model"  # model, tikhonov, tsvd, fista
     split: str = "test"
+    corpus_dir: str = ""  # another materialised corpus to evaluate on ("": the run's data)
     limit: int = 0  # first n samples of the split (0: all)
     figure: int = 6  # samples shown in figure.png (0: no figure)
     warmup: int = 5  # FPS: untimed forwards (batch 1) before the timed ones
@@ -158,6 +159,8 @@ def validate_eval(cfg: DictConfig) -> None:
     ckpt = Path(cfg.run_dir) / "checkpoints" / f"{cfg.checkpoint}.pt"
     if cfg.method == "model" and not ckpt.is_file():
         raise ConfigError("checkpoint", cfg.checkpoint, f"{ckpt} does not exist")
+    if cfg.corpus_dir and not (Path(cfg.corpus_dir) / "manifest.json").is_file():
+        raise ConfigError("corpus_dir", cfg.corpus_dir, "holds no manifest.json (no corpus)")
     if cfg.split not in ("train", "val", "test"):
         raise ConfigError("split", cfg.split, "choose one of ['train', 'val', 'test']")
     for key in (

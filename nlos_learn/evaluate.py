@@ -140,14 +140,19 @@ def _evaluate(cfg: DictConfig) -> dict:
 
     from torch.utils.data import Subset
 
-    from nlos_learn.datasets import split_datasets
+    from nlos_learn.datasets import check_fits, split_datasets
     from nlos_learn.solvers import FISTA, Tikhonov, TruncatedSVD
     from nlos_learn.train import load_model
 
     run_dir = Path(cfg.run_dir)
     prov = json.loads((run_dir / "provenance.json").read_text())
     train_cfg = OmegaConf.create(prov["config"])
-    parts, info = split_datasets(train_cfg.data)
+    data_cfg = train_cfg.data
+    if cfg.corpus_dir:  # another materialised corpus, read like the run's data
+        data_cfg = OmegaConf.merge(
+            data_cfg, {"source": "corpus", "corpus_dir": cfg.corpus_dir, "limit_train": 0}
+        )
+    parts, info = split_datasets(data_cfg)
     data = parts[cfg.split]
     if cfg.limit and cfg.limit < len(data):
         data = Subset(data, range(int(cfg.limit)))
@@ -156,11 +161,11 @@ def _evaluate(cfg: DictConfig) -> dict:
     if cfg.method == "model":
         ckpt = run_dir / "checkpoints" / f"{cfg.checkpoint}.pt"
         model, state = load_model(ckpt, device)
-        if (
-            state["identity"]["in_channels"] != 3 * info.spots
-            or tuple(state["identity"]["size"]) != info.size
-        ):
-            raise ValueError(f"{ckpt}: built for another input than the run's data ({info.source})")
+        ident = state["identity"]
+        built_for = OmegaConf.merge(
+            ident["model"], {"resolution": ident["size"], "spots": ident["in_channels"] // 3}
+        )
+        check_fits(built_for, info)  # ConfigError naming the model's size or spot count
         method = ModelMethod(model, device)
         provenance = {
             "checkpoint": str(ckpt),
@@ -177,10 +182,10 @@ def _evaluate(cfg: DictConfig) -> dict:
         method = SolverMethod(
             cls,
             info.corpus_config,
-            train_cfg.data.spots,
+            data_cfg.spots,
             info.size,
             info.cells,
-            train_cfg.data.basis_cache,
+            data_cfg.basis_cache,
             **kw,
         )
         provenance = {"solver": OmegaConf.to_container(s)}

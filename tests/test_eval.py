@@ -23,10 +23,15 @@ from nlos_render.config import ConfigError
 
 # 4x4 cells: cond(A) ~ 1.6e5, so float32 clean stacks are invertible (with 8x8 cells at 16x16 px
 # cond(A) ~ 2e8 and TSVD of the float32 stack misses cells by up to 0.5, even without noise)
-GEN4 = (
-    '["corpus=units_small","scene.camera.resolution=[16,16]","scene.target.cells=[4,4]",'
-    '"target.max_units=8","corpus.n=20","corpus.split.test=4"]'
-)
+GEN4_LIST = [
+    "corpus=units_small",
+    "scene.camera.resolution=[16,16]",
+    "scene.target.cells=[4,4]",
+    "target.max_units=8",
+    "corpus.n=20",
+    "corpus.split.test=4",
+]
+GEN4 = "[" + ",".join(f'"{o}"' for o in GEN4_LIST) + "]"
 
 
 @pytest.fixture(scope="module")
@@ -91,6 +96,30 @@ def test_solver_on_clean_data_recovers_targets(run):
         )
     )
     assert crude["ssim_mean"] < good["ssim_mean"] - 0.1
+
+
+def test_eval_on_a_materialised_corpus(run):
+    """The same samples materialised give the same scores; a corpus of another spot count is
+    refused in one line."""
+    from nlos_render.corpus import generate
+    from nlos_render.corpus_config import compose as compose_corpus
+
+    run_dir, _ = run
+    tmp = run_dir.parent
+    same_dir, other_dir = tmp / "same" / "corpus", tmp / "other" / "corpus"
+    generate(compose_corpus([*GEN4_LIST, f"corpus.basis_cache={tmp / 'basis'}"]), same_dir)
+    other = [*GEN4_LIST, "scene.scan.grid=[3,3]", "corpus.n=6", "corpus.split.test=2"]
+    generate(compose_corpus([*other, f"corpus.basis_cache={tmp / 'basis'}"]), other_dir)
+    common = [f"run_dir={run_dir}", "fps_iters=1", "warmup=0", "figure=0"]
+    stream = evaluate(compose([*common, f"out_dir={tmp / 'e1'}"], config_name="eval"))
+    on_disk = evaluate(
+        compose([*common, f"out_dir={tmp / 'e2'}", f"corpus_dir={same_dir}"], config_name="eval")
+    )
+    assert read_csv(tmp / "e1/metrics.csv") == read_csv(tmp / "e2/metrics.csv")
+    assert on_disk["data"] == str(same_dir) and stream["data"].startswith("stream: ")
+    with pytest.raises(ConfigError) as err:
+        evaluate(compose([*common, f"corpus_dir={other_dir}"], config_name="eval"))
+    assert str(err.value) == f"model.spots=25: the data has 9 spots ({other_dir})"
 
 
 def test_image_metrics_perfect_and_errors(run):
