@@ -80,6 +80,7 @@ class DataConfig:
     generate: list[str] = field(default_factory=lambda: ["corpus=units_small"])
     spots: str = "all"  # "all", "1" (centre), "3x3" (the paper's ablation)
     clean: bool = False  # train on y_clean (noise-free) instead of y
+    physics: bool = False  # add A^T y / diag(A^T A) (analytic basis) as one more input channel
     limit_train: int = 0  # use only the first n training samples (0: all)
     limit_val: int = 0
     workers: int = 0  # DataLoader workers (the data are the same for any number)

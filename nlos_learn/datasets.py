@@ -6,17 +6,19 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import torch
 from omegaconf import DictConfig, OmegaConf
 from torch.utils.data import Dataset, Subset
 
-from nlos_learn.data import BasisStream, CorpusDataset
+from nlos_learn.data import BasisStream, CorpusDataset, spot_subset
 from nlos_render.config import GLYPHS, ConfigError, plain
 from nlos_render.corpus import SPLITS, split_codes
 
 
 @dataclass
 class DataInfo:
-    spots: int  # L' spots per input (x has 3 L' channels)
+    channels: int  # of x: 3 L', plus 1 with data.physics
+    spots: int  # L' spots per input
     size: tuple[int, int]  # (H, W) px of the stacks
     cells: tuple[int, int]  # (rows, cols) of the target f
     source: str  # the corpus directory, or "stream: <nlos-generate overrides>"
@@ -55,9 +57,51 @@ def split_datasets(d: DictConfig) -> tuple[dict[str, Dataset], DataInfo]:
             parts[split] = Subset(parts[split], range(int(limit)))
     if len(parts["train"]) == 0:
         raise ConfigError("data", source, "has no training samples")
+    if d.physics:
+        A = analytic_matrix(ccfg, d.spots, d.basis_cache)
+        cells = parts["train"][0][1].shape[1:]
+        parts = {s: Backprojection(p, A, cells) for s, p in parts.items()}
     x, f = parts["train"][0]
-    info = DataInfo(x.shape[0] // 3, tuple(x.shape[1:]), tuple(f.shape[1:]), source, ccfg)
+    info = DataInfo(
+        x.shape[0], x.shape[0] // 3, tuple(x.shape[1:]), tuple(f.shape[1:]), source, ccfg
+    )
     return parts, info
+
+
+def analytic_matrix(corpus_config: dict, spots="all", basis_cache=None) -> np.ndarray:
+    """A (L' H W, J) float64 of a basis-composed corpus config, scaled like the network input
+    (radiance / reference peak), rows in the order of x's images (spot, row, col)."""
+    from nlos_render.corpus import Sampler
+
+    sampler = Sampler(OmegaConf.create(corpus_config), basis_cache)
+    if sampler.compose != "basis":
+        raise ValueError("the analytic basis is needed (a corpus composed from it)")
+    L, H, W = sampler.stack_shape
+    cols = np.asarray(sampler._cols, dtype=np.float64)  # (J, L H W)
+    idx = spot_subset(sampler.scene.spot_grid, spots)
+    A = cols.T.reshape(L, H * W, -1)[idx].reshape(len(idx) * H * W, -1)
+    return A / sampler.reference_peak()
+
+
+class Backprojection(Dataset):
+    """The physics-aware input: ``x`` plus one channel, g = A^T y / diag(A^T A) per cell (the
+    value each cell would need to explain y alone, in f units), nearest-upsampled to (H, W);
+    y = x's images, A from :func:`analytic_matrix`. x (3 L' + 1, H, W)."""
+
+    def __init__(self, base: Dataset, A: np.ndarray, cells):
+        self.base, self.cells = base, tuple(int(v) for v in cells)
+        self.At = torch.from_numpy((A / (A * A).sum(axis=0)).T.astype(np.float32))  # (J, M)
+
+    def __len__(self) -> int:
+        return len(self.base)
+
+    def __getitem__(self, k: int):
+        from nlos_learn.models.unet import target_images
+
+        x, f = self.base[k]
+        y = x[0::3].reshape(-1)
+        g = (self.At @ y).view(1, 1, *self.cells)
+        return torch.cat([x, target_images(g, [tuple(x.shape[1:])])[0][0]]), f
 
 
 def check_fits(model: DictConfig, info: DataInfo) -> None:

@@ -20,7 +20,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from skimage.metrics import peak_signal_noise_ratio, structural_similarity
 
-from nlos_learn.data import spot_subset
+from nlos_learn.datasets import analytic_matrix
 from nlos_learn.losses import fitting_sigma
 from nlos_learn.models.unet import target_images
 from nlos_render import io
@@ -54,25 +54,17 @@ class ModelMethod:
 
 
 class SolverMethod:
-    """x (1, 3 L', H, W) (paper layout) -> image (H, W) by a solver on the analytic basis, A
+    """x (1, C, H, W) (paper layout) -> image (H, W) by a solver on the analytic basis, A
     scaled like x (radiance / reference peak), rows in the order of x's images."""
 
     def __init__(self, solver_cls, corpus_config: dict, spots, size, cells, basis_cache=None, **kw):
-        from nlos_render.corpus import Sampler
-
-        cfg = OmegaConf.create(corpus_config)
-        sampler = Sampler(cfg, basis_cache)
-        if sampler.compose != "basis":
-            raise ValueError("solvers need the analytic basis (a corpus composed from it)")
-        L, H, W = sampler.stack_shape
-        cols = np.asarray(sampler._cols, dtype=np.float64)  # (J, L H W)
-        idx = spot_subset(sampler.scene.spot_grid, spots)
-        A = cols.T.reshape(L, H * W, -1)[idx].reshape(len(idx) * H * W, -1)
-        self.solver = solver_cls(A / sampler.reference_peak(), **kw)
+        A = analytic_matrix(corpus_config, spots, basis_cache)
+        self.n_images = A.shape[0] // (size[0] * size[1])
+        self.solver = solver_cls(A, **kw)
         self.size, self.cells = tuple(size), tuple(cells)
 
     def __call__(self, x: torch.Tensor) -> np.ndarray:
-        y = x[0, 0::3].double().numpy().reshape(-1)
+        y = x[0, 0 : 3 * self.n_images : 3].double().numpy().reshape(-1)
         f = torch.from_numpy(self.solver(y).reshape(1, 1, *self.cells))
         return target_images(f, [self.size])[0][0, 0].numpy()
 

@@ -51,7 +51,7 @@ def model_identity(cfg: DictConfig, info: DataInfo) -> dict:
     """What a checkpoint's weights mean: the model config and the input it was built for."""
     return {
         "model": OmegaConf.to_container(cfg.model, resolve=True),
-        "in_channels": 3 * info.spots,
+        "in_channels": info.channels,
         "size": list(info.size),
         "cells": list(info.cells),
     }
@@ -129,7 +129,7 @@ def _train(cfg: DictConfig, run_dir: Path) -> dict:
     ident = model_identity(cfg, info)
 
     torch.manual_seed(int(cfg.seed))
-    model = build_model(cfg.model, 3 * info.spots, info.size).to(device)
+    model = build_model(cfg.model, info.channels, info.size).to(device)
     g = cfg.optim
     opt = torch.optim.Adam(
         model.parameters(), lr=float(g.lr), betas=tuple(g.betas), weight_decay=float(g.weight_decay)

@@ -174,6 +174,30 @@ def test_overfits_a_few_samples(tmp_path):
     assert first[1] < 0.05 and final > 0.5 and loss.item() < 0.5 * first[0]
 
 
+def test_physics_aware_input(tmp_path):
+    """data.physics adds A^T y / diag(A^T A), checked against the transport's own A_adjoint."""
+    from nlos_learn.datasets import generate_config
+    from nlos_render.transport import AnalyticTransport
+
+    cfg = tiny(tmp_path, "data.physics=true", "data.clean=true", "train.epochs=1")
+    parts, info = split_datasets(cfg.data)
+    x, f = parts["train"][0]
+    assert info.channels == 76 and info.spots == 25 and x.shape == (76, 16, 16)
+    gcfg = generate_config(cfg.data)
+    transport = AnalyticTransport.from_config(gcfg)
+    basis = transport.basis().double()  # (L, H, W, J), radiance
+    peak = float(basis.sum(-1).abs().max())  # the corpus's reference peak (all cells on)
+    y = x[0:75:3].double() * peak  # radiance
+    g = transport.A_adjoint(y).double() / (basis**2).sum((0, 1, 2))
+    want = target_images(g.view(1, 1, 8, 8).float(), [(16, 16)])[0][0, 0]
+    torch.testing.assert_close(x[75], want, rtol=1e-4, atol=1e-4 * float(want.abs().max()))
+    assert not torch.equal(x[75], torch.zeros_like(x[75]))
+    result = train(cfg, tmp_path / "run")
+    assert result["epochs"] == 1
+    ident = torch.load(tmp_path / "run/checkpoints/last.pt", weights_only=False)["identity"]
+    assert ident["in_channels"] == 76
+
+
 def run_cli(tmp: Path, *args: str) -> subprocess.CompletedProcess:
     cmd = [sys.executable, "-m", "nlos_learn.cli.train", f"hydra.run.dir={tmp / 'run'}", *args]
     env = {**os.environ, "HYDRA_FULL_ERROR": "0"}
