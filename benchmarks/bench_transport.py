@@ -130,10 +130,11 @@ def basis_rows(cfg, ref_basis, spps, sampler) -> list[dict]:
 
 def by_design_rows(res: int) -> list[dict]:
     """Differences between models that are there by design, at res x res (seed 0 target)."""
-    from nlos_render.choice import interreflection_estimate
+    from nlos_render.choice import interreflection_estimate, occluder_relay_estimate
     from nlos_render.meshes import glyph_mesh
     from nlos_render.mitsuba_transport import MitsubaTransport
     from nlos_render.scene import Scene
+    from nlos_render.spot import SpotProfile
 
     base = {"scene.camera.resolution": [res, res], "noise.enabled": False}
     cfg = load(**base)
@@ -175,7 +176,9 @@ def by_design_rows(res: int) -> list[dict]:
         totals[5, "subtract"] - totals[3, "subtract"],
         "five-bounce light",
     )
-    eta = interreflection_estimate(Scene.from_config(cfg, log_warnings=False), f)
+    scene = Scene.from_config(cfg, log_warnings=False)
+    spot = SpotProfile.from_config(cfg.scene.laser)
+    eta = interreflection_estimate(scene, f) + occluder_relay_estimate(scene, spot, f)
     rows.append(
         {
             "difference": "eta, the higher-bounce estimate of transport=auto",
