@@ -360,6 +360,13 @@ class MitsubaTransport:
 
     def _integrator(self) -> dict:
         if self.estimator == "targeted":
+            if not _mi().variant().startswith(("llvm_", "cuda_")):
+                raise ConfigError(
+                    "transport.estimator",
+                    "targeted",
+                    f"needs a JIT variant (llvm_ad_mono), not {_mi().variant()}: install "
+                    "libLLVM >= 16 (`make llvm`) or use transport.estimator=path",
+                )
             register_targeted()
             return {"type": "nlos_targeted", "n_spots": self.scene.n_spots}
         return {"type": "path", "max_depth": self.max_depth, "hide_emitters": False}

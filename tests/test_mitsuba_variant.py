@@ -5,6 +5,8 @@ from __future__ import annotations
 import glob
 import logging
 import os
+import subprocess
+import sys
 
 import pytest
 
@@ -35,3 +37,25 @@ def test_llvm_15_is_detected_and_falls_back(monkeypatch, caplog):
         assert mitsuba_variant.select_variant() == "scalar_rgb"
     assert "libLLVM >= 16" in caplog.text
     mitsuba_variant.select_variant.cache_clear()
+
+
+def test_targeted_estimator_refuses_the_scalar_fallback_in_one_line():
+    """In scalar_rgb (no libLLVM >= 16) the stock path tracer runs; the targeted estimator
+    (a vectorised Python integrator) is refused with a config error naming the fix."""
+    code = (
+        "import mitsuba as mi; mi.set_variant('scalar_rgb')\n"
+        "import numpy as np\n"
+        "from nlos_render.config import ConfigError, load\n"
+        "from nlos_render.mitsuba_transport import MitsubaTransport\n"
+        "cfg = load(**{'scene.scan.grid': [1, 1], 'scene.camera.resolution': [4, 4],"
+        " 'scene.laser.profile': 'point', 'noise.enabled': False})\n"
+        "f = np.zeros(64); f[0] = 1\n"
+        "assert MitsubaTransport.from_config(cfg, spp=1, estimator='path').render(f).shape\n"
+        "try:\n"
+        "    MitsubaTransport.from_config(cfg, spp=1).render(f)\n"
+        "except ConfigError as e:\n"
+        "    print(e)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "transport.estimator='targeted': needs a JIT variant" in out.stdout
