@@ -5,28 +5,21 @@ A bad value prints one line and exits 2."""
 
 from __future__ import annotations
 
-import sys
-
 import hydra
-from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
 from nlos_learn.config import CONF_DIR, register_train_configs, validate_eval
+from nlos_render.cli import ValidatingCallback, fail
 from nlos_render.config import ConfigError, without_hydra
 
 
-def _fail(err: Exception) -> None:
-    kind = "invalid config" if isinstance(err, ConfigError) else "error"
-    print(f"nlos-eval: {kind}: {err}", file=sys.stderr)
-    raise SystemExit(2)
+class ValidateEval(ValidatingCallback):
+    """Validate the composed evaluation config before anything is written."""
 
+    app = "nlos-eval"
 
-class ValidateEval(Callback):
-    def on_run_start(self, config: DictConfig, **kwargs) -> None:
-        try:
-            validate_eval(without_hydra(config))
-        except ConfigError as err:
-            _fail(err)
+    def check(self, task: DictConfig, config: DictConfig, run_dir: str) -> None:
+        validate_eval(task)
 
 
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="eval")
@@ -37,7 +30,7 @@ def app(cfg: DictConfig) -> None:
     try:
         s = evaluate(without_hydra(cfg))
     except (ConfigError, CorpusError, ValueError) as err:
-        _fail(err)
+        fail("nlos-eval", err)
     psnr = (
         f"{s['psnr_mean']:.2f} +- {s['psnr_std']:.2f} dB" if s["psnr_mean"] is not None else "inf"
     )

@@ -8,48 +8,26 @@ value, or data that do not fit the model, prints one line and exits 2.
 
 from __future__ import annotations
 
-import shutil
-import sys
 from pathlib import Path
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
-from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
 from nlos_learn.config import CONF_DIR, register_train_configs, validate_train
+from nlos_render.cli import ValidatingCallback, fail
 from nlos_render.config import ConfigError, without_hydra
 
 OmegaConf.register_new_resolver("nlos_dirname", lambda s: s or "default", replace=True)
 
 
-def _fail(err: Exception, run_dir: str | None = None) -> None:
-    """One line on stderr, exit 2; remove ``run_dir`` if it holds only Hydra's own files."""
-    if run_dir is not None:
-        path = Path(run_dir)
-        if path.is_dir() and all(p.name == ".hydra" or p.suffix == ".log" for p in path.iterdir()):
-            shutil.rmtree(path, ignore_errors=True)
-    kind = "invalid config" if isinstance(err, ConfigError) else "error"
-    print(f"nlos-train: {kind}: {err}", file=sys.stderr)
-    raise SystemExit(2)
+class ValidateTrain(ValidatingCallback):
+    """Validate the composed training config before anything is written."""
 
+    app = "nlos-train"
 
-class ValidateTrain(Callback):
-    """Validate the composed config before anything is written."""
-
-    def on_run_start(self, config: DictConfig, **kwargs) -> None:
-        try:
-            validate_train(without_hydra(config))
-        except ConfigError as err:
-            _fail(err)
-
-    def on_job_start(self, config: DictConfig, **kwargs) -> None:
-        if config.hydra.mode.name != "MULTIRUN":
-            return
-        try:
-            validate_train(without_hydra(config))
-        except ConfigError as err:
-            _fail(err, config.hydra.runtime.output_dir)
+    def check(self, task: DictConfig, config: DictConfig, run_dir: str) -> None:
+        validate_train(task)
 
 
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="train")
@@ -62,7 +40,7 @@ def app(cfg: DictConfig) -> None:
     try:
         result = train(task, outdir)
     except (ConfigError, CorpusError, ValueError) as err:
-        _fail(err, str(outdir))
+        fail("nlos-train", err, str(outdir))
     info, hist = result["data"], result["history"]
     print(
         f"nlos-train: {task.name}: {task.model.name} on {info.spots} spots x "

@@ -17,7 +17,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
-from nlos_render.cli import fail
+from nlos_render.cli import ValidatingCallback, fail
 from nlos_render.config import ConfigError, without_hydra
 from nlos_render.corpus_config import (
     CONF_DIR,
@@ -25,6 +25,7 @@ from nlos_render.corpus_config import (
     register_generate_configs,
     validate_generate,
 )
+from nlos_render.manifest import CorpusError
 
 CORPUS = "corpus"  # the corpus directory inside a run directory
 
@@ -42,11 +43,6 @@ OmegaConf.register_new_resolver("nlos_dirname", _dirname, replace=True)
 OmegaConf.register_new_resolver("nlos_hydra_subdir", _hydra_subdir, replace=True)
 
 
-def _fail(err: Exception, run_dir: str | None = None) -> None:
-    kind = "invalid config" if isinstance(err, ConfigError) else "corpus"
-    fail("nlos-generate", kind, err, run_dir)
-
-
 def _check_existing(config: DictConfig, run_dir: str) -> None:
     from nlos_render.manifest import MANIFEST, check_matches
 
@@ -55,29 +51,17 @@ def _check_existing(config: DictConfig, run_dir: str) -> None:
         check_matches(corpus_dir, without_hydra(config))
 
 
-class ValidateGenerate(Callback):
+class ValidateGenerate(ValidatingCallback):
     """Validate the composed config, and that an existing corpus in the run directory is of
     this config, before anything is written."""
 
-    def on_run_start(self, config: DictConfig, **kwargs) -> None:
-        from nlos_render.manifest import CorpusError
+    app = "nlos-generate"
+    other = "corpus"
+    errors = (ConfigError, CorpusError)
 
-        try:
-            validate_generate(without_hydra(config))
-            _check_existing(config, str(config.hydra.run.dir))
-        except (ConfigError, CorpusError) as err:
-            _fail(err)
-
-    def on_job_start(self, config: DictConfig, **kwargs) -> None:
-        if config.hydra.mode.name != "MULTIRUN":
-            return
-        from nlos_render.manifest import CorpusError
-
-        try:
-            validate_generate(without_hydra(config))
-            _check_existing(config, config.hydra.runtime.output_dir)
-        except (ConfigError, CorpusError) as err:
-            _fail(err, config.hydra.runtime.output_dir)
+    def check(self, task: DictConfig, config: DictConfig, run_dir: str) -> None:
+        validate_generate(task)
+        _check_existing(config, run_dir)
 
 
 class SweepSummary(Callback):
@@ -133,7 +117,7 @@ def _flatten(node, prefix: str = "") -> dict:
 
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="generate")
 def app(cfg: DictConfig) -> None:
-    from nlos_render.corpus import CorpusError, generate
+    from nlos_render.corpus import generate
 
     hc = HydraConfig.get()
     outdir = Path(hc.runtime.output_dir)
@@ -142,7 +126,7 @@ def app(cfg: DictConfig) -> None:
     try:
         report = generate(task, outdir / CORPUS, overrides=overrides)
     except (ConfigError, CorpusError) as err:
-        _fail(err, str(outdir))
+        fail("nlos-generate", err, str(outdir), "corpus")
     c = task.corpus
     state = "complete" if report.complete else "incomplete (other shards pending)"
     print(

@@ -11,35 +11,19 @@ from pathlib import Path
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
-from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
-from nlos_render.cli import CONF_DIR, fail
-from nlos_render.config import ConfigError, register_configs, validate, without_hydra
+from nlos_render.cli import CONF_DIR, ValidatingCallback, fail
+from nlos_render.config import ConfigError, register_configs, validate
 
 
-def _fail(err: ConfigError, run_dir: str | None = None) -> None:
-    fail("nlos-render", "invalid config", err, run_dir)
+class ValidateConfig(ValidatingCallback):
+    """Validate the composed render config before anything is written."""
 
+    app = "nlos-render"
 
-class ValidateConfig(Callback):
-    """Validate the composed config before anything is written."""
-
-    def on_run_start(self, config: DictConfig, **kwargs) -> None:
-        try:
-            validate(without_hydra(config))
-        except ConfigError as err:
-            _fail(err)
-
-    def on_job_start(self, config: DictConfig, **kwargs) -> None:
-        # Multirun: each job's values are known only now; remove the job directory Hydra
-        # just made (it holds only Hydra's own files) if they are invalid.
-        if config.hydra.mode.name != "MULTIRUN":
-            return
-        try:
-            validate(without_hydra(config))
-        except ConfigError as err:
-            _fail(err, config.hydra.runtime.output_dir)
+    def check(self, task: DictConfig, config: DictConfig, run_dir: str) -> None:
+        validate(task)
 
 
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="render")
@@ -51,7 +35,7 @@ def app(cfg: DictConfig) -> None:
     try:  # values that only the computation can reject (e.g. a power that overflows float32)
         rendered = pipeline.render(cfg)
     except ConfigError as err:
-        _fail(err, str(outdir))
+        fail("nlos-render", err, str(outdir))
     pipeline.write(rendered, outdir)
     sc = rendered.scene
     L, H, W = rendered.y.shape
