@@ -87,14 +87,19 @@ def occluder_in_light_paths(scene: Scene, spot: SpotProfile, order: int = 4) -> 
     }
 
 
-def _form_factor_to_cells(w: np.ndarray, scene: Scene, f: np.ndarray) -> np.ndarray:
-    """(P,) form factor from wall points w (P, 3) to the cells weighted by f: sum_j f_j cos_w
-    cos_x a_j / (pi r^2), cell centres as nodes."""
-    d = scene.cells[None, :, :] - w[:, None, :]  # (P, J, 3) w -> x
+def _transfer(src: np.ndarray, dst: np.ndarray, n_src, n_dst, blockers) -> np.ndarray:
+    """(S, D) cos_src cos_dst / r^2 between point sets with normals, 0 where a blocker
+    (Rectangles) cuts the segment or a cosine is negative."""
+    d = dst[None, :, :] - src[:, None, :]
     r2 = (d * d).sum(-1)
-    cos_w = np.maximum(d @ WALL_NORMAL, 0.0) / np.sqrt(r2)
-    cos_x = np.maximum(-(d @ scene.target_normal), 0.0) / np.sqrt(r2)
-    return (f * cos_w * cos_x * scene.cell_area / (math.pi * r2)).sum(-1)
+    cs = np.maximum(d @ n_src, 0.0) / np.sqrt(r2)
+    cd = np.maximum(-(d @ n_dst), 0.0) / np.sqrt(r2)
+    g = cs * cd / r2
+    p0 = np.broadcast_to(src[:, None, :], d.shape).reshape(-1, 3)
+    p1 = np.broadcast_to(dst[None, :, :], d.shape).reshape(-1, 3)
+    for rect in blockers:
+        g = np.where(rect.blocks(p0, p1).reshape(g.shape), 0.0, g)
+    return g
 
 
 def interreflection_estimate(scene: Scene, f: np.ndarray, n: int = 16) -> float:
@@ -129,7 +134,9 @@ def interreflection_estimate(scene: Scene, f: np.ndarray, n: int = 16) -> float:
         t = -x[2] / dirs[going, 2]
         w = x + t[:, None] * dirs[going]
         # directions that miss the wall plane (parallel) carry no light: count them as 0
-        means.append(_form_factor_to_cells(w, scene, f).sum() / len(dirs))
+        g = _transfer(w, scene.cells, WALL_NORMAL, scene.target_normal, [])  # (P, J)
+        form = (g @ f) * scene.cell_area / math.pi  # F(w -> cells weighted by f)
+        means.append(form.sum() / len(dirs))
         d = x - spot_c
         r2 = d @ d
         weights.append(f[j] * max(d[2], 0.0) * max(-(d @ nt), 0.0) / r2**2)
@@ -154,21 +161,6 @@ def _closed_form_at(scene: Scene, spot: SpotProfile, f, center, size, n: int = 1
     )
     y = AnalyticTransport(patch, spot, dtype="float64").render(f).numpy().sum(axis=0)
     return patch, y
-
-
-def _transfer(src: np.ndarray, dst: np.ndarray, n_src, n_dst, blockers) -> np.ndarray:
-    """(S, D) cos_src cos_dst / r^2 between point sets with normals, 0 where a blocker
-    (Rectangles) cuts the segment or a cosine is negative."""
-    d = dst[None, :, :] - src[:, None, :]
-    r2 = (d * d).sum(-1)
-    cs = np.maximum(d @ n_src, 0.0) / np.sqrt(r2)
-    cd = np.maximum(-(d @ n_dst), 0.0) / np.sqrt(r2)
-    g = cs * cd / r2
-    p0 = np.broadcast_to(src[:, None, :], d.shape).reshape(-1, 3)
-    p1 = np.broadcast_to(dst[None, :, :], d.shape).reshape(-1, 3)
-    for rect in blockers:
-        g = np.where(rect.blocks(p0, p1).reshape(g.shape), 0.0, g)
-    return g
 
 
 def occluder_relay_estimate(scene: Scene, spot: SpotProfile, f: np.ndarray, n: int = 8) -> float:

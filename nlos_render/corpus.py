@@ -203,8 +203,9 @@ class Sampler:
     @property
     def uses_mesh(self) -> bool:
         """A path-traced glyph corpus renders each pose's foam-board mesh (not linear in f)."""
-        t = self.cfg.target
-        return t.kind == "glyph" and bool(t.mesh) and self.cfg.transport.kind == "mitsuba"
+        from nlos_render.meshes import renders_glyph_mesh
+
+        return renders_glyph_mesh(self.cfg)
 
     def _compose_mode(self, basis_bytes: int) -> str:
         c = self.cfg.corpus

@@ -32,6 +32,12 @@ from nlos_render.targets import place_glyph
 MESH_FORMAT = 1  # bump when the construction changes: old cache entries are then not reused
 
 
+def renders_glyph_mesh(cfg: DictConfig) -> bool:
+    """Does this config path trace its glyph as a foam-board mesh (not as cells f)?"""
+    t = cfg.target
+    return t.kind == "glyph" and bool(t.mesh) and cfg.transport.kind == "mitsuba"
+
+
 def cache_dir() -> Path:
     """Where meshes are cached: ``$NLOS_CACHE/meshes`` or ``~/.cache/nlos/meshes``."""
     root = os.environ.get("NLOS_CACHE") or Path.home() / ".cache" / "nlos"

@@ -60,9 +60,9 @@ def make_transport(cfg: DictConfig, scene: Scene):
 
 def glyph_mesh_for(cfg: DictConfig, scene: Scene):
     """The foam-board mesh a path-traced glyph target uses (None: the target is cells f)."""
-    if cfg.target.kind == "glyph" and cfg.target.mesh and cfg.transport.kind == "mitsuba":
-        from nlos_render.meshes import glyph_mesh
+    from nlos_render.meshes import glyph_mesh, renders_glyph_mesh
 
+    if renders_glyph_mesh(cfg):
         return glyph_mesh(cfg, scene)
     return None
 
