@@ -40,8 +40,8 @@ def test_shape_errors():
         m(torch.randn(1, 27, 32, 32))
 
 
-def test_dropout_and_tanh_heads_chen2019():
-    cfg = compose(["model=chen2019", "model.resolution=[32,32]", "model.depth=5", "model.base=4"])
+def test_dropout_and_tanh_heads_unet_ss():
+    cfg = compose(["model=unet_ss", "model.resolution=[32,32]", "model.depth=5", "model.base=4"])
     m = build_model(cfg.model, 75, (32, 32))
     assert sum(isinstance(x, nn.Dropout) for x in m.modules()) == 3
     x = torch.randn(1, 75, 32, 32)

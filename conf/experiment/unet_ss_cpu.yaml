@@ -1,0 +1,15 @@
+# @package _global_
+# units_cpu with the Chen et al. 2019 steady-state UNet (CPU size) and its MSE-only loss.
+defaults:
+  - override /model: unet_ss_cpu
+  - override /loss: chen2019
+  - override /optim: cpu
+  - override /data: units_small
+name: unet_ss_cpu
+data:
+  generate: [corpus=units_small, corpus.n=512, corpus.split.test=32]
+train:
+  epochs: 8
+  batch_size: 4
+  patience: 3
+  threads: 2
