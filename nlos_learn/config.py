@@ -14,7 +14,7 @@ from pathlib import Path
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf, open_dict
 
-from nlos_learn.models.unet import HEADS, N_SCALES
+from nlos_learn.models.unet import HEADS, N_SCALES, NLOS_OT
 from nlos_render.config import ConfigError, plain
 
 CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")
@@ -34,10 +34,11 @@ EXECUTION_KEYS = (
 
 @dataclass
 class ModelConfig:
-    """The UNet (nlos_learn/models/unet.py). ``resolution`` / ``spots``: what the model is built
-    for; None takes the data's, a value that differs from the data's is an error."""
+    """The UNet (nlos_learn/models/unet.py), or NLOS-OT (nlos_learn/models/nlos_ot.py) when
+    ``name`` is ``nlos_ot``. ``resolution`` / ``spots``: what the model is built for; None takes
+    the data's, a value that differs from the data's is an error."""
 
-    name: str = "unet"
+    name: str = "unet"  # nlos_ot: NLOS-OT; any other name: the UNet
     depth: int = 8  # encoder (and decoder) layers; H, W must be multiples of 2^depth
     base: int = 64  # channels of the first encoder layer, doubling per layer ...
     cap: int = 512  # ... up to this
@@ -46,6 +47,10 @@ class ModelConfig:
     dropout_layers: int = 3
     resolution: list[int] | None = None  # noqa: UP007  (H, W) px of the stacks
     spots: int | None = None  # noqa: UP007  number of laser spots in the input
+    # NLOS-OT only (the UNet ignores them):
+    latent: int = 256  # channels of the latent map (a vector at H = W = 2^depth)
+    ae_epochs: int = 0  # epochs of stage 1 (the target autoencoder); >= 1 for nlos_ot
+    latent_weight: float = 1.0  # stage 2 loss: latent_weight MSE(z_stack, z_target) + loss
 
 
 @dataclass
@@ -230,6 +235,11 @@ def validate_train(cfg: DictConfig) -> None:
             )
     if m.spots is not None and m.spots <= 0:
         raise ConfigError("model.spots", m.spots, "must be > 0")
+    _positive(cfg, "model.latent")
+    _positive(cfg, "model.latent_weight", allow_zero=True)
+    if m.name == NLOS_OT and m.ae_epochs < 1:
+        raise ConfigError("model.ae_epochs", m.ae_epochs, "nlos_ot needs >= 1 autoencoder epoch")
+    _positive(cfg, "model.ae_epochs", allow_zero=True)
     for key in ("loss.gamma", "loss.beta"):
         w = plain(OmegaConf.select(cfg, key))
         if len(w) != N_SCALES or min(w) < 0:

@@ -7,6 +7,14 @@ data's source and corpus config), ``history.json`` (one entry per epoch), ``chec
 uninterrupted run would have, tested) and ``checkpoints/best.pt`` (the weights of the best
 validation SSIM), all written atomically, and ``tb/`` (TensorBoard scalars) when enabled.
 
+NLOS-OT (``model.name=nlos_ot``) trains in two stages within the same loop: epochs
+0 .. ``ae_epochs`` - 1 (stage 1) train the target autoencoder on the target images alone; then
+its parameters are frozen (requires_grad False: they get no gradient, so the one Adam, whose
+state lives in the checkpoint, skips them) and the remaining epochs (stage 2) train the stack
+encoder (:func:`batch_loss` has the weighting). The lr schedule restarts at stage 2 (epoch counted
+from ``ae_epochs``). Validation measures forward(x) in both stages; early stopping and best.pt's
+selection count stage-2 epochs only (best.pt holds the latest stage-1 weights until then).
+
 Determinism: the model is initialised from ``seed``; epoch e shuffles with a generator and
 reseeds torch's global RNG (dropout) from ``SeedSequence([seed, 7, e])``, so an epoch depends on
 the weights, the optimiser state and e alone. On CPU with a fixed thread count the same config
@@ -24,12 +32,13 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from omegaconf import DictConfig, OmegaConf
 from torch.utils.data import DataLoader
 
 from nlos_learn.datasets import DataInfo, check_fits, split_datasets
 from nlos_learn.losses import MultiScaleLoss, fitting_sigma, ssim
-from nlos_learn.models.unet import build_model, output_sizes, target_images
+from nlos_learn.models.unet import NLOS_OT, build_model, output_sizes, target_images
 from nlos_render import io
 
 log = logging.getLogger(__name__)
@@ -45,6 +54,36 @@ def epoch_seed(seed: int, epoch: int) -> int:
 def learning_rate(optim: DictConfig, epoch: int) -> float:
     """lr(epoch) = lr / (1 + decay epoch), epoch counted from 0."""
     return float(optim.lr) / (1.0 + float(optim.decay) * epoch)
+
+
+def stage(model_cfg: DictConfig, epoch: int) -> int:
+    """0 for one-stage models; NLOS-OT: 1 (autoencoder) for epoch < ae_epochs, else 2."""
+    if model_cfg.name != NLOS_OT:
+        return 0
+    return 1 if epoch < int(model_cfg.ae_epochs) else 2
+
+
+def stage_start(model_cfg: DictConfig, epoch: int) -> int:
+    """The first epoch of ``epoch``'s stage (the lr schedule counts from it)."""
+    return int(model_cfg.ae_epochs) if stage(model_cfg, epoch) == 2 else 0
+
+
+def batch_loss(model, loss_fn, x, f, sizes, stage_: int, latent_weight: float = 1.0):
+    """One batch's training loss, targets = ``target_images(f, sizes)``. Stage 0 (UNet):
+    loss_fn(model(x), targets). NLOS-OT stage 1: loss_fn(model.autoencode(f_img), targets), f_img
+    the finest target; stage 2: latent_weight MSE(z, z_f) + loss_fn(decoder(z), targets) with
+    z = stack_encoder(x) and z_f = target_encoder(f_img) (no gradient): the latent match (mean
+    over the latent's values) and the multi-scale image loss, weight 1 each by default."""
+    targets = target_images(f, sizes)
+    if stage_ == 0:
+        return loss_fn(model(x), targets)
+    f_img = targets[-1]
+    if stage_ == 1:
+        return loss_fn(model.autoencode(f_img), targets)
+    z = model.stack_encoder(x)
+    with torch.no_grad():
+        z_f = model.target_encoder(f_img)
+    return float(latent_weight) * F.mse_loss(z, z_f) + loss_fn(model.decoder(z), targets)
 
 
 def model_identity(cfg: DictConfig, info: DataInfo) -> dict:
@@ -186,26 +225,29 @@ def _train(cfg: DictConfig, run_dir: Path) -> dict:
             generator=gen,
             num_workers=int(cfg.data.workers),
         )
-        lr = learning_rate(g, epoch)
+        st = stage(cfg.model, epoch)
+        if st:
+            model.freeze_autoencoder(st == 2)
+        lr = learning_rate(g, epoch - stage_start(cfg.model, epoch))
         for group in opt.param_groups:
             group["lr"] = lr
         model.train()
         total, n = 0.0, 0
         for x, f in loader:
             x, f = x.to(device), f.to(device)
-            preds = model(x)
-            loss = loss_fn(preds, target_images(f, sizes))
+            loss = batch_loss(model, loss_fn, x, f, sizes, st, cfg.model.latent_weight)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
             total, n = total + loss.item() * len(x), n + len(x)
-        entry = {"epoch": epoch, "lr": lr, "train_loss": total / n}
+        entry = {"epoch": epoch, "lr": lr, "train_loss": total / n} | ({"stage": st} if st else {})
         entry |= validate(model, val_loader, loss_fn, cfg, device) if len(parts["val"]) else {}
         entry["seconds"] = time.perf_counter() - t0
         history.append(entry)
         score = entry.get("val_ssim", -entry["train_loss"])
-        if score > best + float(t.min_delta):
-            best, bad = score, 0
+        if st == 1 or score > best + float(t.min_delta):  # stage 1: kept, not scored
+            if st != 1:
+                best, bad = score, 0
             save_checkpoint(
                 ckpt_dir / "best.pt",
                 {
@@ -241,7 +283,7 @@ def _train(cfg: DictConfig, run_dir: Path) -> dict:
     return {
         "epochs": len(history),
         "stopped_early": stopped,
-        "best_val_ssim": best if history and "val_ssim" in history[-1] else None,
+        "best_val_ssim": best if np.isfinite(best) and "val_ssim" in history[-1] else None,
         "history": history,
         "run_dir": str(run_dir),
         "data": info,

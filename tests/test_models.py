@@ -1,4 +1,5 @@
-"""The UNet's shape rules: scales, channels, no InstanceNorm on 1x1 maps, heads, targets."""
+"""The UNet's shape rules: scales, channels, no InstanceNorm on 1x1 maps, heads, targets; NLOS-OT's
+shapes, stage losses and freezing."""
 
 from __future__ import annotations
 
@@ -7,7 +8,10 @@ import torch
 from torch import nn
 
 from nlos_learn.config import compose
+from nlos_learn.losses import MultiScaleLoss
+from nlos_learn.models.nlos_ot import NLOSOT
 from nlos_learn.models.unet import UNet, build_model, output_sizes, target_images
+from nlos_learn.train import batch_loss, torch_settings
 
 
 def test_scales_channels_and_norms():
@@ -69,3 +73,46 @@ def test_target_images_nearest_then_area():
     assert torch.allclose(coarse[0, 0], torch.tensor([[2.5, 4.5], [10.5, 12.5]]))
     with pytest.raises(ValueError, match="not a multiple"):
         target_images(f, [(6, 6)])
+
+
+def test_nlos_ot_shapes():
+    cfg = compose(["model=nlos_ot_cpu", "model.depth=4", "model.base=4", "model.latent=6"])
+    m = build_model(cfg.model, 75, (16, 32))
+    assert isinstance(m, NLOSOT)
+    m.train()
+    x, f_img = torch.randn(1, 75, 16, 32), torch.rand(1, 1, 16, 32)
+    sizes = [(4, 8), (8, 16), (16, 32)]
+    for outs in (m(x), m.autoencode(f_img)):
+        assert [tuple(o.shape[-2:]) for o in outs] == sizes
+        assert all(0 < o.min() and o.max() < 1 for o in outs)  # sigmoid heads
+    assert m.target_encoder(f_img).shape == m.stack_encoder(x).shape == (1, 6, 1, 2)
+    with pytest.raises(ValueError, match="does not match the model's \\(1, 16, 32\\)"):
+        m.autoencode(torch.rand(1, 2, 16, 32))
+    with pytest.raises(ValueError, match="multiple of 2\\^depth = 16"):
+        NLOSOT(75, (24, 24), depth=4)
+
+
+def test_nlos_ot_stage_losses_train_the_right_parameters():
+    """Stage 1 (autoencoder) learns: its loss falls; stage 2 with the autoencoder frozen
+    gives gradients to the stack encoder only."""
+    torch.manual_seed(0)
+    m = NLOSOT(75, (16, 16), depth=4, base=8, cap=16, latent=8)
+    f = (torch.rand(8, 1, 4, 4) > 0.5).float()  # blocky targets, 4x4 cells
+    x = torch.randn(8, 75, 16, 16)
+    loss_fn, sizes = MultiScaleLoss([0.6, 0.8, 1.0], [0.6, 0.8, 1.0], 0.05), output_sizes((16, 16))
+    opt = torch.optim.Adam(m.parameters(), lr=3e-3)
+    losses = []
+    with torch_settings(threads=1):
+        for _ in range(60):
+            loss = batch_loss(m, loss_fn, x, f, sizes, 1)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            losses.append(loss.item())
+    assert losses[-1] < 0.3 * losses[0]
+    assert all(p.grad is None for p in m.stack_encoder.parameters())  # stage 1 leaves it alone
+    m.freeze_autoencoder(True)
+    opt.zero_grad(set_to_none=True)
+    batch_loss(m, loss_fn, x, f, sizes, 2, latent_weight=1.0).backward()
+    assert all(p.grad is None for p in m.autoencoder_parameters())
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in m.stack_encoder.parameters())

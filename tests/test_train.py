@@ -150,6 +150,87 @@ def test_config_errors(override, message):
     assert str(err.value).startswith(message)
 
 
+OT = [
+    "model=nlos_ot_cpu",
+    "model.depth=4",
+    "model.base=4",
+    "model.cap=8",
+    "model.latent=8",
+    "model.ae_epochs=1",
+]
+
+
+@pytest.fixture(scope="module")
+def ot_runs(tmp_path_factory):
+    """NLOS-OT, 1 autoencoder epoch + 1 stack-encoder epoch: twice, and 1 epoch (stage 1 only)
+    resumed to 2 (across the stage boundary)."""
+    tmp = tmp_path_factory.mktemp("train_ot")
+    out = {}
+    for key, extra in (("a", []), ("b", []), ("r", ["train.epochs=1"])):
+        out[key] = train(tiny(tmp, *OT, *extra), tmp / key)
+    out["stage1"] = weights(tmp / "r")
+    out["resumed"] = train(tiny(tmp, *OT), tmp / "r")
+    return tmp, out
+
+
+def test_nlos_ot_deterministic_and_resume_exact_across_stages(ot_runs):
+    tmp, out = ot_runs
+    assert same(weights(tmp / "a"), weights(tmp / "b"))
+    assert same(weights(tmp / "a"), weights(tmp / "r"))
+    assert strip(out["a"]["history"]) == strip(out["resumed"]["history"])
+    hist = out["a"]["history"]
+    assert [e["stage"] for e in hist] == [1, 2]
+    assert [e["lr"] for e in hist] == [1e-3, 1e-3]  # the schedule restarts at stage 2
+
+
+def test_nlos_ot_stages_train_their_own_parameters(ot_runs):
+    """Stage 1 leaves the stack encoder at its initialisation; stage 2 leaves the autoencoder
+    (target encoder and decoder) bit for bit as stage 1 left it and moves the stack encoder."""
+    tmp, out = ot_runs
+    cfg = tiny(tmp, *OT)
+    torch.manual_seed(int(cfg.seed))
+    init = build_model(cfg.model, 75, (16, 16)).state_dict()
+    s1, s2 = out["stage1"], weights(tmp / "a")
+    enc = [k for k in s1 if k.startswith("stack_encoder.")]
+    ae = [k for k in s1 if k.startswith(("target_encoder.", "decoder."))]
+    assert enc and ae and len(enc) + len(ae) == len(s1)
+    assert all(torch.equal(s1[k], init[k]) for k in enc)
+    assert not all(torch.equal(s1[k], init[k]) for k in ae)  # stage 1 trained the autoencoder
+    assert all(torch.equal(s2[k], s1[k]) for k in ae)  # frozen in stage 2
+    assert not all(torch.equal(s2[k], s1[k]) for k in enc)
+
+
+def test_nlos_ot_early_stopping_counts_stage_2_only(tmp_path):
+    # 2 autoencoder epochs, then patience 1 with min_delta 1: epoch 2 is the best, epoch 3 not
+    result = train(
+        tiny(
+            tmp_path,
+            *OT,
+            "model.ae_epochs=2",
+            "train.epochs=6",
+            "train.patience=1",
+            "train.min_delta=1.0",
+        ),
+        tmp_path / "run",
+    )
+    assert result["stopped_early"] and result["epochs"] == 4
+    assert torch.load(tmp_path / "run/checkpoints/best.pt", weights_only=False)["epoch"] == 3
+
+
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        (["model=nlos_ot_cpu", "model.latent=0"], "model.latent=0: must be > 0"),
+        (["model=nlos_ot_cpu", "model.ae_epochs=0"], "model.ae_epochs=0: nlos_ot needs >= 1"),
+        (["model.latent_weight=-1"], "model.latent_weight=-1.0: must be >= 0"),
+    ],
+)
+def test_nlos_ot_config_errors(overrides, message):
+    with pytest.raises(ConfigError) as err:
+        compose(overrides)
+    assert str(err.value).startswith(message) and "\n" not in str(err.value)
+
+
 def test_overfits_a_few_samples(tmp_path):
     """The pipeline can learn: 300 Adam steps on 8 stream samples reach a training SSIM far
     above the ~0 of predicting the mean (a swapped x/f pairing or a broken head would not)."""

@@ -29,11 +29,38 @@ from torch import nn
 
 HEADS = ("sigmoid", "tanh", "identity")
 N_SCALES = 3  # prediction heads on the last three decoder layers: H/4, H/2, H
+NLOS_OT = "nlos_ot"  # the model.name that builds NLOS-OT instead of a UNet
 
 
 def channels(depth: int, base: int, cap: int) -> list[int]:
     """[c_0, ..., c_depth]: c_0 = base (the last decoder layer), c_i = min(base 2^(i-1), cap)."""
     return [base] + [min(base * 2 ** (i - 1), cap) for i in range(1, depth + 1)]
+
+
+def down_block(c_in: int, c_out: int, norm: bool) -> nn.Sequential:
+    """4x4 conv, stride 2 (halves H and W), InstanceNorm (affine) when ``norm``, LeakyReLU 0.2."""
+    layers = [nn.Conv2d(c_in, c_out, 4, 2, 1)]
+    if norm:
+        layers.append(nn.InstanceNorm2d(c_out, affine=True))
+    return nn.Sequential(*layers, nn.LeakyReLU(0.2))
+
+
+def up_block(c_in: int, c_out: int, dropout: float = 0.0) -> nn.Sequential:
+    """4x4 transposed conv, stride 2 (doubles H and W), InstanceNorm (affine), ReLU, dropout."""
+    layers = [nn.ConvTranspose2d(c_in, c_out, 4, 2, 1), nn.InstanceNorm2d(c_out, affine=True)]
+    layers.append(nn.ReLU())
+    if dropout > 0:
+        layers.append(nn.Dropout(dropout))
+    return nn.Sequential(*layers)
+
+
+def activate(head: str, z: torch.Tensor) -> torch.Tensor:
+    """A head's output nonlinearity (one of :data:`HEADS`)."""
+    if head == "sigmoid":
+        return torch.sigmoid(z)
+    if head == "tanh":
+        return 0.5 * (1.0 + torch.tanh(z))
+    return z
 
 
 class UNet(nn.Module):
@@ -62,31 +89,13 @@ class UNet(nn.Module):
         c = channels(depth, base, cap)
         self.down = nn.ModuleList()
         for i in range(1, depth + 1):
-            one_by_one = H // 2**i == 1 and W // 2**i == 1
-            layers = [nn.Conv2d(in_channels if i == 1 else c[i - 1], c[i], 4, 2, 1)]
-            if i > 1 and not one_by_one:
-                layers.append(nn.InstanceNorm2d(c[i], affine=True))
-            layers.append(nn.LeakyReLU(0.2))
-            self.down.append(nn.Sequential(*layers))
+            norm = i > 1 and not (H // 2**i == 1 and W // 2**i == 1)
+            self.down.append(down_block(in_channels if i == 1 else c[i - 1], c[i], norm))
         self.up = nn.ModuleList()  # up[i - 1] is decoder layer i
         for i in range(1, depth + 1):
-            c_in = c[i] if i == depth else 2 * c[i]
-            layers = [
-                nn.ConvTranspose2d(c_in, c[i - 1], 4, 2, 1),
-                nn.InstanceNorm2d(c[i - 1], affine=True),
-                nn.ReLU(),
-            ]
-            if dropout > 0 and i > depth - dropout_layers:
-                layers.append(nn.Dropout(dropout))
-            self.up.append(nn.Sequential(*layers))
+            drop = dropout if i > depth - dropout_layers else 0.0
+            self.up.append(up_block(c[i] if i == depth else 2 * c[i], c[i - 1], drop))
         self.heads = nn.ModuleList(nn.Conv2d(c[i - 1], 1, 1) for i in range(N_SCALES, 0, -1))
-
-    def _activate(self, z: torch.Tensor) -> torch.Tensor:
-        if self.head == "sigmoid":
-            return torch.sigmoid(z)
-        if self.head == "tanh":
-            return 0.5 * (1.0 + torch.tanh(z))
-        return z
 
     def forward(self, x: torch.Tensor) -> list[torch.Tensor]:
         if x.shape[1:] != (self.in_channels, *self.size):
@@ -103,7 +112,7 @@ class UNet(nn.Module):
             z = x if i == self.depth else torch.cat([x, skips[i - 1]], dim=1)
             x = self.up[i - 1](z)
             if i <= N_SCALES:
-                outs.append(self._activate(self.heads[N_SCALES - i](x)))
+                outs.append(activate(self.head, self.heads[N_SCALES - i](x)))
         return outs  # coarse to fine
 
     def reconstruct(self, x: torch.Tensor) -> torch.Tensor:
@@ -128,8 +137,20 @@ def output_sizes(size: tuple[int, int]) -> list[tuple[int, int]]:
     return [(H // 2**k, W // 2**k) for k in range(N_SCALES - 1, -1, -1)]
 
 
-def build_model(cfg, in_channels: int, size: tuple[int, int]) -> UNet:
-    """A UNet from a ``model`` config node (:class:`nlos_learn.config.ModelConfig`)."""
+def build_model(cfg, in_channels: int, size: tuple[int, int]) -> nn.Module:
+    """The network a ``model`` config node names (:class:`nlos_learn.config.ModelConfig`):
+    ``name: nlos_ot`` builds :class:`nlos_learn.models.nlos_ot.NLOSOT`, any other name a UNet."""
+    if cfg.name == NLOS_OT:
+        from nlos_learn.models.nlos_ot import NLOSOT
+
+        return NLOSOT(
+            in_channels,
+            size,
+            depth=int(cfg.depth),
+            base=int(cfg.base),
+            cap=int(cfg.cap),
+            latent=int(cfg.latent),
+        )
     return UNet(
         in_channels,
         size,

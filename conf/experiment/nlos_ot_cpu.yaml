@@ -1,0 +1,15 @@
+# @package _global_
+# units_cpu with NLOS-OT (CPU size): 3 autoencoder epochs on the targets, then 7 epochs of the
+# stack encoder (early stopping counts only those), the paper's loss, the CPU lr.
+defaults:
+  - override /model: nlos_ot_cpu
+  - override /optim: cpu
+  - override /data: units_small
+name: nlos_ot_cpu
+data:
+  generate: [corpus=units_small, corpus.n=512, corpus.split.test=32]
+train:
+  epochs: 10
+  batch_size: 4
+  patience: 3
+  threads: 2
