@@ -5,8 +5,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import small_cfg, transport_for
+from scipy.optimize import minimize
 
-from nlos_learn.solvers import FISTA, Tikhonov, TruncatedSVD, as_matrix
+from nlos_learn.solvers import (
+    FISTA,
+    JanssonVanCittert,
+    Tikhonov,
+    TruncatedSVD,
+    _grad,
+    as_matrix,
+    total_variation,
+    tv_prox,
+)
 
 
 @pytest.fixture(scope="module")
@@ -47,3 +57,64 @@ def test_fista_monotone_and_beats_least_squares_on_sparse_noisy(A, rng):
     h_plain = np.array((plain(y), plain.history)[1])
     assert h_plain[-1] <= h[-1] * (1 + 1e-4)  # plain FISTA reaches the same objective
     assert np.max(np.diff(h_plain)) > 0  # ... without the monotone safeguard it oscillates
+
+
+def test_jansson_van_cittert_converges_in_the_box(A, rng):
+    # the same problem made well-conditioned: singular values floored at 0.1 s_max
+    U, s, Vt = np.linalg.svd(A, full_matrices=False)
+    Aw = U @ np.diag(np.maximum(s, 0.1 * s[0])) @ Vt
+    f = rng.uniform(0.1, 0.9, A.shape[1])
+    errs = []
+    for iterations in (100, 2000):
+        solver = JanssonVanCittert(Aw, iterations=iterations)
+        f_jvc = solver(Aw @ f)
+        assert f_jvc.min() >= 0 and f_jvc.max() <= 1
+        errs.append(np.abs(f_jvc - f).max())
+    assert errs[1] < 1e-3 < 0.1 * errs[0]
+    assert np.all(np.diff(solver.history) <= 1e-15)  # the residual falls monotonically
+    with pytest.raises(ValueError, match="relaxation=3"):
+        JanssonVanCittert(A, relaxation=3)
+
+
+def test_tv_prox_matches_brute_force():
+    """FGP against Powell on the same objective with TV smoothed by eps = 1e-7, 3x3 grid, with
+    an entry above the box and a flat region."""
+    v = np.array([[0.9, 1.3, 0.2], [0.1, 0.8, 0.5], [-0.2, 0.6, 0.7]])
+    lam, eps = 0.15, 1e-7
+    x, _ = tv_prox(v, lam, iterations=3000)
+
+    def objective(z):
+        dr, dc = _grad(z.reshape(3, 3))
+        return (
+            0.5 * np.sum((z.reshape(3, 3) - v) ** 2) + lam * np.sqrt(dr**2 + dc**2 + eps**2).sum()
+        )
+
+    ref = minimize(
+        objective,
+        np.clip(v, 0, 1).ravel(),
+        method="Powell",
+        bounds=[(0, 1)] * 9,
+        options={"xtol": 1e-12, "ftol": 1e-15, "maxiter": 20000},
+    )
+    np.testing.assert_allclose(x.ravel(), ref.x, atol=1e-4)
+    assert x.max() == 1  # the upper bound is active (v has 1.3)
+    assert total_variation(x) < total_variation(np.clip(v, 0, 1))
+
+
+def test_fista_tv_beats_l1_on_a_blocky_target(A, rng):
+    f = np.zeros((4, 4))
+    f[:, :2], f[2:, 2:] = 0.8, 0.3
+    f = f.ravel()
+    y_clean = A @ f
+    y = y_clean + 1e-3 * np.abs(y_clean).max() * rng.standard_normal(y_clean.shape)
+    err = {}
+    for prior in ("l1", "tv"):
+        errs = []
+        for rel_mu in (1e-6, 1e-5, 1e-4):
+            solver = FISTA(A, rel_mu, iterations=500, prior=prior, cells=(4, 4), tv_iterations=10)
+            errs.append(np.linalg.norm(solver(y) - f))
+            assert np.all(np.diff(solver.history) <= 0)  # monotone (MFISTA)
+        err[prior] = min(errs)  # each prior at its best mu on the grid
+    assert err["tv"] < 0.9 * err["l1"]  # measured 0.49 vs 0.61
+    with pytest.raises(ValueError, match="cells=None"):
+        FISTA(A, prior="tv")
