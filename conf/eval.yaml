@@ -1,4 +1,4 @@
-# nlos-eval: a trained run (method=model) or a numerical baseline (method=tikhonov|tsvd|fista)
+# nlos-eval: a trained run (method=model) or a numerical baseline (method=tikhonov|tsvd|fista|fista_tv|jvc)
 # on a split of the run's data. Typed by EvalConfig (nlos_learn/config.py).
 #   nlos-eval run_dir=outputs/train/units_cpu/default
 #   nlos-eval run_dir=outputs/train/units_cpu/default method=fista

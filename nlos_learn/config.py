@@ -123,8 +123,10 @@ class SolverConfig:
 
     rel_lambda: float = 1.0e-6  # tikhonov: lambda / s_max^2
     rtol: float = 1.0e-6  # tsvd: keep s_i > rtol s_max
-    rel_mu: float = 1.0e-4  # fista: mu / |A^T y|_inf
-    iterations: int = 2000  # fista
+    rel_mu: float = 1.0e-4  # fista, fista_tv: mu / |A^T y|_inf
+    iterations: int = 2000  # fista, fista_tv, jvc
+    tv_iterations: int = 50  # fista_tv: FGP iterations per TV prox
+    relaxation: float = 1.0  # jvc: r0 s_max^2, in (0, 2]
 
 
 @dataclass
@@ -134,7 +136,7 @@ class EvalConfig:
 
     run_dir: str = MISSING  # an nlos-train run directory
     checkpoint: str = "best"  # best or last (method=model)
-    method: str = "model"  # model, tikhonov, tsvd, fista
+    method: str = "model"  # model, tikhonov, tsvd, fista, fista_tv, jvc
     split: str = "test"
     corpus_dir: str = ""  # another materialised corpus to evaluate on ("": the run's data)
     limit: int = 0  # first n samples of the split (0: all)
@@ -147,7 +149,7 @@ class EvalConfig:
     solver: SolverConfig = field(default_factory=SolverConfig)
 
 
-METHODS = ("model", "tikhonov", "tsvd", "fista")
+METHODS = ("model", "tikhonov", "tsvd", "fista", "fista_tv", "jvc")
 
 
 def validate_eval(cfg: DictConfig) -> None:
@@ -179,8 +181,10 @@ def validate_eval(cfg: DictConfig) -> None:
         "solver.rel_mu",
     ):
         _positive(cfg, key, allow_zero=True)
-    for key in ("fps_iters", "solver.iterations"):
+    for key in ("fps_iters", "solver.iterations", "solver.tv_iterations"):
         _positive(cfg, key)
+    if not 0 < cfg.solver.relaxation <= 2:
+        raise ConfigError("solver.relaxation", cfg.solver.relaxation, "must lie in (0, 2]")
 
 
 def register_train_configs() -> None:

@@ -11,6 +11,7 @@ sigmoid head never leaves it; least-squares solvers do). SSIM: Gaussian window s
 from __future__ import annotations
 
 import csv
+import functools
 import hashlib
 import time
 from pathlib import Path
@@ -133,7 +134,7 @@ def _evaluate(cfg: DictConfig) -> dict:
     from torch.utils.data import Subset
 
     from nlos_learn.datasets import check_fits, split_datasets
-    from nlos_learn.solvers import FISTA, Tikhonov, TruncatedSVD
+    from nlos_learn.solvers import FISTA, JanssonVanCittert, Tikhonov, TruncatedSVD
     from nlos_learn.train import load_model
 
     run_dir = Path(cfg.run_dir)
@@ -170,6 +171,11 @@ def _evaluate(cfg: DictConfig) -> dict:
             "tikhonov": (Tikhonov, {"rel_lambda": s.rel_lambda}),
             "tsvd": (TruncatedSVD, {"rtol": s.rtol}),
             "fista": (FISTA, {"rel_mu": s.rel_mu, "iterations": s.iterations}),
+            "fista_tv": (
+                functools.partial(FISTA, prior="tv", cells=tuple(info.cells)),
+                {"rel_mu": s.rel_mu, "iterations": s.iterations, "tv_iterations": s.tv_iterations},
+            ),
+            "jvc": (JanssonVanCittert, {"iterations": s.iterations, "relaxation": s.relaxation}),
         }[cfg.method]
         method = SolverMethod(
             cls,

@@ -152,3 +152,15 @@ def test_eval_cli(run):
         "nlos-eval: model on test (4 samples, stream: " in proc.stdout
         and "FPS (batch 1, cpu," in proc.stdout
     )
+
+
+@pytest.mark.parametrize("method", ["jvc", "fista_tv"])
+def test_jvc_and_fista_tv_run_in_the_harness(run, method):
+    run_dir, _ = run
+    extra = ["solver.iterations=50", "solver.tv_iterations=5", "fps_iters=2", "limit=2"]
+    result = evaluate(
+        compose([f"run_dir={run_dir}", f"method={method}", *extra], config_name="eval")
+    )
+    assert -1 <= result["ssim_mean"] <= 1  # registered and run; 50 iterations are not tuned
+    with pytest.raises(ConfigError, match="solver.relaxation=2.5: must lie in \\(0, 2\\]"):
+        compose([f"run_dir={run_dir}", "solver.relaxation=2.5"], config_name="eval")
