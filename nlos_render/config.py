@@ -55,6 +55,11 @@ class CameraConfig:
     fov_center: list[float] = field(default_factory=lambda: [0.7, 0.0])  # m, (x, y) on the wall
     fov_size: list[float] = field(default_factory=lambda: [0.6, 0.6])  # m, (width, height)
     resolution: list[int] = field(default_factory=lambda: [256, 256])  # (H, W) pixels
+    # Sensor pixels per stack pixel along each axis, summed on read-out (hardware binning): a
+    # stack pixel collects the light and the noise of binning^2 sensor pixels; noise.snr_db
+    # refers to the sensor's pixels, so binning 8 at resolution 32 carries the information of
+    # a 256 px capture in a 32 px stack.
+    binning: int = 1
     aperture_diameter: float = 0.05  # m, entrance pupil of the telescope lens
     exposure: float = 1.0  # s (paper: 1000 ms)
     quantum_efficiency: float = 0.6  # e- per photon at the laser wavelength (CS235MU class)
@@ -400,6 +405,7 @@ def validate(cfg: DictConfig) -> None:
         "scene.wall.height",
         "scene.camera.fov_size",
         "scene.camera.resolution",
+        "scene.camera.binning",
         "scene.camera.aperture_diameter",
         "scene.camera.exposure",
         "scene.camera.quantum_efficiency",

@@ -14,7 +14,15 @@ subtracts a second capture with the target removed (paper, Sec. 3.2.2), ``ideal`
 the field of view and ambient light.
 
 The SNR of projected image l is 10 log10(sum_i y_li^2 / sum_i Var_li) with Var the expected
-noise variance of the background-subtracted value; the average SNR is its mean over l.
+noise variance of the background-subtracted value of a sensor pixel; the average SNR is its
+mean over l.
+
+Binning (``pixels`` = n = binning^2 sensor pixels summed per stack pixel, each seeing radiance
+L): the summed electrons are Poisson(n (k L + dark)) + N(0, n read^2) exactly (sums of
+independent Poisson and Gaussian variables); the n per-pixel rounding errors are drawn as their
+sum's Gaussian limit N(0, n q^2 / 12) and the sum saturates at n full wells (per-pixel clipping
+is not modelled). The value returned is the per-sensor-pixel mean, so its variance is 1/n of a
+sensor pixel's, while ``snr_db`` and calibration refer to sensor pixels (k is per sensor pixel).
 """
 
 from __future__ import annotations
@@ -54,6 +62,7 @@ class NoiseModel:
     full_well: float = 10500.0  # e-
     bits: int = 12
     background_subtraction: str = "captured"
+    pixels: int = 1  # sensor pixels summed into one value (binning^2)
 
     @property
     def step(self) -> float:
@@ -65,11 +74,12 @@ class NoiseModel:
         return self.dark_current + self.read_noise**2 + self.step**2 / 12.0
 
     def variance(self, y: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Expected variance (radiance^2) of the background-subtracted value, same shape."""
+        """Expected variance (radiance^2) of the background-subtracted value (the mean of
+        ``pixels`` sensor pixels), same shape."""
         var = self.k * (y + b) + self._floor_var()
         if self.background_subtraction == "captured":
             var = var + self.k * b + self._floor_var()
-        return var / self.k**2
+        return var / (self.k**2 * self.pixels)
 
     def snr_db(self, y: np.ndarray, b: np.ndarray) -> np.ndarray:
         """(L,) expected SNR per projected image, dB. y, b: (L, H, W)."""
@@ -83,17 +93,21 @@ class NoiseModel:
         return (y * y).sum(axes), (y + b).sum(axes) + extra, y[0].size
 
     def capture(self, radiance: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """One noisy capture of ``radiance`` (any shape), returned in radiance units."""
-        mean_e = self.k * np.asarray(radiance, dtype=np.float64) + self.dark_current
+        """One noisy capture of ``radiance`` (any shape), returned in radiance units (binned:
+        the mean over the ``pixels`` sensor pixels of a value)."""
+        n = self.pixels
+        mean_e = n * (self.k * np.asarray(radiance, dtype=np.float64) + self.dark_current)
         e = rng.poisson(mean_e).astype(np.float64)
         if self.read_noise > 0:
-            e += rng.normal(0.0, self.read_noise, size=e.shape)
+            e += rng.normal(0.0, self.read_noise * math.sqrt(n), size=e.shape)
         # Saturate at the full well; below zero the camera's black-level offset keeps the
         # read noise (it is subtracted with the dark frame), so there is no clip at 0.
-        e = np.minimum(e, self.full_well)
-        if self.bits:
+        e = np.minimum(e, n * self.full_well)
+        if self.bits and n == 1:
             e = np.round(e / self.step) * self.step
-        return (e - self.dark_current) / self.k
+        elif self.bits:  # the sum of n independent rounding errors, uniform on +-q/2 each
+            e += rng.normal(0.0, self.step * math.sqrt(n / 12.0), size=e.shape)
+        return (e / n - self.dark_current) / self.k
 
     def apply(self, y: np.ndarray, b: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Noisy, background-subtracted stack (same shape as y), float64 radiance."""
@@ -159,10 +173,12 @@ def noise_from_config(
         full_well=float(n.full_well),
         bits=int(n.bits),
         background_subtraction=str(n.background_subtraction),
+        pixels=int(cfg.scene.camera.binning) ** 2,
     )
     if n.snr_db is not None:
         return NoiseModel.calibrated(float(n.snr_db), y, b, **kw)
-    return NoiseModel(k=electrons_per_radiance(cfg, pixel_area, fov_center), **kw)
+    sensor_pixel_area = pixel_area / kw["pixels"]  # a stack pixel's wall footprint / binning^2
+    return NoiseModel(k=electrons_per_radiance(cfg, sensor_pixel_area, fov_center), **kw)
 
 
 def background(scene, spot, ambient: float = 0.0) -> np.ndarray:

@@ -94,3 +94,51 @@ def test_camera_gain_inverse_square_in_range():
         cfg = small_cfg(**{"scene.camera.position": [0.7, 0.0, r]})
         ks.append(electrons_per_radiance(cfg, 1e-6, np.array([0.7, 0.0, 0.0])))
     assert ks[0] / ks[1] == pytest.approx(4.0, rel=1e-12)
+
+
+@pytest.mark.parametrize("sub", ["captured", "ideal"])
+def test_binned_value_is_the_mean_of_its_sensor_pixels(sub, rng):
+    """pixels=n: the same mean and the variance of the mean of n independent sensor pixels,
+    which is also what variance() says (z-test on the mean, 5 sd on the variance)."""
+    kw = dict(read_noise=1.5, dark_current=0.7, bits=12, background_subtraction=sub)
+    n, m = 16, 100_000
+    y, b = np.full(m, 2.0), np.full(m, 0.5)
+    binned = NoiseModel(k=40.0, pixels=n, **kw)
+    single = NoiseModel(k=40.0, **kw)
+    out = binned.apply(y, b, rng)
+    means = np.mean([single.apply(y, b, rng) for _ in range(n)], axis=0)
+    var = float(binned.variance(y[:1], b[:1])[0])
+    assert var == pytest.approx(float(single.variance(y[:1], b[:1])[0]) / n, rel=1e-12)
+    assert _z(out.mean(), 2.0, var, m) < 5.0
+    for sample in (out, means):
+        assert sample.var() == pytest.approx(var, rel=5 * np.sqrt(2 / m) + 2e-3)
+
+
+def test_binning_keeps_the_sensor_snr_and_gain():
+    """Calibration and the physical gain refer to sensor pixels: binning b at resolution r
+    has the k of resolution r b unbinned, and the same calibrated k."""
+    from nlos_render.noise import noise_from_config
+
+    y = np.abs(np.random.default_rng(1).normal(1.0, 0.5, size=(2, 8, 8))) * 1e-5
+    b = np.full_like(y, 2e-6)
+    centre = np.array([0.7, 0.0, 0.0])
+    ks = []
+    for res, binning in ((8, 4), (32, 1)):
+        cfg = small_cfg(**{"scene.camera.resolution": [res, res], "scene.camera.binning": binning})
+        area = (0.6 / res) ** 2
+        ks.append(noise_from_config(cfg, y, b, area, centre))
+        cfg.noise.snr_db = 15.76
+        cal = noise_from_config(cfg, y, b, area, centre)
+        assert cal.pixels == binning**2
+        assert cal.snr_db(y, b).mean() == pytest.approx(15.76, abs=1e-6)
+    assert ks[0].k == pytest.approx(ks[1].k, rel=1e-12)
+    assert (ks[0].pixels, ks[1].pixels) == (16, 1)
+
+
+def test_bad_binning_is_a_config_error():
+    from nlos_render.config import validate
+
+    cfg = small_cfg()
+    cfg.scene.camera.binning = 0
+    with pytest.raises(ConfigError, match=r"scene\.camera\.binning=0"):
+        validate(cfg)

@@ -287,3 +287,15 @@ def test_bitwise_identical_across_thread_counts():
     finally:
         torch.set_num_threads(before)
     assert results[0] == results[1]
+
+
+def test_pixel_centre_value_is_the_mean_over_a_binned_pixel():
+    """scene.camera.binning renders a stack pixel at its centre; the images are smooth on the
+    pixel scale, so that equals the mean over its binning^2 sensor pixels to < 1e-3."""
+    f = np.random.default_rng(3).uniform(size=16)
+    coarse = transport_for(small_cfg(**{"scene.camera.resolution": [16, 16]})).render(f)
+    fine = transport_for(small_cfg(**{"scene.camera.resolution": [64, 64]})).render(f)
+    L = coarse.shape[0]
+    mean = fine.reshape(L, 16, 4, 16, 4).mean(dim=(2, 4))
+    rel = (mean - coarse).abs().max() / coarse.abs().max()
+    assert 0 < float(rel) < 1e-3
