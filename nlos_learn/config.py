@@ -14,7 +14,7 @@ from pathlib import Path
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf, open_dict
 
-from nlos_learn.models.unet import HEADS, N_SCALES, NLOS_OT
+from nlos_learn.models.unet import HEADS, N_SCALES, NLOS_OT, SUBSPACE
 from nlos_render.config import ConfigError, plain
 
 CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")
@@ -51,6 +51,10 @@ class ModelConfig:
     latent: int = 256  # channels of the latent map (a vector at H = W = 2^depth)
     ae_epochs: int = 0  # epochs of stage 1 (the target autoencoder); >= 1 for nlos_ot
     latent_weight: float = 1.0  # stage 2 loss: latent_weight MSE(z_stack, z_target) + loss
+    # SubspaceMLP only (name: subspace_mlp; depth/base/cap/dropout unused):
+    hidden: int = 512  # MLP width
+    layers: int = 3  # hidden layers
+    prior_var: float = 0.2  # Wiener prior variance per singular component, f units^2
 
 
 @dataclass
@@ -146,6 +150,10 @@ class EvalConfig:
     threads: int = 0  # torch intra-op threads; 0 keeps torch's default
     device: str = "cpu"
     out_dir: str = ""  # default: <run_dir>/eval/<split>-<method>
+    # (H, W) px at which SSIM and PSNR are computed; []: the image grid. [256, 256] scores a
+    # 32 px reconstruction at the paper's image size (both nearest-upsampled: the same PSNR,
+    # an SSIM comparable with the paper's Table 1).
+    metric_size: list[int] = field(default_factory=list)
     solver: SolverConfig = field(default_factory=SolverConfig)
 
 
@@ -185,6 +193,9 @@ def validate_eval(cfg: DictConfig) -> None:
         _positive(cfg, key)
     if not 0 < cfg.solver.relaxation <= 2:
         raise ConfigError("solver.relaxation", cfg.solver.relaxation, "must lie in (0, 2]")
+    size = plain(cfg.metric_size)
+    if size and (len(size) != 2 or min(size) <= 0):
+        raise ConfigError("metric_size", size, "needs [] or (H, W) > 0")
 
 
 def register_train_configs() -> None:
@@ -225,7 +236,9 @@ def validate_train(cfg: DictConfig) -> None:
     m = cfg.model
     for key in ("model.depth", "model.base", "model.cap", "train.epochs", "train.batch_size"):
         _positive(cfg, key)
-    if m.depth < N_SCALES:
+    for key in ("model.hidden", "model.layers", "model.prior_var"):
+        _positive(cfg, key)
+    if m.name != SUBSPACE and m.depth < N_SCALES:
         raise ConfigError("model.depth", m.depth, f"needs >= {N_SCALES} (three prediction heads)")
     if m.head not in HEADS:
         raise ConfigError("model.head", m.head, f"choose one of {list(HEADS)}")

@@ -118,7 +118,9 @@ def check_fits(model: DictConfig, info: DataInfo) -> None:
         raise ConfigError(
             "model.spots", int(model.spots), f"the data has {info.spots} spots ({info.source})"
         )
-    if H % 2**model.depth or W % 2**model.depth:
+    from nlos_learn.models.unet import SUBSPACE
+
+    if model.name != SUBSPACE and (H % 2**model.depth or W % 2**model.depth):
         raise ConfigError(
             "model.depth",
             int(model.depth),

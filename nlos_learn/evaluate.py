@@ -25,6 +25,7 @@ from nlos_learn.datasets import analytic_matrix
 from nlos_learn.losses import fitting_sigma
 from nlos_learn.models.unet import target_images
 from nlos_render import io
+from nlos_render.config import ConfigError, plain
 
 
 def image_metrics(pred: np.ndarray, target: np.ndarray) -> dict:
@@ -68,6 +69,14 @@ class SolverMethod:
         y = x[0, 0 : 3 * self.n_images : 3].double().numpy().reshape(-1)
         f = torch.from_numpy(self.solver(y).reshape(1, 1, *self.cells))
         return target_images(f, [self.size])[0][0, 0].numpy()
+
+
+def upsample(image: np.ndarray, size) -> np.ndarray:
+    """(h, w) -> ``size`` (H, W) by pixel repetition; H, W multiples of h, w."""
+    (h, w), (H, W) = image.shape, tuple(int(v) for v in size)
+    if H % h or W % w:
+        raise ValueError(f"metric_size {H}x{W} is not a multiple of the {h}x{w} image grid")
+    return image.repeat(H // h, axis=0).repeat(W // w, axis=1)
 
 
 def frames_per_second(method, x: torch.Tensor, warmup: int, iters: int) -> float:
@@ -188,14 +197,18 @@ def _evaluate(cfg: DictConfig) -> dict:
         )
         provenance = {"solver": OmegaConf.to_container(s)}
     out_dir = Path(cfg.out_dir or run_dir / "eval" / f"{cfg.split}-{cfg.method}")
+    metric_size = tuple(plain(cfg.metric_size)) or info.size
+    if any(m % s for m, s in zip(metric_size, info.size, strict=True)):
+        raise ConfigError(
+            "metric_size", list(metric_size), f"is not a multiple of the {info.size} image grid"
+        )
     rows, shown = [], ([], [], [])
     for k in range(len(data)):
         x, f = data[k]
         pred = np.clip(method(x[None]), 0.0, 1.0)
         target = target_images(f[None], [info.size])[0][0, 0].numpy()
-        rows.append(
-            {"index": k, **image_metrics(pred.astype(np.float64), target.astype(np.float64))}
-        )
+        scored = (upsample(v.astype(np.float64), metric_size) for v in (pred, target))
+        rows.append({"index": k, **image_metrics(*scored)})
         if k < cfg.figure:
             for store, v in zip(shown, (x.numpy(), target, pred), strict=True):
                 store.append(v)
@@ -220,7 +233,9 @@ def _evaluate(cfg: DictConfig) -> dict:
         },
         "data": info.source,
         "metrics": "scikit-image SSIM (gaussian, sigma 1.5, population covariance) and PSNR, "
-        "data_range 1, on the (H, W) image grid, predictions clipped to [0, 1]",
+        f"data_range 1, at {metric_size[0]}x{metric_size[1]} px (the {info.size[0]}x"
+        f"{info.size[1]} image grid nearest-upsampled), predictions clipped to [0, 1]",
+        "metric_size": list(metric_size),
         "config": OmegaConf.to_container(cfg, resolve=True),
         "versions": io.versions() | {"scikit-image": _version("scikit-image")},
         "git": io.git_state(),

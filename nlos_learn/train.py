@@ -36,9 +36,9 @@ import torch.nn.functional as F
 from omegaconf import DictConfig, OmegaConf
 from torch.utils.data import DataLoader
 
-from nlos_learn.datasets import DataInfo, check_fits, split_datasets
+from nlos_learn.datasets import DataInfo, analytic_matrix, check_fits, split_datasets
 from nlos_learn.losses import MultiScaleLoss, fitting_sigma, ssim
-from nlos_learn.models.unet import NLOS_OT, build_model, output_sizes, target_images
+from nlos_learn.models.unet import NLOS_OT, SUBSPACE, build_model, output_sizes, target_images
 from nlos_render import io
 
 log = logging.getLogger(__name__)
@@ -106,7 +106,10 @@ def load_model(checkpoint: Path | str, device: str = "cpu"):
     state = torch.load(checkpoint, map_location=device, weights_only=False)
     ident = state["identity"]
     model = build_model(
-        OmegaConf.create(ident["model"]), ident["in_channels"], tuple(ident["size"])
+        OmegaConf.create(ident["model"]),
+        ident["in_channels"],
+        tuple(ident["size"]),
+        cells=ident.get("cells"),
     )
     model.load_state_dict(state["model"])
     return model.to(device).eval(), state
@@ -168,7 +171,10 @@ def _train(cfg: DictConfig, run_dir: Path) -> dict:
     ident = model_identity(cfg, info)
 
     torch.manual_seed(int(cfg.seed))
-    model = build_model(cfg.model, info.channels, info.size).to(device)
+    basis = None
+    if cfg.model.name == SUBSPACE:  # the physics-aware model holds the analytic basis's SVD
+        basis = analytic_matrix(info.corpus_config, cfg.data.spots, cfg.data.basis_cache)
+    model = build_model(cfg.model, info.channels, info.size, info.cells, basis).to(device)
     g = cfg.optim
     opt = torch.optim.Adam(
         model.parameters(), lr=float(g.lr), betas=tuple(g.betas), weight_decay=float(g.weight_decay)

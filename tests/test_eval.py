@@ -122,6 +122,32 @@ def test_eval_on_a_materialised_corpus(run):
     assert str(err.value) == f"model.spots=25: the data has 9 spots ({other_dir})"
 
 
+def test_metric_size_scores_the_upsampled_images(run):
+    """metric_size=[64,64]: the same PSNR as on the 16 px grid, SSIM of both images repeated
+    4x4 (recomputed here); a size that is not a multiple of the grid is one line."""
+    run_dir, cfg = run
+    common = [f"run_dir={run_dir}", "fps_iters=1", "warmup=0", "figure=0", "limit=2"]
+    grid = evaluate(compose([*common, f"out_dir={run_dir / 'g'}"], config_name="eval"))
+    big = evaluate(
+        compose([*common, f"out_dir={run_dir / 'b'}", "metric_size=[64,64]"], config_name="eval")
+    )
+    assert big["metric_size"] == [64, 64] and grid["metric_size"] == [16, 16]
+    assert big["psnr_mean"] == pytest.approx(grid["psnr_mean"], rel=1e-9)
+    parts, info = split_datasets(cfg.data)
+    x, f = parts["test"][0]
+    model, _ = load_model(run_dir / "checkpoints" / "best.pt")
+    with torch.no_grad():
+        pred = model(x[None])[-1][0, 0].double().numpy()
+    target = target_images(f[None], [info.size])[0][0, 0].double().numpy()
+    rep = [np.kron(v, np.ones((4, 4))) for v in (pred, target)]
+    want = structural_similarity(
+        *rep, gaussian_weights=True, sigma=1.5, use_sample_covariance=False, data_range=1.0
+    )
+    assert float(read_csv(run_dir / "b/metrics.csv")[0]["ssim"]) == pytest.approx(want, abs=1e-6)
+    with pytest.raises(ConfigError, match=r"metric_size=\[20, 20\]: is not a multiple"):
+        evaluate(compose([*common, "metric_size=[20,20]"], config_name="eval"))
+
+
 def test_image_metrics_perfect_and_errors(run):
     run_dir, _ = run
     img = np.random.default_rng(0).random((16, 16))

@@ -30,6 +30,7 @@ from torch import nn
 HEADS = ("sigmoid", "tanh", "identity")
 N_SCALES = 3  # prediction heads on the last three decoder layers: H/4, H/2, H
 NLOS_OT = "nlos_ot"  # the model.name that builds NLOS-OT instead of a UNet
+SUBSPACE = "subspace_mlp"  # the model.name that builds the physics-aware SubspaceMLP
 
 
 def channels(depth: int, base: int, cap: int) -> list[int]:
@@ -137,9 +138,24 @@ def output_sizes(size: tuple[int, int]) -> list[tuple[int, int]]:
     return [(H // 2**k, W // 2**k) for k in range(N_SCALES - 1, -1, -1)]
 
 
-def build_model(cfg, in_channels: int, size: tuple[int, int]) -> nn.Module:
+def build_model(cfg, in_channels: int, size: tuple[int, int], cells=None, basis=None) -> nn.Module:
     """The network a ``model`` config node names (:class:`nlos_learn.config.ModelConfig`):
-    ``name: nlos_ot`` builds :class:`nlos_learn.models.nlos_ot.NLOSOT`, any other name a UNet."""
+    ``name: nlos_ot`` builds :class:`nlos_learn.models.nlos_ot.NLOSOT`, ``subspace_mlp``
+    :class:`nlos_learn.models.subspace.SubspaceMLP` (needs the target's ``cells``; ``basis``
+    A (M, J), or None for buffers that a state dict fills), any other name a UNet."""
+    if cfg.name == SUBSPACE:
+        from nlos_learn.models.subspace import SubspaceMLP
+
+        return SubspaceMLP(
+            in_channels,
+            size,
+            tuple(cells),
+            basis=basis,
+            hidden=int(cfg.hidden),
+            layers=int(cfg.layers),
+            prior_var=float(cfg.prior_var),
+            head=str(cfg.head),
+        )
     if cfg.name == NLOS_OT:
         from nlos_learn.models.nlos_ot import NLOSOT
 
