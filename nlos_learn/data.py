@@ -162,5 +162,17 @@ class BasisStream(Dataset):
         if self._sampler is None:  # in a DataLoader worker: memory-map the cached basis
             self._build()
         s = self._sampler.sample(int(i))
-        stored = encode(s.y_clean if self.clean else s.y, self.dtype, self.scale)
-        return self.transform(stored), torch.from_numpy(s.f)[None]
+        return self._item(s.y_clean if self.clean else s.y, s.f)
+
+    def _item(self, y: np.ndarray, f: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+        stored = encode(y, self.dtype, self.scale)
+        return self.transform(stored), torch.from_numpy(np.asarray(f, dtype=np.float32))[None]
+
+    def item(self, f: np.ndarray, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """(x, f) for a given target f (rows, cols) in [0, 1] (a hand-made one, e.g. the paper's
+        F and T), its noise drawn from ``seed`` as a corpus sample's would be."""
+        if self._sampler is None:
+            self._build()
+        y_clean = self._sampler.stack(np.asarray(f, dtype=np.float64))
+        y = y_clean if self.clean else self._sampler.capture(y_clean, int(seed))[0]
+        return self._item(y, f)

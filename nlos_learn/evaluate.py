@@ -91,7 +91,8 @@ def frames_per_second(method, x: torch.Tensor, warmup: int, iters: int) -> float
 
 
 def figure(xs, targets, preds, title: str):
-    """Columns = samples; rows: target, stack spot 1, stack spot L (last), reconstruction."""
+    """Columns = samples; rows: target, stack spot 1, stack spot L (last), then one row per
+    method (``preds`` a list: one "reconstruction" row; a dict: label -> list), as Fig. 5."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -99,13 +100,17 @@ def figure(xs, targets, preds, title: str):
 
     n = len(xs)
     L = xs[0].shape[0] // 3
+    methods = preds if isinstance(preds, dict) else {"reconstruction": preds}
     rows = [("target", targets, "gray"), ("spot 1", [x[0] for x in xs], "inferno")]
-    rows += [
-        (f"spot {L}", [x[3 * (L - 1)] for x in xs], "inferno"),
-        ("reconstruction", preds, "gray"),
-    ]
+    rows.append((f"spot {L}", [x[3 * (L - 1)] for x in xs], "inferno"))
+    rows += [(label, images, "gray") for label, images in methods.items()]
     fig, axes = plt.subplots(
-        4, n, figsize=(1.6 * n + 0.6, 6.8), dpi=100, squeeze=False, constrained_layout=True
+        len(rows),
+        n,
+        figsize=(1.6 * n + 0.6, 1.7 * len(rows)),
+        dpi=100,
+        squeeze=False,
+        constrained_layout=True,
     )
     for r, (label, images, cmap) in enumerate(rows):
         for c in range(n):
@@ -137,7 +142,10 @@ def evaluate(cfg: DictConfig) -> dict:
         return _evaluate(cfg)
 
 
-def _evaluate(cfg: DictConfig) -> dict:
+def prepare(cfg: DictConfig):
+    """(data, info, method, provenance) of an eval config: the split's dataset, what it holds
+    (:class:`nlos_learn.datasets.DataInfo`), the reconstruction callable (x (1, C, H, W) ->
+    image (H, W)) and what identifies it (checkpoint sha256 or solver parameters)."""
     import json
 
     from torch.utils.data import Subset
@@ -159,7 +167,6 @@ def _evaluate(cfg: DictConfig) -> dict:
     if cfg.limit and cfg.limit < len(data):
         data = Subset(data, range(int(cfg.limit)))
     device = torch.device(cfg.device)
-    provenance: dict = {}
     if cfg.method == "model":
         ckpt = run_dir / "checkpoints" / f"{cfg.checkpoint}.pt"
         model, state = load_model(ckpt, device)
@@ -196,6 +203,13 @@ def _evaluate(cfg: DictConfig) -> dict:
             **kw,
         )
         provenance = {"solver": OmegaConf.to_container(s)}
+    return data, info, method, provenance
+
+
+def _evaluate(cfg: DictConfig) -> dict:
+    run_dir = Path(cfg.run_dir)
+    data, info, method, provenance = prepare(cfg)
+    device = torch.device(cfg.device)
     out_dir = Path(cfg.out_dir or run_dir / "eval" / f"{cfg.split}-{cfg.method}")
     metric_size = tuple(plain(cfg.metric_size)) or info.size
     if any(m % s for m, s in zip(metric_size, info.size, strict=True)):

@@ -140,6 +140,7 @@ class FISTA:
         tv_iterations: int = 50,
     ):
         self.A = np.asarray(A, dtype=np.float64)
+        self.AtA = self.A.T @ self.A  # (J, J): an iteration costs J^2, not M J
         self.step = 1.0 / np.linalg.norm(self.A, 2) ** 2  # 1 / Lipschitz constant of the gradient
         self.rel_mu, self.iterations, self.monotone = float(rel_mu), int(iterations), monotone
         if prior not in PRIORS:
@@ -158,6 +159,11 @@ class FISTA:
         r = self.A @ f - y
         return 0.5 * float(r @ r) + mu * self.regulariser(f)
 
+    def _objective(self, f, Aty, yy: float, mu: float) -> float:
+        """:meth:`objective` from A^T y and |y|^2 (J^2 operations)."""
+        data = 0.5 * (float(f @ self.AtA @ f) - 2.0 * float(f @ Aty) + yy)
+        return data + mu * self.regulariser(f)
+
     def prox(self, v: np.ndarray, lam: float) -> np.ndarray:
         """argmin_u 0.5 |u - v|^2 + lam R(u) over the box."""
         if self.prior == "l1":
@@ -167,15 +173,15 @@ class FISTA:
 
     def __call__(self, y) -> np.ndarray:
         y = np.asarray(y, dtype=np.float64).reshape(-1)
-        A, step = self.A, self.step
-        mu = self.rel_mu * float(np.abs(A.T @ y).max())
-        f = np.zeros(A.shape[1])  # x_{k-1}
+        step, Aty, yy = self.step, self.A.T @ y, float(y @ y)
+        mu = self.rel_mu * float(np.abs(Aty).max())
+        f = np.zeros(self.A.shape[1])  # x_{k-1}
         z, t = f.copy(), 1.0  # the extrapolated point y_k and t_k
-        obj_f = self.objective(f, y, mu)
+        obj_f = self._objective(f, Aty, yy, mu)
         self.history, self._dual = [obj_f], None
         for _ in range(self.iterations):
-            u = self.prox(z - step * (A.T @ (A @ z - y)), step * mu)  # prox-gradient step
-            obj_u = self.objective(u, y, mu)
+            u = self.prox(z - step * (self.AtA @ z - Aty), step * mu)  # prox-gradient step
+            obj_u = self._objective(u, Aty, yy, mu)
             t_next = 0.5 * (1 + np.sqrt(1 + 4 * t * t))
             f_prev = f
             if not self.monotone or obj_u <= obj_f:

@@ -248,14 +248,20 @@ class Sampler:
         seed = sample_seed(self.cfg.seed, index)
         f, params = self.target(seed, index % len(GLYPHS))
         y_clean = self.stack(f, seed, params)
-        y, k = y_clean, 0.0
-        if self.background is not None:
-            model = noise_from_config(
-                self.cfg, y_clean, self.background, self.scene.pixel_area, self._fov
-            )
-            y = model.apply(y_clean, self.background, rng_for(seed, STREAM_NOISE))
-            y, k = y.astype(np.float32), float(model.k)
+        y, k = self.capture(y_clean, seed)
         return Sample(f.astype(np.float32), y_clean, y, params, k)
+
+    def capture(self, y_clean: np.ndarray, seed: int) -> tuple[np.ndarray, float]:
+        """(y, k): the noisy, background-subtracted stack (L, H, W) float32 of a clean one, the
+        noise drawn from ``seed``'s noise stream, and its gain k (e- per W m^-2 sr^-1); without
+        noise (y_clean, 0)."""
+        if self.background is None:
+            return y_clean, 0.0
+        model = noise_from_config(
+            self.cfg, y_clean, self.background, self.scene.pixel_area, self._fov
+        )
+        y = model.apply(y_clean, self.background, rng_for(seed, STREAM_NOISE))
+        return y.astype(np.float32), float(model.k)
 
     def stack(self, f: np.ndarray, seed: int = 0, params: dict | None = None) -> np.ndarray:
         """y_clean (L, H, W) float32 = A f; a path-traced glyph corpus (``target.mesh``)
