@@ -1,5 +1,7 @@
 """``make demo``: render the paper's default scene with both transports, a glyph as cells and
-as a path-traced foam-board mesh, and ``transport=auto``; print the agreement and the paths."""
+as a path-traced foam-board mesh, and ``transport=auto``; print the agreement and the paths.
+Then train a reconstructor briefly (``nlos-train experiment=demo``) and score it on held-out
+targets beside Tikhonov (``nlos-eval``)."""
 
 from __future__ import annotations
 
@@ -36,6 +38,34 @@ def main() -> int:
             return rc
         print(f"  look at {Path(outdir) / 'stack.png'} and {Path(outdir) / 'target.png'}\n")
     _agreement("outputs/demo/units", "outputs/demo/units_mitsuba")
+    return _train_and_evaluate(TRAIN_DIR)
+
+
+TRAIN_DIR = "outputs/demo/train"
+EVALS = {  # label -> nlos-eval overrides
+    "SubspaceMLP (trained)": [],
+    "Tikhonov (analytic A)": ["method=tikhonov", "solver.rel_lambda=1e-6"],
+}
+
+
+def _train_and_evaluate(run_dir: str, train_extra=(), eval_extra=()) -> int:
+    """nlos-train experiment=demo, then nlos-eval of it and of Tikhonov on the test split."""
+    py = [sys.executable, "-m"]
+    overrides = ["experiment=demo", *train_extra]
+    print("$ nlos-train", " ".join(overrides), flush=True)
+    rc = subprocess.call([*py, "nlos_learn.cli.train", f"hydra.run.dir={run_dir}", *overrides])
+    if rc:
+        return rc
+    for label, extra in EVALS.items():
+        args = [f"run_dir={run_dir}", "metric_size=[256,256]", "threads=2", *extra, *eval_extra]
+        print(f"$ nlos-eval {' '.join(args)}   # {label}", flush=True)
+        rc = subprocess.call([*py, "nlos_learn.cli.eval", *args])
+        if rc:
+            return rc
+    print(
+        f"  look at {run_dir}/eval/*/figure.png and metrics.csv; the full comparison under the "
+        "paper's protocol: benchmarks/bench_table1.py (README, Reconstruction)\n"
+    )
     return 0
 
 

@@ -298,3 +298,33 @@ def test_cli_trains_and_fails_in_one_line(tmp_path):
         "nlos-train: invalid config: model.head='relu': "
         "choose one of ['sigmoid', 'tanh', 'identity']"
     ]
+
+
+def test_cli_sweep_over_models_and_loss_weights(tmp_path):
+    """nlos-train -m model=unet_cpu,subspace_mlp loss.alpha=0,0.2: four runs, each in its own
+    directory named by its overrides, each with the model and alpha it was asked for."""
+    tiny_models = [o for o in TINY if not o.startswith("model=")]
+    cmd = [
+        sys.executable,
+        "-m",
+        "nlos_learn.cli.train",
+        "-m",
+        f"hydra.sweep.dir={tmp_path / 'multirun'}",
+        "model=unet_cpu,subspace_mlp",
+        "loss.alpha=0,0.2",
+        *tiny_models,
+        "model.hidden=16",
+        "train.epochs=1",
+        f"data.basis_cache={tmp_path / 'basis'}",
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    runs = sorted(p.parent for p in (tmp_path / "multirun").rglob("provenance.json"))
+    assert len(runs) == 4
+    seen = set()
+    for run in runs:
+        prov = json.loads((run / "provenance.json").read_text())["config"]
+        seen.add((prov["model"]["name"], prov["loss"]["alpha"]))
+        assert f"loss.alpha={prov['loss']['alpha']:g}" in run.name
+        assert (run / "checkpoints" / "best.pt").is_file()
+    assert seen == {(m, a) for m in ("unet_cpu", "subspace_mlp") for a in (0.0, 0.2)}

@@ -36,7 +36,8 @@ def app(cfg: DictConfig) -> None:
     )
     fs = s["fps_setup"]
     print(f"nlos-eval: {s['method']} on {s['split']} ({s['n']} samples, {s['data']})")
-    print(f"  SSIM {s['ssim_mean']:.4f} +- {s['ssim_std']:.4f}, PSNR {psnr}")
+    at = "x".join(str(v) for v in s["metric_size"])
+    print(f"  SSIM {s['ssim_mean']:.4f} +- {s['ssim_std']:.4f}, PSNR {psnr} (at {at} px)")
     print(
         f"  {s['fps']:.1f} FPS (batch 1, {fs['device']}, {fs['threads']} threads, "
         f"after {fs['warmup']} warm-up)"

@@ -1,0 +1,21 @@
+# @package _global_
+# make demo's training step (~1 min on 2 cores): the SubspaceMLP on 1024 unit targets under the
+# paper's protocol at CPU size (5-20 of 8x8 units, 25 spots, SNR 15.76 dB on the 256 px sensor
+# read out 8x8-binned into 32 px stacks), composed on the fly from the cached basis.
+defaults:
+  - override /model: subspace_mlp
+  - override /optim: cpu
+  - override /data: units_small
+name: demo
+data:
+  generate:
+    - corpus=units_paper
+    - corpus.n=1024
+    - corpus.split.test=64
+    - scene.camera.resolution=[32,32]
+    - scene.camera.binning=8
+train:
+  epochs: 8
+  batch_size: 64
+  patience: 3
+  threads: 2
