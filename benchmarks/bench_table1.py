@@ -1,9 +1,9 @@
 """Table 1 of the paper (Sec. 3.1) under its protocol, on our own corpus, every method in one
 harness; then the spot ablation and the generalisation experiments.
 
-    .venv/bin/python benchmarks/bench_table1.py                       # all (~1 h on 2 cores)
+    .venv/bin/python benchmarks/bench_table1.py                       # all (~1.5 h on 2 cores)
     .venv/bin/python benchmarks/bench_table1.py --sections table      # table only
-    .venv/bin/python benchmarks/bench_table1.py --quick               # smoke run (~5 min)
+    .venv/bin/python benchmarks/bench_table1.py --quick               # smoke run (~15 min)
 
 Protocol (the paper's): 8x8 units, 5-20 lit per target, 25 spots, average SNR 15.76 dB on the
 sensor's 256x256 pixels, 10^4 targets (7680 train / 1920 val / 400 test), plus hand-made
@@ -12,7 +12,8 @@ stacks (scene.camera.binning=8; the information of the 256 px capture, the netwo
 scores are scikit-image SSIM / PSNR at the paper's 256x256 image size (metric_size, both images
 nearest-upsampled). Deep models train on the first ``--train-limit`` training samples for
 ``--epochs`` epochs (CPU budget, stated in the table); the SubspaceMLP on all of them. Solver
-parameters are picked on the val split (best SSIM on ``--tune`` samples), then scored on test.
+parameters are picked on the val split (best PSNR on ``--tune`` samples; ``--tune-by ssim``
+picks saturated, mostly black outputs, see the all-zeros reference), then scored on test.
 FPS: batch 1, 2 threads, after warm-up. Training time: wall clock of the epochs, 2 threads.
 
 Writes benchmarks/results/table1.{md,json} and table1_figure.png (Fig. 5 style: hand-made
@@ -173,8 +174,11 @@ def run_eval(run: Path, out: Path, *extra: str) -> dict:
     return evaluate(cfg)
 
 
-def tune(run: Path, method: str, grid: dict, fixed: list, n: int) -> tuple[list, list[dict]]:
-    """The grid point with the best val SSIM (``n`` samples) plus ``fixed``; every score."""
+def tune(
+    run: Path, method: str, grid: dict, fixed: list, n: int, by: str
+) -> tuple[list, list[dict]]:
+    """The grid point with the best val ``by`` ("psnr" or "ssim", ``n`` samples) plus
+    ``fixed``; every point's scores."""
     ((key, values),) = grid.items()
     scores = []
     for v in values:
@@ -190,7 +194,7 @@ def tune(run: Path, method: str, grid: dict, fixed: list, n: int) -> tuple[list,
             "warmup=0",
         )
         scores.append({key: v, "ssim": s["ssim_mean"], "psnr": s["psnr_mean"]})
-    best = max(scores, key=lambda r: r["ssim"])
+    best = max(scores, key=lambda r: r[by])
     return [f"{key}={best[key]}", *fixed], scores
 
 
@@ -253,7 +257,7 @@ def section_table(args) -> dict:
     base = runs["SubspaceMLP"]
     tuning = {}
     for label, method, grid, fixed in SOLVERS:
-        params, tuning[label] = tune(base, method, grid, fixed, args.tune)
+        params, tuning[label] = tune(base, method, grid, fixed, args.tune, args.tune_by)
         s = run_eval(base, WORK / "eval" / method, f"method={method}", *params)
         rows.append(
             {
@@ -287,9 +291,28 @@ def section_table(args) -> dict:
     }
 
 
+def trivial_rows(corpus_dir: Path) -> list[dict]:
+    """Two references no method should lose to: all zeros, and the training targets' mean
+    image, scored like the methods (test split, 256 px); FPS and training time do not apply."""
+    from nlos_render.corpus import Corpus
+
+    c = Corpus(corpus_dir)
+    F = c.read_array("f").astype(np.float64)
+    mean = F[c.indices("train")].mean(axis=0)
+    rows = []
+    for label, guess in (("all zeros", np.zeros_like(mean)), ("training mean image", mean)):
+        ss, ps = [], []
+        for f in F[c.indices("test")]:
+            m = image_metrics(*(upsample(v, (256, 256)) for v in (guess, f)))
+            ss.append(m["ssim"])
+            ps.append(m["psnr"])
+        rows.append({"method": label, "ssim": float(np.mean(ss)), "psnr": float(np.mean(ps))})
+    return rows
+
+
 def section_ablation(args, runs: dict) -> list[dict]:
     """The paper's spot ablation (1 / 3x3 / 5x5 spots) with the SubspaceMLP, each retrained on
-    the first ``--ablation-limit`` training samples."""
+    the first ``--ablation-limit`` training samples for ``--ablation-epochs`` epochs."""
     cdir = WORK / "corpora" / "units_paper" / "corpus"
     out = []
     for spots in ("1", "3x3", "all"):
@@ -297,7 +320,7 @@ def section_ablation(args, runs: dict) -> list[dict]:
         label = f"SubspaceMLP spots {spots}"
         overrides = [
             *LEARNED[3][1],
-            f"train.epochs={args.mlp_epochs}",
+            f"train.epochs={args.ablation_epochs}",
             "train.patience=5",
             f"data.limit_train={args.ablation_limit}",
         ]
@@ -372,14 +395,22 @@ def main() -> None:
     ap.add_argument("--sections", default="table,ablation,generalisation")
     ap.add_argument("--train-limit", type=int, default=2000)
     ap.add_argument("--epochs", type=int, default=6)
-    ap.add_argument("--mlp-epochs", type=int, default=10)
+    ap.add_argument("--mlp-epochs", type=int, default=30)
+    ap.add_argument("--ablation-epochs", type=int, default=10)
     ap.add_argument("--ablation-limit", type=int, default=3000)
-    ap.add_argument("--tune", type=int, default=100)
+    ap.add_argument("--tune", type=int, default=100, help="val samples for solver tuning")
+    ap.add_argument(
+        "--tune-by",
+        default="psnr",
+        choices=["psnr", "ssim"],
+        help="solver parameters by val PSNR (default) or SSIM (SSIM at 256 px rewards "
+        "saturated, mostly black outputs: all zeros scores 0.72)",
+    )
     ap.add_argument("--quick", action="store_true", help="2000-sample corpus, 1 epoch, smoke run")
     args = ap.parse_args()
     if args.quick:
         args.train_limit, args.epochs, args.mlp_epochs, args.tune = 200, 1, 3, 10
-        args.ablation_limit = 200
+        args.ablation_limit, args.ablation_epochs = 200, 3
     args.out = WORK / "quick" if args.quick else RESULTS  # a smoke run keeps out of results/
     args.out.mkdir(parents=True, exist_ok=True)
     quiet()
@@ -395,6 +426,9 @@ def main() -> None:
         results["table"] = section_table(args)
         io.write_json(path, results)  # kept should a later section fail
     runs = results["table"]["runs"]
+    if "trivial" in sections or "table" in sections:
+        results["trivial"] = trivial_rows(Path(results["table"]["corpus"]))
+        io.write_json(path, results)
     if "ablation" in sections:
         results["ablation"] = section_ablation(args, runs)
         io.write_json(path, results)
@@ -421,6 +455,15 @@ def main() -> None:
         + "; ".join(f"{k} {v[0]} / {v[1]} dB / {v[2]} FPS" for k, v in PAPER.items())
         + "\n"
     )
+    if "trivial" in results:
+        md.append(
+            "\nReferences (no reconstruction): "
+            + "; ".join(
+                f"{r['method']} SSIM {r['ssim']:.4f}, PSNR {r['psnr']:.2f} dB"
+                for r in results["trivial"]
+            )
+            + "\n"
+        )
     if "ablation" in results:
         md.append(
             "\n## Spot ablation (SubspaceMLP)\n\n"

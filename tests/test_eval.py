@@ -42,6 +42,17 @@ def run(tmp_path_factory):
     return tmp / "run", cfg
 
 
+def first_test_prediction(run_dir, cfg):
+    """(prediction, target), both (H, W) float64: best.pt's finest head on test sample 0 and
+    the upsampled target, computed here independently of nlos-eval."""
+    parts, info = split_datasets(cfg.data)
+    x, f = parts["test"][0]
+    model, _ = load_model(run_dir / "checkpoints" / "best.pt")
+    with torch.no_grad():
+        pred = model(x[None])[-1][0, 0].double().numpy()
+    return pred, target_images(f[None], [info.size])[0][0, 0].double().numpy()
+
+
 def read_csv(path):
     with open(path) as fh:
         return list(csv.DictReader(fh))
@@ -55,12 +66,7 @@ def test_model_eval_metrics_and_outputs(run):
     assert s["n"] == len(rows) == 4
     assert s["ssim_mean"] == pytest.approx(np.mean([float(r["ssim"]) for r in rows]), rel=1e-12)
     # row 0 recomputed independently: the checkpoint's finest head vs the upsampled target
-    parts, info = split_datasets(cfg.data)
-    x, f = parts["test"][0]
-    model, _ = load_model(run_dir / "checkpoints" / "best.pt")
-    with torch.no_grad():
-        pred = model(x[None])[-1][0, 0].double().numpy()
-    target = target_images(f[None], [info.size])[0][0, 0].double().numpy()
+    pred, target = first_test_prediction(run_dir, cfg)
     sigma = 1.5  # 16 px: the 11-px window fits
     want = structural_similarity(
         pred,
@@ -133,12 +139,7 @@ def test_metric_size_scores_the_upsampled_images(run):
     )
     assert big["metric_size"] == [64, 64] and grid["metric_size"] == [16, 16]
     assert big["psnr_mean"] == pytest.approx(grid["psnr_mean"], rel=1e-9)
-    parts, info = split_datasets(cfg.data)
-    x, f = parts["test"][0]
-    model, _ = load_model(run_dir / "checkpoints" / "best.pt")
-    with torch.no_grad():
-        pred = model(x[None])[-1][0, 0].double().numpy()
-    target = target_images(f[None], [info.size])[0][0, 0].double().numpy()
+    pred, target = first_test_prediction(run_dir, cfg)
     rep = [np.kron(v, np.ones((4, 4))) for v in (pred, target)]
     want = structural_similarity(
         *rep, gaussian_weights=True, sigma=1.5, use_sample_covariance=False, data_range=1.0

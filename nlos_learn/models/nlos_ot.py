@@ -22,7 +22,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from nlos_learn.models.unet import N_SCALES, activate, channels, down_block, up_block
+from nlos_learn.models.unet import N_SCALES, activate, channels, check_shape, down_block, up_block
 
 
 class ConvEncoder(nn.Module):
@@ -82,11 +82,7 @@ class NLOSOT(nn.Module):
         latent: int = 256,
     ):
         super().__init__()
-        H, W = (int(v) for v in size)
-        if depth < N_SCALES:
-            raise ValueError(f"depth={depth}: needs >= {N_SCALES} (three prediction heads)")
-        if H % 2**depth or W % 2**depth:
-            raise ValueError(f"size={H}x{W}: must be a multiple of 2^depth = {2**depth}")
+        H, W = check_shape(size, depth)
         if latent < 1:
             raise ValueError(f"latent={latent}: must be >= 1")
         self.in_channels, self.size, self.depth = in_channels, (H, W), depth

@@ -33,6 +33,16 @@ NLOS_OT = "nlos_ot"  # the model.name that builds NLOS-OT instead of a UNet
 SUBSPACE = "subspace_mlp"  # the model.name that builds the physics-aware SubspaceMLP
 
 
+def check_shape(size, depth: int) -> tuple[int, int]:
+    """(H, W) of ``size``; ValueError unless depth >= 3 (the heads) and 2^depth divides both."""
+    H, W = (int(v) for v in size)
+    if depth < N_SCALES:
+        raise ValueError(f"depth={depth}: needs >= {N_SCALES} (three prediction heads)")
+    if H % 2**depth or W % 2**depth:
+        raise ValueError(f"size={H}x{W}: must be a multiple of 2^depth = {2**depth}")
+    return H, W
+
+
 def channels(depth: int, base: int, cap: int) -> list[int]:
     """[c_0, ..., c_depth]: c_0 = base (the last decoder layer), c_i = min(base 2^(i-1), cap)."""
     return [base] + [min(base * 2 ** (i - 1), cap) for i in range(1, depth + 1)]
@@ -79,11 +89,7 @@ class UNet(nn.Module):
         dropout_layers: int = 3,
     ):
         super().__init__()
-        H, W = (int(v) for v in size)
-        if depth < N_SCALES:
-            raise ValueError(f"depth={depth}: needs >= {N_SCALES} (three prediction heads)")
-        if H % 2**depth or W % 2**depth:
-            raise ValueError(f"size={H}x{W}: must be a multiple of 2^depth = {2**depth}")
+        H, W = check_shape(size, depth)
         if head not in HEADS:
             raise ValueError(f"head={head!r}: choose one of {list(HEADS)}")
         self.in_channels, self.size, self.depth, self.head = in_channels, (H, W), depth, head
