@@ -1,5 +1,5 @@
 # @package _global_
-# make demo's training step (~1 min on 2 cores): the SubspaceMLP on 1024 unit targets under the
+# make demo's training step (~2 min on 2 cores): the SubspaceMLP on 1024 unit targets under the
 # paper's protocol at CPU size (5-20 of 8x8 units, 25 spots, SNR 15.76 dB on the 256 px sensor
 # read out 8x8-binned into 32 px stacks), composed on the fly from the cached basis.
 defaults:
@@ -17,5 +17,5 @@ data:
 train:
   epochs: 8
   batch_size: 64
-  patience: 3
+  patience: 0  # val SSIM is too noisy on 64 val targets to stop on
   threads: 2
