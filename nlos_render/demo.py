@@ -43,7 +43,7 @@ def main() -> int:
 
 TRAIN_DIR = "outputs/demo/train"
 EVALS = {  # label -> nlos-eval overrides
-    "SubspaceMLP (trained)": [],
+    "SubspaceMLP (trained)": ["checkpoint=last"],
     "Tikhonov (analytic A)": ["method=tikhonov", "solver.rel_lambda=1e-6"],
 }
 

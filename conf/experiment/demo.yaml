@@ -16,6 +16,6 @@ data:
     - scene.camera.binning=8
 train:
   epochs: 8
-  batch_size: 64
+  batch_size: 8
   patience: 0  # val SSIM is too noisy on 64 val targets to stop on
   threads: 2
