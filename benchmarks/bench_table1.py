@@ -34,6 +34,7 @@ from _common import RESULTS, quiet, table
 
 from nlos_learn.config import compose
 from nlos_learn.evaluate import evaluate, figure, image_metrics, prepare, upsample
+from nlos_learn.models.unet import target_images
 from nlos_learn.train import train
 from nlos_render import io
 from nlos_render.corpus import generate
@@ -201,24 +202,22 @@ def tune(
 def hand_made_scores(methods: dict, stream) -> tuple[dict, dict]:
     """{label: (ssim, psnr)} on the hand-made targets (each with its own noise seed) and the
     reconstructions for the figure."""
-    targets = hand_made()
-    items = [stream.item(f, seed=10_000 + k) for k, f in enumerate(targets.values())]
+    items = [stream.item(f, seed=10_000 + k) for k, f in enumerate(hand_made().values())]
+    # each target on the stacks' image grid, as nlos-eval compares it (once, for every method)
+    tg = [target_images(f[None], [tuple(x.shape[1:])])[0][0, 0].numpy() for x, f in items]
     scores, recon = {}, {}
     for label, method in methods.items():
         preds, ss, ps = [], [], []
-        for x, f in items:
+        for (x, _), tgt in zip(items, tg, strict=True):
             pred = np.clip(method(x[None]), 0, 1).astype(np.float64)
-            tgt = np.kron(
-                f[0].numpy().astype(np.float64), np.ones((pred.shape[0] // 8, pred.shape[1] // 8))
-            )
-            m = image_metrics(upsample(pred, (256, 256)), upsample(tgt, (256, 256)))
+            scored = (upsample(v, (256, 256)) for v in (pred, tgt.astype(np.float64)))
+            m = image_metrics(*scored)
             ss.append(m["ssim"])
             ps.append(m["psnr"])
             preds.append(pred)
         scores[label] = (float(np.mean(ss)), float(np.mean(ps)))
         recon[label] = preds
     xs = [x.numpy() for x, _ in items]
-    tg = [np.kron(f[0].numpy(), np.ones((4, 4))) for _, f in items]
     return scores, {"xs": xs, "targets": tg, "recon": recon}
 
 
@@ -250,7 +249,7 @@ def section_table(args) -> dict:
                 "psnr": s["psnr_mean"],
                 "fps": s["fps"],
                 "train": f"{info['train_s'] / 60:.1f} min ({info['epochs']} ep.)",
-                "params": " ".join(o for o in (extra if limited else extra)),
+                "params": " ".join(extra),
             }
         )
         methods[label] = method_for(run)

@@ -17,7 +17,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from nlos_learn.models.unet import HEADS, output_sizes, target_images
+from nlos_learn.models.unet import HEADS, activate, output_sizes, target_images
 
 FLOOR = 1e-6  # relative noise floor of sigma (float32 rounding): clean stacks stay stable
 
@@ -89,11 +89,7 @@ class SubspaceMLP(nn.Module):
         return torch.cat([w, s2 / denom], dim=1)
 
     def forward(self, x: torch.Tensor) -> list[torch.Tensor]:
-        z = self.mlp(self.features(x))
-        if self.head == "sigmoid":
-            z = torch.sigmoid(z)
-        elif self.head == "tanh":
-            z = 0.5 * (1.0 + torch.tanh(z))
+        z = activate(self.head, self.mlp(self.features(x)))
         f = z.view(len(x), 1, *self.cells)
         return target_images(f, output_sizes(self.size))
 
