@@ -117,7 +117,9 @@ def load_model(checkpoint: Path | str, device: str = "cpu"):
 
 @torch.no_grad()
 def validate(model, loader, loss_fn, cfg: DictConfig, device) -> dict:
-    """Mean loss and mean SSIM (finest head vs the target image, torch SSIM) over a loader."""
+    """Mean loss and mean SSIM (finest head vs the target image) over a loader. The SSIM is
+    nlos-eval's: predictions clipped to [0, 1], computed in float64 (in float32 the variances
+    E[x^2] - mu^2 cancel to ~1e-7, which differs between CPUs' conv kernels)."""
     model.eval()
     losses, scores = [], []
     for x, f in loader:
@@ -126,7 +128,8 @@ def validate(model, loader, loss_fn, cfg: DictConfig, device) -> dict:
         targets = target_images(f, [p.shape[-2:] for p in preds])
         losses.append(float(loss_fn(preds, targets)) * len(x))
         sig = fitting_sigma(float(cfg.loss.sigma), min(preds[-1].shape[-2:]))
-        scores.append(ssim(preds[-1], targets[-1], float(cfg.loss.data_range), sig).sum().item())
+        p, t = preds[-1].double().clamp(0, 1), targets[-1].double()
+        scores.append(ssim(p, t, float(cfg.loss.data_range), sig).sum().item())
     n = len(loader.dataset)
     return {"val_loss": sum(losses) / n, "val_ssim": sum(scores) / n}
 

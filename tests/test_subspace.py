@@ -95,11 +95,21 @@ def test_trains_loads_and_evaluates_in_the_harness(tmp_path):
     again.load_state_dict(state["model"])
     with torch.no_grad():
         assert torch.allclose(model.reconstruct(x), again.eval().reconstruct(x), atol=1e-6)
-    # nlos-eval (scikit-image) on the val split reproduces the training's best val SSIM (torch)
+        # batch 1 (nlos-eval) and the training's batch give the same outputs to float32
+        # rounding (a few ulp of values in [0, 1]); the float32 projection differed by 4.4e-4
+        batched = model.reconstruct(x)
+        single = torch.cat([model.reconstruct(x[k : k + 1]) for k in range(len(x))])
+        assert (batched - single).abs().max() <= 1e-6
+    best = torch.load(tmp_path / "run" / "checkpoints" / "best.pt", weights_only=False)
+    assert best["epoch"] == int(np.argmax(ssims)) + 1 and best["val_ssim"] == max(ssims)
+    # nlos-eval (scikit-image) on the val split reproduces the training's best val SSIM (torch,
+    # float64). They differ only by the outputs' float32 rounding across batch sizes (measured
+    # <= 1e-7 in SSIM on an AMD and an Intel CPU); 1e-5 is 100x that and 27x below the 2.7e-4
+    # the float32 projection gave on Intel.
     s = evaluate(
         compose(
             [f"run_dir={tmp_path / 'run'}", "split=val", "fps_iters=2", "figure=0"],
             config_name="eval",
         )
     )
-    assert s["ssim_mean"] == pytest.approx(max(ssims), abs=1e-4) and s["fps"] > 0
+    assert s["ssim_mean"] == pytest.approx(max(ssims), abs=1e-5) and s["fps"] > 0

@@ -19,7 +19,13 @@ from torch import nn
 
 from nlos_learn.models.unet import HEADS, activate, output_sizes, target_images
 
-FLOOR = 1e-6  # relative noise floor of sigma (float32 rounding): clean stacks stay stable
+FLOOR = 1e-6  # relative noise floor of sigma: clean stacks stay stable
+
+# The projection runs in float64. In float32 the weak components c_i = U_i^T y (s_i / s_1 down
+# to ~1e-6 at cond(A) ~ 1e5) are of the order of y's rounding error, so which BLAS kernel
+# summed them (it differs with the batch size and between CPUs: AVX2 vs AVX-512) changed the
+# outputs by ~4e-4 (measured on a clean 4x4-cell stack); in float64 the same rounding is
+# ~1e-16 relative and the outputs agree to float32 rounding.
 
 
 class SubspaceMLP(nn.Module):
@@ -49,17 +55,17 @@ class SubspaceMLP(nn.Module):
         self.in_channels, self.size, self.cells, self.head = in_channels, (H, W), (rows, cols), head
         self.images = in_channels // 3
         M, J = self.images * H * W, rows * cols
-        U, s = torch.zeros(M, J), torch.ones(J)
+        U, s = torch.zeros(M, J, dtype=torch.float64), torch.ones(J, dtype=torch.float64)
         if basis is not None:
             A = torch.as_tensor(basis, dtype=torch.float64)
             if A.shape != (M, J):
                 raise ValueError(f"basis {tuple(A.shape)}: expected (M, J) = ({M}, {J})")
             U64, s64, Vt64 = torch.linalg.svd(A, full_matrices=False)
             # row-major like the zero buffers a state dict is loaded into: the same BLAS path
-            U, s = U64.float().contiguous(), s64.float()
-            self.register_buffer("Vt", Vt64.float().contiguous())
+            U, s = U64.contiguous(), s64
+            self.register_buffer("Vt", Vt64.contiguous())
         else:
-            self.register_buffer("Vt", torch.eye(J))
+            self.register_buffer("Vt", torch.eye(J, dtype=torch.float64))
         self.register_buffer("U", U)
         self.register_buffer("s", s)
         self.prior_var = float(prior_var)
@@ -77,7 +83,7 @@ class SubspaceMLP(nn.Module):
                 f"input {tuple(x.shape[1:])} does not match the model's "
                 f"({self.in_channels}, {self.size[0]}, {self.size[1]})"
             )
-        y = x[:, 0 : 3 * self.images : 3].reshape(len(x), -1)
+        y = x[:, 0 : 3 * self.images : 3].reshape(len(x), -1).double()
         c = y @ self.U
         M, J = self.U.shape
         r = y - c @ self.U.T  # the part of y outside range(A): noise only (no cancellation
@@ -86,7 +92,7 @@ class SubspaceMLP(nn.Module):
         s2 = self.s * self.s
         denom = s2 + var[:, None] / self.prior_var
         w = (self.s * c / denom) @ self.Vt  # the Wiener estimate of f (B, J), cell order
-        return torch.cat([w, s2 / denom], dim=1)
+        return torch.cat([w, s2 / denom], dim=1).to(x.dtype)
 
     def forward(self, x: torch.Tensor) -> list[torch.Tensor]:
         z = activate(self.head, self.mlp(self.features(x)))
