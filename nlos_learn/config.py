@@ -16,6 +16,7 @@ from omegaconf import MISSING, DictConfig, OmegaConf, open_dict
 
 from nlos_learn.models.unet import HEADS, N_SCALES, NLOS_OT, SUBSPACE
 from nlos_render.config import ConfigError, plain
+from nlos_render.corpus_config import GenerateConfig, register_generate_configs
 
 CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")
 
@@ -285,3 +286,66 @@ def validate_train(cfg: DictConfig) -> None:
         _positive(cfg, key, allow_zero=True)
     if cfg.train.device != "cpu" and not cfg.train.device.startswith("cuda"):
         raise ConfigError("train.device", cfg.train.device, "choose 'cpu' or 'cuda[:k]'")
+
+
+@dataclass
+class BoundParams:
+    """``bound`` node of ``nlos-bound``: the test targets and the parallel-tempering sampler
+    (:class:`nlos_learn.posterior.ParallelTempering`)."""
+
+    targets: int = 40  # the first n samples of the corpus's test split
+    sweeps: int = 1200
+    burn: int = 400  # sweeps discarded (the ladder adapts during them)
+    # 32 from 1e-6: swap acceptance 0.3-0.45 at every rung after adaptation; 16 from 1e-3 left
+    # the hottest chain frozen (0.3% of moves accepted) on the board 0.1 m from the wall
+    temperatures: int = 32
+    beta_min: float = 1.0e-6  # hottest inverse temperature (beta = 1: the posterior)
+    groups: int = 4  # independent ladders from independent prior draws (R-hat over them)
+    block: int = 3  # heat-bath block side (2^(block^2) configurations); 0: none
+    block_every: int = 2
+    seed: int = 0
+    metric_size: list[int] = field(default_factory=lambda: [256, 256])  # scored like nlos-eval
+    out_dir: str = ""  # default: the Hydra run directory
+
+
+@dataclass
+class BoundConfig(GenerateConfig):
+    """Top-level config of ``nlos-bound``: a corpus config (nlos-generate's groups, typed as
+    there) and the bound's parameters."""
+
+    bound: BoundParams = field(default_factory=BoundParams)
+
+
+def register_bound_configs() -> None:
+    register_generate_configs()
+    ConfigStore.instance().store(name="bound_schema", node=BoundConfig)
+
+
+def validate_bound(cfg: DictConfig) -> None:
+    """Check a bound config: the corpus part as nlos-generate does, then the bound node."""
+    from nlos_render.corpus_config import validate_generate
+
+    validate_generate(cfg)
+    for key in ("bound.targets", "bound.sweeps", "bound.temperatures", "bound.groups"):
+        _positive(cfg, key)
+    for key in ("bound.burn", "bound.block", "bound.block_every"):
+        _positive(cfg, key, allow_zero=True)
+    b = cfg.bound
+    if b.burn >= b.sweeps:
+        raise ConfigError("bound.burn", b.burn, f"must be < bound.sweeps={b.sweeps}")
+    if b.groups < 2:
+        raise ConfigError("bound.groups", b.groups, "needs >= 2 (R-hat compares groups)")
+    if not 0 < b.beta_min < 1:
+        raise ConfigError("bound.beta_min", b.beta_min, "must lie in (0, 1)")
+    cells = [int(v) for v in cfg.scene.target.cells]
+    if b.block and b.block > min(cells):
+        raise ConfigError("bound.block", b.block, f"exceeds the {cells} cell grid")
+    if b.block > 4:
+        raise ConfigError("bound.block", b.block, "2^(block^2) configurations: use <= 4")
+    size = plain(b.metric_size)
+    if len(size) != 2 or min(size) <= 0 or size[0] % cells[0] or size[1] % cells[1]:
+        raise ConfigError("bound.metric_size", size, f"needs (H, W), multiples of {cells}")
+    if cfg.target.kind != "units":
+        raise ConfigError("target", str(cfg.target.kind), "the Bayes reference needs target=units")
+    if not cfg.noise.enabled:
+        raise ConfigError("noise", "none", "the bound needs a noise model")

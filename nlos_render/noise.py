@@ -161,13 +161,10 @@ def _snr_db(k, s2, s1, n, model: NoiseModel) -> np.ndarray:
         return 10.0 * np.log10(s2 / noise)
 
 
-def noise_from_config(
-    cfg: DictConfig, y: np.ndarray, b: np.ndarray, pixel_area: float, fov_center: np.ndarray
-) -> NoiseModel:
-    """The NoiseModel of a render config: calibrated to ``noise.snr_db`` if set, else the
-    camera's physical gain."""
+def model_kwargs(cfg: DictConfig) -> dict:
+    """The NoiseModel fields of a render config other than its gain k."""
     n = cfg.noise
-    kw = dict(
+    return dict(
         read_noise=float(n.read_noise),
         dark_current=float(n.dark_current),
         full_well=float(n.full_well),
@@ -175,6 +172,15 @@ def noise_from_config(
         background_subtraction=str(n.background_subtraction),
         pixels=int(cfg.scene.camera.binning) ** 2,
     )
+
+
+def noise_from_config(
+    cfg: DictConfig, y: np.ndarray, b: np.ndarray, pixel_area: float, fov_center: np.ndarray
+) -> NoiseModel:
+    """The NoiseModel of a render config: calibrated to ``noise.snr_db`` if set, else the
+    camera's physical gain."""
+    n = cfg.noise
+    kw = model_kwargs(cfg)
     if n.snr_db is not None:
         return NoiseModel.calibrated(float(n.snr_db), y, b, **kw)
     sensor_pixel_area = pixel_area / kw["pixels"]  # a stack pixel's wall footprint / binning^2

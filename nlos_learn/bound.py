@@ -1,0 +1,213 @@
+"""What a scene allows: the linear and the Bayes bounds of a corpus config (``nlos-bound``).
+
+For the test targets of the corpus the config would write (its test split, first ``targets``
+of them, noise included) this measures
+
+- ``cond``: cond(A) of the basis (radiance per lit cell), ``above_noise``: how many singular
+  values of the whitened basis W^1/2 A exceed 1 (components of f measured to better than one
+  cell value), with W the mean inverse noise variance over the targets;
+- ``lmmse_psnr``: the best *linear* (affine) estimator, exact for the units prior (mean and
+  covariance in closed form): error covariance (C^-1 + A^T W_t A)^-1 per target, PSNR of the
+  mean per-cell MSE (what a nearest-upsampled image scores);
+- the Bayes posterior (:mod:`nlos_learn.posterior`): its mean and the most probable state
+  found, scored like nlos-eval (scikit-image SSIM and PSNR at ``metric_size``), with
+  ``posterior_psnr`` the mean per-sample PSNR (MSE floored at 1e-6: an exact reconstruction
+  counts 60 dB), ``posterior_dataset_psnr`` the PSNR of the mean MSE, ``exact_rate`` the MAP
+  equal to the truth, ``better_than_truth_rate`` a state more probable than the truth found,
+  and the convergence (split R-hat over the chain groups, swap acceptance).
+
+Likelihood: Gaussian, per-pixel variance = the noise model's expected variance of the
+background-subtracted value (:meth:`nlos_render.noise.NoiseModel.variance`) at the sample's
+recorded gain k (``noise_k``, a known exposure setting), evaluated at the prior-mean stack
+A E[f] (not at the truth, which the estimator does not know) plus the background.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import torch
+from omegaconf import DictConfig
+
+from nlos_learn.posterior import GaussianPosterior, ParallelTempering, UnitsPrior
+from nlos_render.config import ConfigError, plain
+
+MSE_FLOOR = 1e-6  # per-sample PSNR caps at 60 dB
+
+
+def units_prior(cfg: DictConfig) -> UnitsPrior:
+    """The corpus's target prior; ConfigError unless ``target=units``."""
+    t = cfg.target
+    if t.kind != "units":
+        raise ConfigError("target", str(t.kind), "the Bayes reference needs target=units")
+    rows, cols = (int(v) for v in cfg.scene.target.cells)
+    return UnitsPrior(rows, cols, int(t.min_units), int(t.max_units), float(t.value))
+
+
+def prior_moments(prior: UnitsPrior) -> tuple[np.ndarray, np.ndarray]:
+    """Exact mean (J,) and covariance (J, J) of f under the units prior (f units)."""
+    J, v = prior.cells, prior.value
+    n = np.arange(prior.n_min, prior.n_max + 1, dtype=np.float64)
+    e1 = np.mean(n / J)  # P(f_i lit)
+    e2 = np.mean(n * (n - 1) / (J * (J - 1)))  # P(f_i and f_j lit), i != j
+    second = np.full((J, J), e2)
+    np.fill_diagonal(second, e1)
+    mean = np.full(J, e1)
+    return v * mean, v * v * (second - np.outer(mean, mean))
+
+
+def test_indices(cfg: DictConfig, count: int) -> np.ndarray:
+    """The first ``count`` sample indices of the corpus's test split (ascending)."""
+    from nlos_render.corpus import split_codes
+
+    c = cfg.corpus
+    codes = split_codes(int(c.n), int(c.split.test), list(c.split.train_val), int(cfg.seed))
+    idx = np.flatnonzero(codes == 2)
+    if count > len(idx):
+        raise ConfigError("bound.targets", count, f"exceeds the {len(idx)} test samples")
+    return idx[:count]
+
+
+def problem(cfg: DictConfig, indices, basis_cache=None) -> dict:
+    """A (M, J), y (T, M), var (T, M), truth (T, J) of the corpus samples ``indices``."""
+    from nlos_render.corpus import Sampler
+    from nlos_render.noise import NoiseModel, model_kwargs
+
+    if not cfg.noise.enabled:
+        raise ConfigError("noise", "none", "the bound needs a noise model (noise.enabled=true)")
+    sampler = Sampler(cfg, basis_cache if basis_cache is not None else cfg.corpus.basis_cache)
+    if sampler.compose != "basis":
+        raise ConfigError("transport", cfg.transport.kind, "the bound needs a linear basis")
+    prior = units_prior(cfg)
+    A = np.asarray(sampler._cols, dtype=np.float64).T  # (M, J) radiance per unit cell value
+    b = sampler.background
+    mean_f, _ = prior_moments(prior)
+    y_ref = (A @ mean_f).reshape(sampler.stack_shape)
+    kw = model_kwargs(cfg)
+    ys, var, truth = [], [], []
+    for i in indices:
+        s = sampler.sample(int(i))
+        ys.append(s.y.reshape(-1).astype(np.float64))
+        var.append(NoiseModel(k=s.noise_k, **kw).variance(y_ref, b).reshape(-1))
+        truth.append((s.f.reshape(-1) > 0).astype(np.float64))
+    return {
+        "A": A,
+        "y": np.stack(ys),
+        "var": np.stack(var),
+        "truth": np.stack(truth),
+        "prior": prior,
+        "peak": sampler.reference_peak(),
+    }
+
+
+def linear_bound(A, var, prior: UnitsPrior) -> dict:
+    """cond, above_noise and the linear-MMSE PSNR (dB, of the mean per-cell MSE)."""
+    _, C = prior_moments(prior)
+    Ci = np.linalg.inv(C)
+    mses = []
+    for w in 1.0 / var:
+        E = np.linalg.inv(Ci + A.T @ (w[:, None] * A))
+        mses.append(np.trace(E) / A.shape[1])
+    w_mean = np.mean(1.0 / var, axis=0)
+    sv = np.linalg.svd(np.sqrt(w_mean)[:, None] * A * prior.value, compute_uv=False)
+    raw = np.linalg.svd(A, compute_uv=False)
+    return {
+        "cond": float(raw[0] / raw[-1]),
+        "above_noise": int(np.sum(sv > 1.0)),
+        "lmmse_psnr": float(-10 * np.log10(np.mean(mses))),
+        "prior_psnr": float(-10 * np.log10(np.trace(C) / A.shape[1])),
+        "whitened_singular_values": sv.tolist(),
+    }
+
+
+def score(estimates: np.ndarray, truth: np.ndarray, cells, metric_size) -> dict:
+    """SSIM / PSNR of (T, J) cell estimates against (T, J) truths at ``metric_size`` px."""
+    from nlos_learn.evaluate import image_metrics, upsample
+
+    rows, cols = cells
+    ssims, psnrs, mses = [], [], []
+    for e, t in zip(estimates, truth, strict=True):
+        m = image_metrics(
+            upsample(np.clip(e.reshape(rows, cols), 0, 1), metric_size),
+            upsample(t.reshape(rows, cols), metric_size),
+        )
+        ssims.append(m["ssim"])
+        mses.append(m["mse"])
+        psnrs.append(-10 * math.log10(max(m["mse"], MSE_FLOOR)))
+    return {
+        "ssim": float(np.mean(ssims)),
+        "psnr": float(np.mean(psnrs)),
+        "dataset_psnr": float(-10 * np.log10(max(np.mean(mses), MSE_FLOOR))),
+        "per_sample_ssim": ssims,
+    }
+
+
+def sampler_from(b: DictConfig) -> ParallelTempering:
+    return ParallelTempering(
+        sweeps=int(b.sweeps),
+        burn=int(b.burn),
+        temperatures=int(b.temperatures),
+        beta_min=float(b.beta_min),
+        groups=int(b.groups),
+        block=int(b.block),
+        block_every=int(b.block_every),
+        seed=int(b.seed),
+    )
+
+
+def measure(cfg: DictConfig, progress=None) -> dict:
+    """The bound of a bound config (generate config + ``bound`` node) as a dict."""
+    b = cfg.bound
+    idx = test_indices(cfg, int(b.targets))
+    p = problem(cfg, idx)
+    prior, truth = p["prior"], p["truth"]
+    out = {"targets": len(idx), "indices": idx.tolist()}
+    out |= linear_bound(p["A"], p["var"], prior)
+    post = GaussianPosterior.from_stacks(p["A"], p["y"], p["var"], prior)
+    threads = torch.get_num_threads()
+    t0 = time.perf_counter()
+    res = sampler_from(b).run(post, truth, progress=progress)
+    seconds = time.perf_counter() - t0
+    cells, size = (prior.rows, prior.cols), tuple(plain(b.metric_size))
+    v = prior.value
+    pm = score(res.mean, v * truth, cells, size)
+    mp = score(res.map, v * truth, cells, size)
+    marginal = score(v * (res.mean / v > 0.5), v * truth, cells, size)
+    exact = np.all((res.map > 0.5 * v) == (truth > 0.5), axis=1)
+    out |= {
+        "posterior_ssim": pm["ssim"],
+        "posterior_psnr": pm["psnr"],
+        "posterior_dataset_psnr": pm["dataset_psnr"],
+        "map_ssim": mp["ssim"],
+        "map_psnr": mp["psnr"],
+        "marginal_map_ssim": marginal["ssim"],
+        "exact_rate": float(np.mean(exact)),
+        "better_than_truth_rate": float(np.mean(res.better_than_truth)),
+        "better_distance_mean": float(
+            np.mean(res.better_distance[res.better_than_truth])
+            if res.better_than_truth.any()
+            else 0
+        ),
+        "cell_accuracy": float(np.mean((res.mean > 0.5 * v) == (truth > 0.5))),
+        "rhat_max": float(np.max(res.rhat)),
+        "rhat_median": float(np.median(res.rhat)),
+        "converged_rate": float(np.mean(res.rhat < 1.05)),
+        "swap_acceptance_min": float(np.min(res.swap_acceptance)),
+        "move_acceptance": float(res.move_acceptance),
+        "seconds_per_target": seconds / len(idx),
+        "threads": threads,
+        "metric_size": list(size),
+        "likelihood": "gaussian, noise-model variance at the prior-mean stack, recorded gain",
+        "per_target": {
+            "posterior_ssim": pm["per_sample_ssim"],
+            "map_ssim": mp["per_sample_ssim"],
+            "rhat": res.rhat.tolist(),
+            "better_than_truth": res.better_than_truth.tolist(),
+            "better_distance": res.better_distance.tolist(),
+            "n_lit": truth.sum(1).astype(int).tolist(),
+        },
+        "swap_acceptance": res.swap_acceptance.tolist(),
+    }
+    return out

@@ -1,0 +1,425 @@
+"""The Bayes reference: the posterior of a binary unit target f given a stack y, by parallel
+tempering, vectorised over targets, independent chain groups and temperatures.
+
+Model (the corpus's own): f in {0, v}^J with n lit cells, n ~ U{n_min..n_max} and the lit
+cells uniformly placed (``target=units``), so log p(f) = -log C(J, n) - log(n_max - n_min + 1)
+inside the range and -inf outside; y = A f + e with e ~ N(0, diag(var)). The energy
+
+    E(f) = 1/2 (y - A f)^T W (y - A f) - 1/2 y^T W y = 1/2 f^T G f - h^T f,
+    G = A^T W A (J, J),  h = A^T W y (J,),  W = diag(1 / var),
+
+depends on y only through h (the sufficient statistic), and U(f) = E(f) - log p(f) is the
+negative log posterior up to a constant (nats). Tempered chains sample p(f) exp(-beta E(f)):
+the prior keeps full strength at every beta, so the hottest chain samples the prior.
+
+Moves (all with symmetric proposals, accepted by Metropolis): flip one cell; exchange the
+values of a cell and a neighbour (4-neighbourhood); exchange two cells anywhere; and, every
+``block_every`` sweeps, exact heat-bath resampling of a block of block^2 cells (all
+2^(block^2) configurations at once, prior included), alternately a square of the board and
+a random cell with the block^2 - 1 cells most correlated with it under G (the choice of cells
+does not depend on the state, so both are Gibbs updates). Replica exchange between
+neighbouring temperatures after each sweep (even and odd pairs alternately); during burn-in
+each target's ladder adapts (gaps whose swaps succeed more often than average widen).
+
+Convergence is measured, not assumed: the ``groups`` independent ladders start apart, the
+even ones from prior draws and (``init="mixed"``) the odd ones from the linear-MMSE
+estimate's top cells (a data-driven start that knows nothing of the truth). The split R-hat
+(Gelman et al., BDA3 Sec. 11.4) over the cold chains of all groups, of the energy and of
+every cell's indicator, is reported per target (its maximum; inf where chains sit still in
+different states). Where the truth is known, the result says whether a state more probable
+than the truth was found (U lower by more than ``tol`` nats) and how far it is (Hamming
+distance in cells).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+DTYPE = torch.float64
+
+
+@dataclass(frozen=True)
+class UnitsPrior:
+    """n ~ U{n_min..n_max} lit cells of value ``value`` among ``rows x cols``, uniformly placed."""
+
+    rows: int
+    cols: int
+    n_min: int
+    n_max: int
+    value: float = 1.0
+
+    @property
+    def cells(self) -> int:
+        return self.rows * self.cols
+
+    def log_prior(self, n: torch.Tensor) -> torch.Tensor:
+        """log p(f) of a target with n lit cells (any shape of integer n), -inf outside."""
+        J = self.cells
+        lg = torch.lgamma
+        nf = n.to(DTYPE)
+        log_binom = lg(torch.tensor(J + 1.0, dtype=DTYPE)) - lg(nf + 1) - lg(J - nf + 1)
+        lp = -log_binom - math.log(self.n_max - self.n_min + 1)
+        inside = (n >= self.n_min) & (n <= self.n_max)
+        return torch.where(inside, lp, torch.full_like(lp, -math.inf))
+
+    def draw(self, shape: tuple[int, ...], gen: torch.Generator) -> torch.Tensor:
+        """(*shape, J) float64 in {0, 1}: independent prior draws (lit indicators)."""
+        J, count = self.cells, int(np.prod(shape))
+        n = torch.randint(self.n_min, self.n_max + 1, (count,), generator=gen)
+        order = torch.rand(count, J, generator=gen).argsort(dim=1)
+        f = (order < n[:, None]).to(DTYPE)
+        return f.reshape(*shape, J)
+
+
+@dataclass
+class GaussianPosterior:
+    """The posterior of T targets: G (T, J, J) and h (T, J) in lit-indicator units (a lit cell
+    = 1; the cell value v is folded in: G = v^2 A^T W A, h = v A^T W y)."""
+
+    G: torch.Tensor
+    h: torch.Tensor
+    prior: UnitsPrior
+
+    @classmethod
+    def from_stacks(cls, A, y, var, prior: UnitsPrior) -> GaussianPosterior:
+        """A (M, J), y (T, M), var (T, M) or (M,) per-pixel noise variance (units of y^2)."""
+        A = torch.as_tensor(np.asarray(A), dtype=DTYPE)
+        y = torch.as_tensor(np.asarray(y), dtype=DTYPE).reshape(-1, A.shape[0])
+        w = 1.0 / torch.as_tensor(np.asarray(var), dtype=DTYPE).reshape(-1, A.shape[0])
+        if not torch.all(torch.isfinite(w) & (w > 0)):
+            raise ValueError("var: every per-pixel variance must be finite and > 0")
+        v = float(prior.value)
+        G = v * v * torch.einsum("mi,tm,mj->tij", A, w.expand(len(y), -1), A)
+        h = v * (y * w) @ A
+        return cls(0.5 * (G + G.transpose(1, 2)), h, prior)
+
+    @property
+    def targets(self) -> int:
+        return self.h.shape[0]
+
+    def energy(self, f: torch.Tensor) -> torch.Tensor:
+        """E(f) = 1/2 f^T G f - h^T f for f (T, ..., J) lit indicators -> (T, ...)."""
+        T, J = self.targets, self.prior.cells
+        flat = f.reshape(T, -1, J).to(DTYPE)
+        e = 0.5 * torch.einsum("tci,tij,tcj->tc", flat, self.G, flat) - (
+            flat * self.h[:, None]
+        ).sum(-1)
+        return e.reshape(f.shape[:-1])
+
+    def neg_log_posterior(self, f: torch.Tensor) -> torch.Tensor:
+        """U(f) = E(f) - log p(f), nats up to a constant per target."""
+        return self.energy(f) - self.prior.log_prior(f.sum(-1).round().long())
+
+
+@dataclass
+class PosteriorResult:
+    """Per target (T): the posterior mean (T, J) of the lit indicators (times the cell value:
+    f units), the most probable state found (T, J) and its U, the split R-hat, and the
+    ladder's swap acceptance (K - 1,)."""
+
+    mean: np.ndarray
+    map: np.ndarray
+    map_u: np.ndarray
+    rhat: np.ndarray
+    swap_acceptance: np.ndarray
+    move_acceptance: float
+    sweeps: int
+    burn: int
+    betas: np.ndarray  # (T, K) the ladders used after burn-in
+    better_than_truth: np.ndarray | None = None  # (T,) bool
+    better_distance: np.ndarray | None = None  # (T,) cells (0 where none better)
+    truth_u: np.ndarray | None = None
+
+
+def split_rhat(trace: torch.Tensor) -> torch.Tensor:
+    """Split R-hat of traces (..., chains, S) -> (...): each chain halved; 1 where every
+    sequence is constant and equal, inf where they are constant but differ."""
+    S = trace.shape[-1] // 2
+    seq = torch.cat([trace[..., :S], trace[..., S : 2 * S]], dim=-2).to(DTYPE)
+    means, W = seq.mean(-1), seq.var(-1, unbiased=True).mean(-1)
+    B_over_n = means.var(-1, unbiased=True)
+    var_plus = (S - 1) / S * W + B_over_n
+    r = torch.sqrt(var_plus / W)
+    r = torch.where(W > 0, r, torch.where(B_over_n > 0, torch.full_like(r, math.inf), 1.0))
+    return r
+
+
+class ParallelTempering:
+    """Parallel tempering over T targets x ``groups`` ladders x ``temperatures`` chains.
+
+    ``beta_min``: the hottest inverse temperature (the ladder is geometric up to 1);
+    ``sweeps``: each of J single-cell or pair moves per chain, after ``burn`` of them the cold
+    chains are recorded (the posterior mean averages them over every group)."""
+
+    def __init__(
+        self,
+        sweeps: int = 600,
+        burn: int = 200,
+        temperatures: int = 32,
+        beta_min: float = 1e-6,
+        groups: int = 4,
+        block: int = 3,
+        block_every: int = 2,
+        seed: int = 0,
+        tol: float = 1e-6,
+        chunk: int = 16384,
+        adapt_every: int = 25,
+        adapt_rate: float = 1.0,
+        init: str = "mixed",
+    ):
+        if not 0 <= burn < sweeps:
+            raise ValueError(f"burn={burn}: must lie in [0, sweeps={sweeps})")
+        if temperatures < 1 or groups < 2:
+            raise ValueError("needs temperatures >= 1 and groups >= 2 (R-hat compares groups)")
+        self.sweeps, self.burn, self.K, self.groups = int(sweeps), int(burn), temperatures, groups
+        self.beta_min = float(beta_min)
+        self.block, self.block_every, self.seed, self.tol = block, block_every, seed, tol
+        self.chunk, self.adapt_every, self.adapt_rate = chunk, int(adapt_every), float(adapt_rate)
+        if init not in ("prior", "mixed"):
+            raise ValueError(f"init={init!r}: choose 'prior' or 'mixed'")
+        self.init = init
+
+    def linear_start(self, post: GaussianPosterior) -> torch.Tensor:
+        """(T, J) lit indicators: the linear-MMSE estimate's top n cells, n its rounded sum
+        clipped to the prior's range (a data-driven start; nothing of the truth)."""
+        from nlos_learn.bound import prior_moments
+
+        p = post.prior
+        unit = UnitsPrior(p.rows, p.cols, p.n_min, p.n_max, 1.0)
+        mu, C = (torch.as_tensor(v, dtype=DTYPE) for v in prior_moments(unit))
+        Ci = torch.linalg.inv(C)
+        est = torch.linalg.solve(Ci + post.G, (Ci @ mu)[None] + post.h)  # (T, J)
+        n = est.sum(1).round().clamp(p.n_min, p.n_max).long()
+        rank = est.argsort(dim=1, descending=True).argsort(dim=1)
+        return (rank < n[:, None]).to(DTYPE)
+
+    def ladder(self, gaps: torch.Tensor) -> torch.Tensor:
+        """(T, K) inverse temperatures from (T, K - 1) positive log-gaps (rescaled so that the
+        ladder runs from beta_min to 1)."""
+        T = gaps.shape[0]
+        if self.K == 1:
+            return torch.ones(T, 1, dtype=DTYPE)
+        g = gaps * (-math.log(self.beta_min) / gaps.sum(1, keepdim=True))
+        logb = math.log(self.beta_min) + torch.cat([torch.zeros(T, 1, dtype=DTYPE), g.cumsum(1)], 1)
+        logb[:, -1] = 0.0
+        return logb.exp()
+
+    # ------------------------------------------------------------------ moves
+    def _pair_step(self, post, st, gen):
+        """One flip / neighbour exchange / exchange move on every chain."""
+        f, r, tid, beta = st["f"], st["r"], st["tid"], st["beta"]
+        N, J = f.shape
+        rows, cols = post.prior.rows, post.prior.cols
+        ar = torch.arange(N)
+        kind = torch.randint(0, 3, (N,), generator=gen)
+        i = torch.randint(0, J, (N,), generator=gen)
+        d = torch.randint(0, 4, (N,), generator=gen)
+        ri, ci = i // cols, i % cols
+        rn = ri + torch.tensor([-1, 1, 0, 0])[d]
+        cn = ci + torch.tensor([0, 0, -1, 1])[d]
+        in_grid = (rn >= 0) & (rn < rows) & (cn >= 0) & (cn < cols)
+        k_nb = (rn.clamp(0, rows - 1) * cols + cn.clamp(0, cols - 1)).long()
+        k_any = torch.randint(0, J, (N,), generator=gen)
+        k = torch.where(kind == 1, k_nb, k_any)
+        fi, fk = f[ar, i], f[ar, k]
+        pair = kind > 0
+        valid = torch.where(kind == 1, in_grid, torch.ones_like(in_grid)) & (~pair | (fi != fk))
+        di = torch.where(pair, fk - fi, 1 - 2 * fi)
+        dk = torch.where(pair, fi - fk, torch.zeros_like(fi))
+        Gii = post.G[tid, i, i]
+        Gkk = post.G[tid, k, k]
+        Gik = post.G[tid, i, k]
+        dE = di * r[ar, i] + dk * r[ar, k] + 0.5 * di * di * Gii + 0.5 * dk * dk * Gkk
+        dE = dE + di * dk * Gik
+        n_new = st["n"] + (di + dk).round().long()
+        dlp = post.prior.log_prior(n_new) - st["lp"]
+        log_a = -beta * dE + dlp
+        u = torch.rand(N, generator=gen, dtype=DTYPE)
+        acc = valid & (torch.log(u) < log_a)
+        a = acc.to(DTYPE)
+        di, dk = di * a, dk * a
+        f[ar, i] += di
+        f[ar, k] += dk
+        r += di[:, None] * post.G[tid, i] + dk[:, None] * post.G[tid, k]
+        st["E"] += dE * a
+        st["lp"] = torch.where(acc, st["lp"] + dlp, st["lp"])
+        st["n"] = torch.where(acc, n_new, st["n"])
+        return int(acc.sum()), int(valid.sum())
+
+    def _configs(self, b: int) -> tuple[torch.Tensor, torch.Tensor]:
+        nb = b * b
+        codes = torch.arange(2**nb)
+        B = ((codes[:, None] >> torch.arange(nb)) & 1).to(DTYPE)  # (2^nb, nb)
+        P = (B[:, :, None] * B[:, None, :]).reshape(len(B), -1)  # (2^nb, nb^2)
+        return B, P
+
+    def _block_step(self, post, st, gen, B, P):
+        """Exact heat-bath resampling of a random block of every chain (in chunks)."""
+        f, r, tid, beta = st["f"], st["r"], st["tid"], st["beta"]
+        N, J = f.shape
+        rows, cols, b = post.prior.rows, post.prior.cols, self.block
+        if st["sweep"] % (2 * self.block_every) == 0:  # a square of the board
+            r0 = torch.randint(0, rows - b + 1, (N,), generator=gen)
+            c0 = torch.randint(0, cols - b + 1, (N,), generator=gen)
+            off = (torch.arange(b)[:, None] * cols + torch.arange(b)[None, :]).reshape(-1)
+            idx = (r0 * cols + c0)[:, None] + off  # (N, b^2)
+        else:  # a random cell and the b^2 - 1 cells most correlated with it under G
+            idx = st["coupled"][tid, torch.randint(0, J, (N,), generator=gen)]
+        count = B.sum(1)  # (2^nb,)
+        for s in range(0, N, self.chunk):
+            sl = slice(s, min(N, s + self.chunk))
+            t, ix = tid[sl], idx[sl]
+            fB = torch.gather(f[sl], 1, ix)
+            Grows = post.G[t[:, None], ix]  # (n, nb, J)
+            GBB = torch.gather(Grows, 2, ix[:, None, :].expand(-1, ix.shape[1], -1))
+            uB = torch.gather(r[sl], 1, ix) - torch.einsum("nab,nb->na", GBB, fB)
+            E_cfg = 0.5 * GBB.reshape(len(t), -1) @ P.T + uB @ B.T  # (n, 2^nb)
+            n_rest = st["n"][sl] - fB.sum(1).round().long()
+            lp = post.prior.log_prior(n_rest[:, None] + count.long()[None, :])
+            logw = -beta[sl, None] * E_cfg + lp
+            g = -torch.log(-torch.log(torch.rand(logw.shape, generator=gen, dtype=DTYPE)))
+            pick = torch.argmax(logw + g, dim=1)
+            new = B[pick]  # (n, nb)
+            delta = new - fB
+            f[sl] = f[sl].scatter(1, ix, new)
+            r[sl] += torch.einsum("nb,nbj->nj", delta, Grows)
+            E_old = torch.gather(
+                E_cfg, 1, (fB * (2 ** torch.arange(ix.shape[1]))).sum(1).long()[:, None]
+            )
+            st["E"][sl] += E_cfg[torch.arange(len(t)), pick] - E_old[:, 0]
+            st["n"][sl] = n_rest + new.sum(1).round().long()
+            st["lp"][sl] = lp[torch.arange(len(t)), pick]
+
+    def _exchange(self, st, parity: int, T: int, accepted, tried):
+        """Swap states between temperatures (k, k + 1), k of the given parity; ``accepted``,
+        ``tried`` (T, K - 1) count per target."""
+        K, C = self.K, self.groups
+        if K < 2:
+            return
+        shape = (T * C, K)
+        E = st["E"].view(shape)
+        lo = torch.arange(parity, K - 1, 2)
+        if len(lo) == 0:
+            return
+        hi = lo + 1
+        b = st["betas"].repeat_interleave(C, 0)  # (T C, K)
+        log_a = (b[:, lo] - b[:, hi]) * (E[:, lo] - E[:, hi])
+        u = torch.rand(log_a.shape, generator=st["gen"], dtype=DTYPE)
+        acc = torch.log(u) < log_a  # (TG, pairs)
+        accepted[:, lo] += acc.view(T, C, -1).sum(1).to(DTYPE)
+        tried[:, lo] += C
+        for key in ("f", "r", "E", "lp", "n"):
+            v = st[key].view(*shape, *st[key].shape[1:])
+            a, c = v[:, lo].clone(), v[:, hi].clone()
+            m = acc.view(*acc.shape, *([1] * (v.dim() - 2)))
+            v[:, lo] = torch.where(m, c, a)
+            v[:, hi] = torch.where(m, a, c)
+
+    # ------------------------------------------------------------------ run
+    @torch.no_grad()
+    def run(self, post: GaussianPosterior, truth=None, progress=None) -> PosteriorResult:
+        """Sample; ``truth`` (T, J) lit indicators (optional) for the better-than-truth rate;
+        ``progress(done, total)`` is called after each sweep."""
+        gen = torch.Generator().manual_seed(int(self.seed))
+        T, J, C, K = post.targets, post.prior.cells, self.groups, self.K
+        N = T * C * K
+        f = post.prior.draw((N,), gen)
+        if self.init == "mixed":  # odd groups start from the linear estimate, even from the prior
+            view = f.view(T, C, K, J)
+            view[:, 1::2] = self.linear_start(post)[:, None, None]
+        tid = torch.arange(T).repeat_interleave(C * K)
+        kid = torch.arange(K).repeat(T * C)
+        gaps = torch.ones(T, max(K - 1, 1), dtype=DTYPE)
+        betas = self.ladder(gaps)
+        beta = betas[tid, kid]
+        r = torch.einsum("nj,nij->ni", f, post.G[tid]) if N * J * J < 5e8 else None
+        if r is None:
+            r = torch.cat(
+                [
+                    torch.einsum("nj,nij->ni", f[s : s + 4096], post.G[tid[s : s + 4096]])
+                    for s in range(0, N, 4096)
+                ]
+            )
+        r = r - post.h[tid]
+        E = 0.5 * (f * (r - post.h[tid])).sum(1)
+        n = f.sum(1).round().long()
+        st = {"f": f, "r": r, "E": E, "n": n, "lp": post.prior.log_prior(n), "tid": tid}
+        st["beta"], st["gen"], st["betas"] = beta, gen, betas
+        B, P = self._configs(self.block) if self.block else (None, None)
+        if self.block:
+            d = torch.diagonal(post.G, dim1=1, dim2=2).clamp_min(1e-300).sqrt()
+            corr = (post.G / (d[:, :, None] * d[:, None, :])).abs()
+            corr = corr + 2.0 * torch.eye(J, dtype=DTYPE)  # the cell itself first
+            st["coupled"] = corr.topk(self.block**2, dim=2).indices  # (T, J, b^2)
+        kept = self.sweeps - self.burn
+        mean = torch.zeros(T, J, dtype=DTYPE)
+        e_trace = torch.empty(T, C, kept, dtype=DTYPE)
+        f_trace = torch.empty(T, C, kept, J, dtype=torch.bool)
+        best_u = torch.full((T,), math.inf, dtype=DTYPE)
+        best_f = torch.zeros(T, J, dtype=DTYPE)
+        sw_acc = torch.zeros(T, max(K - 1, 1), dtype=DTYPE)
+        sw_try = torch.zeros(T, max(K - 1, 1), dtype=DTYPE)
+        moves = [0, 0]
+        for sweep in range(self.sweeps):
+            for _ in range(J):
+                a, v = self._pair_step(post, st, gen)
+                moves[0] += a
+                moves[1] += v
+            st["sweep"] = sweep
+            if self.block and sweep % self.block_every == 0:
+                self._block_step(post, st, gen, B, P)
+            # exact energies from the exact residual (no drift of the running sums)
+            st["r"] = torch.einsum("tcj,tij->tci", st["f"].view(T, C * K, J), post.G).reshape(N, J)
+            st["r"] -= post.h[tid]
+            st["E"] = 0.5 * (st["f"] * (st["r"] - post.h[tid])).sum(1)
+            self._exchange(st, sweep % 2, T, sw_acc, sw_try)
+            if sweep < self.burn and K > 2 and (sweep + 1) % self.adapt_every == 0:
+                # burn-in only: widen the gaps whose swaps succeed more often than the
+                # target's average, narrow the others (the sampling stage is a fixed chain)
+                a = sw_acc / sw_try.clamp_min(1)
+                gaps = gaps * torch.exp(self.adapt_rate * (a - a.mean(1, keepdim=True)))
+                st["betas"] = betas = self.ladder(gaps)
+                st["beta"] = betas[tid, kid]
+                sw_acc.zero_()
+                sw_try.zero_()
+            U = (st["E"] - st["lp"]).view(T, C * K)
+            u_min, at = U.min(1)
+            better = u_min < best_u
+            best_u = torch.where(better, u_min, best_u)
+            fv = st["f"].view(T, C * K, J)
+            best_f[better] = fv[better, at[better]]
+            if sweep >= self.burn:
+                cold = st["f"].view(T, C, K, J)[:, :, K - 1]
+                mean += cold.sum(1)
+                e_trace[:, :, sweep - self.burn] = st["E"].view(T, C, K)[:, :, K - 1]
+                f_trace[:, :, sweep - self.burn] = cold > 0.5
+            if progress is not None:
+                progress(sweep + 1, self.sweeps)
+        mean /= C * kept
+        rh_e = split_rhat(e_trace)
+        rh_f = split_rhat(f_trace.permute(0, 3, 1, 2).to(DTYPE))  # (T, J)
+        rhat = torch.maximum(rh_e, rh_f.max(1).values)
+        v = float(post.prior.value)
+        res = PosteriorResult(
+            mean=(v * mean).numpy(),
+            map=(v * best_f).numpy(),
+            map_u=best_u.numpy(),
+            rhat=rhat.numpy(),
+            swap_acceptance=(sw_acc / sw_try.clamp_min(1)).mean(0).numpy(),
+            betas=betas.numpy(),
+            move_acceptance=moves[0] / max(moves[1], 1),
+            sweeps=self.sweeps,
+            burn=self.burn,
+        )
+        if truth is not None:
+            t = torch.as_tensor(np.asarray(truth), dtype=DTYPE).reshape(T, J)
+            tu = post.neg_log_posterior(t[:, None])[:, 0]
+            res.truth_u = tu.numpy()
+            res.better_than_truth = (best_u < tu - self.tol).numpy()
+            dist = (best_f != t).sum(1).numpy()
+            res.better_distance = np.where(res.better_than_truth, dist, 0)
+        return res
