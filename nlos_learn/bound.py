@@ -24,7 +24,6 @@ A E[f] (not at the truth, which the estimator does not know) plus the background
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
@@ -33,8 +32,6 @@ from omegaconf import DictConfig
 
 from nlos_learn.posterior import GaussianPosterior, ParallelTempering, UnitsPrior
 from nlos_render.config import ConfigError, plain
-
-MSE_FLOOR = 1e-6  # per-sample PSNR caps at 60 dB
 
 
 def units_prior(cfg: DictConfig) -> UnitsPrior:
@@ -123,24 +120,21 @@ def linear_bound(A, var, prior: UnitsPrior) -> dict:
 
 
 def score(estimates: np.ndarray, truth: np.ndarray, cells, metric_size) -> dict:
-    """SSIM / PSNR of (T, J) cell estimates against (T, J) truths at ``metric_size`` px."""
-    from nlos_learn.evaluate import image_metrics, upsample
+    """SSIM / PSNR of (T, J) cell estimates against (T, J) truths at ``metric_size`` px, as
+    nlos-eval scores (:func:`nlos_learn.evaluate.summary_scores`)."""
+    from nlos_learn.evaluate import image_metrics, summary_scores, upsample
 
-    rows, cols = cells
-    ssims, psnrs, mses = [], [], []
+    rows = []
     for e, t in zip(estimates, truth, strict=True):
-        m = image_metrics(
-            upsample(np.clip(e.reshape(rows, cols), 0, 1), metric_size),
-            upsample(t.reshape(rows, cols), metric_size),
-        )
-        ssims.append(m["ssim"])
-        mses.append(m["mse"])
-        psnrs.append(-10 * math.log10(max(m["mse"], MSE_FLOOR)))
+        e, t = np.clip(e.reshape(cells), 0, 1), t.reshape(cells)
+        m = image_metrics(upsample(e, metric_size), upsample(t, metric_size))
+        rows.append(m | {"exact": np.array_equal(e > 0.5, t > 0.5)})
+    s = summary_scores(rows)
     return {
-        "ssim": float(np.mean(ssims)),
-        "psnr": float(np.mean(psnrs)),
-        "dataset_psnr": float(-10 * np.log10(max(np.mean(mses), MSE_FLOOR))),
-        "per_sample_ssim": ssims,
+        "ssim": s["ssim_mean"],
+        "psnr": s["psnr_mean"],
+        "dataset_psnr": s["dataset_psnr"],
+        "per_sample_ssim": [r["ssim"] for r in rows],
     }
 
 

@@ -135,6 +135,23 @@ class SolverConfig:
 
 
 @dataclass
+class SamplerConfig:
+    """The parallel-tempering sampler of the Bayes reference
+    (:class:`nlos_learn.posterior.ParallelTempering`)."""
+
+    sweeps: int = 1200
+    burn: int = 400  # sweeps discarded (the ladder adapts during them)
+    # 32 from 1e-6: swap acceptance 0.3-0.45 at every rung after adaptation; 16 from 1e-3 left
+    # the hottest chain frozen (0.3% of moves accepted) on the board 0.1 m from the wall
+    temperatures: int = 32
+    beta_min: float = 1.0e-6  # hottest inverse temperature (beta = 1: the posterior)
+    groups: int = 4  # independent ladders started apart (R-hat over them)
+    block: int = 3  # heat-bath block side (2^(block^2) configurations); 0: none
+    block_every: int = 2
+    seed: int = 0
+
+
+@dataclass
 class EvalConfig:
     """Top-level config of ``nlos-eval``: a trained run (or a solver) on a split of the run's
     data (its provenance.json)."""
@@ -155,10 +172,17 @@ class EvalConfig:
     # 32 px reconstruction at the paper's image size (both nearest-upsampled: the same PSNR,
     # an SSIM comparable with the paper's Table 1).
     metric_size: list[int] = field(default_factory=list)
+    # "search": refine the method's output by local search on its stack's posterior
+    # (nlos_learn/refine.py; unit targets of a basis-composed corpus)
+    refine: str = "none"
     solver: SolverConfig = field(default_factory=SolverConfig)
+    # method=posterior: the Bayes reference on the run's own prior and protocol; its image is
+    # the posterior mean ("mean") or the most probable state found ("map")
+    posterior: SamplerConfig = field(default_factory=SamplerConfig)
+    estimate: str = "mean"
 
 
-METHODS = ("model", "tikhonov", "tsvd", "fista", "fista_tv", "jvc")
+METHODS = ("model", "tikhonov", "tsvd", "fista", "fista_tv", "jvc", "posterior")
 
 
 def validate_eval(cfg: DictConfig) -> None:
@@ -173,6 +197,11 @@ def validate_eval(cfg: DictConfig) -> None:
         raise ConfigError("method", cfg.method, f"choose one of {list(METHODS)}")
     if cfg.checkpoint not in ("best", "last"):
         raise ConfigError("checkpoint", cfg.checkpoint, "choose one of ['best', 'last']")
+    if cfg.refine not in ("none", "search"):
+        raise ConfigError("refine", cfg.refine, "choose one of ['none', 'search']")
+    if cfg.estimate not in ("mean", "map"):
+        raise ConfigError("estimate", cfg.estimate, "choose one of ['mean', 'map']")
+    validate_sampler(cfg, "posterior")
     ckpt = Path(cfg.run_dir) / "checkpoints" / f"{cfg.checkpoint}.pt"
     if cfg.method == "model" and not ckpt.is_file():
         raise ConfigError("checkpoint", cfg.checkpoint, f"{ckpt} does not exist")
@@ -289,21 +318,10 @@ def validate_train(cfg: DictConfig) -> None:
 
 
 @dataclass
-class BoundParams:
-    """``bound`` node of ``nlos-bound``: the test targets and the parallel-tempering sampler
-    (:class:`nlos_learn.posterior.ParallelTempering`)."""
+class BoundParams(SamplerConfig):
+    """``bound`` node of ``nlos-bound``: the test targets, the sampler, the scoring."""
 
     targets: int = 40  # the first n samples of the corpus's test split
-    sweeps: int = 1200
-    burn: int = 400  # sweeps discarded (the ladder adapts during them)
-    # 32 from 1e-6: swap acceptance 0.3-0.45 at every rung after adaptation; 16 from 1e-3 left
-    # the hottest chain frozen (0.3% of moves accepted) on the board 0.1 m from the wall
-    temperatures: int = 32
-    beta_min: float = 1.0e-6  # hottest inverse temperature (beta = 1: the posterior)
-    groups: int = 4  # independent ladders from independent prior draws (R-hat over them)
-    block: int = 3  # heat-bath block side (2^(block^2) configurations); 0: none
-    block_every: int = 2
-    seed: int = 0
     metric_size: list[int] = field(default_factory=lambda: [256, 256])  # scored like nlos-eval
     out_dir: str = ""  # default: the Hydra run directory
 
@@ -321,27 +339,34 @@ def register_bound_configs() -> None:
     ConfigStore.instance().store(name="bound_schema", node=BoundConfig)
 
 
+def validate_sampler(cfg: DictConfig, node: str, cells=None) -> None:
+    """Check a :class:`SamplerConfig` node (``bound`` or ``posterior``)."""
+    for key in ("sweeps", "temperatures", "groups"):
+        _positive(cfg, f"{node}.{key}")
+    for key in ("burn", "block", "block_every"):
+        _positive(cfg, f"{node}.{key}", allow_zero=True)
+    b = cfg[node]
+    if b.burn >= b.sweeps:
+        raise ConfigError(f"{node}.burn", b.burn, f"must be < {node}.sweeps={b.sweeps}")
+    if b.groups < 2:
+        raise ConfigError(f"{node}.groups", b.groups, "needs >= 2 (R-hat compares groups)")
+    if not 0 < b.beta_min < 1:
+        raise ConfigError(f"{node}.beta_min", b.beta_min, "must lie in (0, 1)")
+    if b.block > 4:
+        raise ConfigError(f"{node}.block", b.block, "2^(block^2) configurations: use <= 4")
+    if cells is not None and b.block and b.block > min(cells):
+        raise ConfigError(f"{node}.block", b.block, f"exceeds the {cells} cell grid")
+
+
 def validate_bound(cfg: DictConfig) -> None:
     """Check a bound config: the corpus part as nlos-generate does, then the bound node."""
     from nlos_render.corpus_config import validate_generate
 
     validate_generate(cfg)
-    for key in ("bound.targets", "bound.sweeps", "bound.temperatures", "bound.groups"):
-        _positive(cfg, key)
-    for key in ("bound.burn", "bound.block", "bound.block_every"):
-        _positive(cfg, key, allow_zero=True)
-    b = cfg.bound
-    if b.burn >= b.sweeps:
-        raise ConfigError("bound.burn", b.burn, f"must be < bound.sweeps={b.sweeps}")
-    if b.groups < 2:
-        raise ConfigError("bound.groups", b.groups, "needs >= 2 (R-hat compares groups)")
-    if not 0 < b.beta_min < 1:
-        raise ConfigError("bound.beta_min", b.beta_min, "must lie in (0, 1)")
+    _positive(cfg, "bound.targets")
     cells = [int(v) for v in cfg.scene.target.cells]
-    if b.block and b.block > min(cells):
-        raise ConfigError("bound.block", b.block, f"exceeds the {cells} cell grid")
-    if b.block > 4:
-        raise ConfigError("bound.block", b.block, "2^(block^2) configurations: use <= 4")
+    validate_sampler(cfg, "bound", cells)
+    b = cfg.bound
     size = plain(b.metric_size)
     if len(size) != 2 or min(size) <= 0 or size[0] % cells[0] or size[1] % cells[1]:
         raise ConfigError("bound.metric_size", size, f"needs (H, W), multiples of {cells}")

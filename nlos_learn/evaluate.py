@@ -27,6 +27,35 @@ from nlos_learn.models.unet import target_images
 from nlos_render import io
 from nlos_render.config import ConfigError, plain
 
+MSE_FLOOR = 1e-6  # per-sample PSNR: an exact reconstruction counts 60 dB, not inf
+
+
+def floored_psnr(mse: float) -> float:
+    """PSNR (dB, data range 1) of an MSE floored at MSE_FLOOR: at most 60 dB."""
+    return float(-10.0 * np.log10(max(float(mse), MSE_FLOOR)))
+
+
+def cell_values(image: np.ndarray, cells) -> np.ndarray:
+    """(H, W) image -> (rows, cols) means over each cell's pixels."""
+    rows, cols = (int(v) for v in cells)
+    H, W = image.shape
+    return image.reshape(rows, H // rows, cols, W // cols).mean(axis=(1, 3))
+
+
+def summary_scores(rows: list[dict]) -> dict:
+    """Means over per-sample rows (ssim, mse, exact): SSIM, the mean per-sample PSNR (MSE
+    floored at 1e-6), the PSNR of the mean MSE, the exact-recovery rate."""
+    ssims = np.array([r["ssim"] for r in rows])
+    psnrs = np.array([floored_psnr(r["mse"]) for r in rows])
+    return {
+        "ssim_mean": float(ssims.mean()),
+        "ssim_std": float(ssims.std()),
+        "psnr_mean": float(psnrs.mean()),
+        "psnr_std": float(psnrs.std()),
+        "dataset_psnr": floored_psnr(np.mean([r["mse"] for r in rows])),
+        "exact_rate": float(np.mean([bool(r["exact"]) for r in rows])),
+    }
+
 
 def image_metrics(pred: np.ndarray, target: np.ndarray) -> dict:
     """SSIM and PSNR (dB) of two (H, W) images in [0, 1], data_range 1, and their MSE."""
@@ -69,6 +98,71 @@ class SolverMethod:
         y = x[0, 0 : 3 * self.n_images : 3].double().numpy().reshape(-1)
         f = torch.from_numpy(self.solver(y).reshape(1, 1, *self.cells))
         return target_images(f, [self.size])[0][0, 0].numpy()
+
+
+class RefinedMethod:
+    """A method's image refined by :class:`nlos_learn.refine.LikelihoodSearch` on its stack
+    (x's images, peak-normalised): image -> cell values -> searched f -> image."""
+
+    def __init__(self, method, search, size, cells):
+        self.method, self.search = method, search
+        self.size, self.cells = tuple(size), tuple(cells)
+        self.n_images = search.A.shape[0] // (self.size[0] * self.size[1])
+
+    def __call__(self, x: torch.Tensor) -> np.ndarray:
+        proposal = cell_values(np.clip(self.method(x), 0.0, 1.0), self.cells)
+        y = x[0, 0 : 3 * self.n_images : 3].double().numpy().reshape(-1)
+        f = torch.from_numpy(self.search(y, proposal).reshape(1, 1, *self.cells))
+        return target_images(f, [self.size])[0][0, 0].numpy()
+
+
+def stream_indices(data):
+    """(the BasisStream, its sample indices) under a split's Subset layers; ConfigError for
+    data that are not streamed."""
+    from torch.utils.data import Subset
+
+    from nlos_learn.data import BasisStream
+
+    idx = None
+    while isinstance(data, Subset):  # outer first: item k -> inner[outer[k]]
+        inner = list(data.indices)
+        idx = inner if idx is None else [inner[i] for i in idx]
+        data = data.dataset
+    if not isinstance(data, BasisStream):
+        raise ConfigError("method", "posterior", "needs a streamed run (data.source=stream)")
+    return data, np.arange(len(data)) if idx is None else np.asarray(idx)
+
+
+class PosteriorMethod:
+    """The Bayes reference (:mod:`nlos_learn.bound`, :mod:`nlos_learn.posterior`) on a
+    split: every sample's posterior at once (``batch``), its mean or most probable state
+    found as the image; ``diagnostics`` holds R-hat, swap acceptance, better-than-truth."""
+
+    def __init__(self, sampler_cfg, estimate: str, size, cells):
+        self.sampler_cfg, self.estimate = sampler_cfg, estimate
+        self.size, self.cells = tuple(size), tuple(cells)
+        self.diagnostics: dict = {}
+
+    def batch(self, data) -> list[np.ndarray]:
+        from nlos_learn.bound import problem, sampler_from
+        from nlos_learn.posterior import GaussianPosterior
+
+        stream, idx = stream_indices(data)
+        if stream.spots != "all":
+            raise ConfigError("data.spots", stream.spots, "method=posterior uses every spot")
+        p = problem(stream.cfg, idx, basis_cache=stream.basis_cache)
+        post = GaussianPosterior.from_stacks(p["A"], p["y"], p["var"], p["prior"])
+        res = sampler_from(self.sampler_cfg).run(post, p["truth"])
+        est = res.mean if self.estimate == "mean" else res.map
+        self.diagnostics = {
+            "rhat_max": float(np.max(res.rhat)),
+            "rhat_median": float(np.median(res.rhat)),
+            "converged_rate": float(np.mean(res.rhat < 1.05)),
+            "swap_acceptance_min": float(np.min(res.swap_acceptance)),
+            "better_than_truth_rate": float(np.mean(res.better_than_truth)),
+        }
+        f = torch.from_numpy(est.reshape(-1, 1, *self.cells))
+        return list(target_images(f, [self.size])[0][:, 0].numpy())
 
 
 def upsample(image: np.ndarray, size) -> np.ndarray:
@@ -181,6 +275,9 @@ def prepare(cfg: DictConfig):
             "checkpoint_sha256": sha256(ckpt),
             "epoch": state["epoch"],
         }
+    elif cfg.method == "posterior":
+        method = PosteriorMethod(cfg.posterior, cfg.estimate, info.size, info.cells)
+        provenance = {"posterior": OmegaConf.to_container(cfg.posterior), "estimate": cfg.estimate}
     else:
         s = cfg.solver
         cls, kw = {
@@ -203,6 +300,12 @@ def prepare(cfg: DictConfig):
             **kw,
         )
         provenance = {"solver": OmegaConf.to_container(s)}
+    if cfg.refine == "search":
+        from nlos_learn.refine import LikelihoodSearch
+
+        search = LikelihoodSearch(info.corpus_config, data_cfg.spots, data_cfg.basis_cache)
+        method = RefinedMethod(method, search, info.size, info.cells)
+        provenance["refine"] = "search: local search on the stack's posterior (refine.py)"
     return data, info, method, provenance
 
 
@@ -210,36 +313,39 @@ def _evaluate(cfg: DictConfig) -> dict:
     run_dir = Path(cfg.run_dir)
     data, info, method, provenance = prepare(cfg)
     device = torch.device(cfg.device)
-    out_dir = Path(cfg.out_dir or run_dir / "eval" / f"{cfg.split}-{cfg.method}")
+    suffix = "" if cfg.refine == "none" else f"-{cfg.refine}"
+    out_dir = Path(cfg.out_dir or run_dir / "eval" / f"{cfg.split}-{cfg.method}{suffix}")
     metric_size = tuple(plain(cfg.metric_size)) or info.size
     if any(m % s for m, s in zip(metric_size, info.size, strict=True)):
         raise ConfigError(
             "metric_size", list(metric_size), f"is not a multiple of the {info.size} image grid"
         )
     rows, shown = [], ([], [], [])
+    batched, fps = None, None
+    if hasattr(method, "batch"):  # the posterior: every sample at once; FPS of the whole run
+        t0 = time.perf_counter()
+        batched = method.batch(data)
+        fps = len(data) / (time.perf_counter() - t0)
     for k in range(len(data)):
         x, f = data[k]
-        pred = np.clip(method(x[None]), 0.0, 1.0)
+        pred = np.clip(method(x[None]) if batched is None else batched[k], 0.0, 1.0)
         target = target_images(f[None], [info.size])[0][0, 0].numpy()
         scored = (upsample(v.astype(np.float64), metric_size) for v in (pred, target))
-        rows.append({"index": k, **image_metrics(*scored)})
+        exact = np.array_equal(cell_values(pred, info.cells) > 0.5, f[0].numpy() > 0.5)
+        rows.append({"index": k, **image_metrics(*scored), "exact": int(exact)})
         if k < cfg.figure:
             for store, v in zip(shown, (x.numpy(), target, pred), strict=True):
                 store.append(v)
-    x0 = data[0][0][None]
-    fps = frames_per_second(method, x0, int(cfg.warmup), int(cfg.fps_iters))
-    ssims, psnrs = np.array([r["ssim"] for r in rows]), np.array([r["psnr"] for r in rows])
+    if batched is None:
+        fps = frames_per_second(method, data[0][0][None], int(cfg.warmup), int(cfg.fps_iters))
     summary = {
         "method": cfg.method,
         "split": cfg.split,
         "n": len(rows),
-        "ssim_mean": float(ssims.mean()),
-        "ssim_std": float(ssims.std()),
-        "psnr_mean": float(psnrs[np.isfinite(psnrs)].mean()) if np.isfinite(psnrs).any() else None,
-        "psnr_std": float(psnrs[np.isfinite(psnrs)].std()) if np.isfinite(psnrs).any() else None,
+        **summary_scores(rows),
         "fps": fps,
         "fps_setup": {
-            "batch": 1,
+            "batch": 1 if batched is None else len(data),
             "warmup": int(cfg.warmup),
             "iters": int(cfg.fps_iters),
             "device": str(device),
@@ -248,15 +354,19 @@ def _evaluate(cfg: DictConfig) -> dict:
         "data": info.source,
         "metrics": "scikit-image SSIM (gaussian, sigma 1.5, population covariance) and PSNR, "
         f"data_range 1, at {metric_size[0]}x{metric_size[1]} px (the {info.size[0]}x"
-        f"{info.size[1]} image grid nearest-upsampled), predictions clipped to [0, 1]",
+        f"{info.size[1]} image grid nearest-upsampled), predictions clipped to [0, 1]; "
+        "psnr_mean: the mean per-sample PSNR with the MSE floored at 1e-6 (an exact "
+        "reconstruction counts 60 dB); dataset_psnr: the PSNR of the mean MSE; exact_rate: "
+        "every cell's mean on the right side of 0.5",
         "metric_size": list(metric_size),
         "config": OmegaConf.to_container(cfg, resolve=True),
         "versions": io.versions() | {"scikit-image": _version("scikit-image")},
         "git": io.git_state(),
     } | provenance
+    summary |= getattr(method, "diagnostics", {}) or {}
     with io.atomic_path(out_dir / "metrics.csv") as tmp:
         with open(tmp, "w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=["index", "ssim", "psnr", "mse"])
+            w = csv.DictWriter(fh, fieldnames=["index", "ssim", "psnr", "mse", "exact"])
             w.writeheader()
             w.writerows(rows)
     io.write_json(out_dir / "summary.json", summary)

@@ -18,7 +18,8 @@ values of a cell and a neighbour (4-neighbourhood); exchange two cells anywhere;
 2^(block^2) configurations at once, prior included), alternately a square of the board and
 a random cell with the block^2 - 1 cells most correlated with it under G (the choice of cells
 does not depend on the state, so both are Gibbs updates). Replica exchange between
-neighbouring temperatures after each sweep (even and odd pairs alternately); during burn-in
+neighbouring temperatures every ``exchange_every`` moves and after each sweep (even and odd
+pairs alternately); during burn-in
 each target's ladder adapts (gaps whose swaps succeed more often than average widen).
 
 Convergence is measured, not assumed: the ``groups`` independent ladders start apart, the
@@ -170,6 +171,7 @@ class ParallelTempering:
         adapt_every: int = 25,
         adapt_rate: float = 1.0,
         init: str = "mixed",
+        exchange_every: int = 8,
     ):
         if not 0 <= burn < sweeps:
             raise ValueError(f"burn={burn}: must lie in [0, sweeps={sweeps})")
@@ -182,6 +184,9 @@ class ParallelTempering:
         if init not in ("prior", "mixed"):
             raise ValueError(f"init={init!r}: choose 'prior' or 'mixed'")
         self.init = init
+        # a replica diffuses along the ladder by +-1 per accepted swap: K^2 / acceptance
+        # attempts per round trip (~2500 at K = 32), so exchanges run every few moves
+        self.exchange_every = int(exchange_every)
 
     def linear_start(self, post: GaussianPosterior) -> torch.Tensor:
         """(T, J) lit indicators: the linear-MMSE estimate's top n cells, n its rounded sum
@@ -365,10 +370,12 @@ class ParallelTempering:
         sw_try = torch.zeros(T, max(K - 1, 1), dtype=DTYPE)
         moves = [0, 0]
         for sweep in range(self.sweeps):
-            for _ in range(J):
+            for step in range(J):
                 a, v = self._pair_step(post, st, gen)
                 moves[0] += a
                 moves[1] += v
+                if (step + 1) % self.exchange_every == 0 and step + 1 < J:
+                    self._exchange(st, (step // self.exchange_every) % 2, T, sw_acc, sw_try)
             st["sweep"] = sweep
             if self.block and sweep % self.block_every == 0:
                 self._block_step(post, st, gen, B, P)
@@ -423,3 +430,120 @@ class ParallelTempering:
             dist = (best_f != t).sum(1).numpy()
             res.better_distance = np.where(res.better_than_truth, dist, 0)
         return res
+
+
+@torch.no_grad()
+def iterated_local_search(
+    post: GaussianPosterior,
+    starts: torch.Tensor,
+    rounds: int = 6,
+    copies: int = 8,
+    kick: int = 3,
+    seed: int = 0,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`local_search` from ``starts`` (T, S, J), then ``rounds`` times: ``copies``
+    copies of the best state so far with ``kick`` random cells flipped each, searched again,
+    the best kept. -> (best state (T, J), its U (T,))."""
+    gen = torch.Generator().manual_seed(int(seed))
+    best, U = local_search(post, starts)
+    T, J = best.shape
+    for _ in range(rounds):
+        trial = best[:, None].repeat(1, copies, 1)
+        cells = torch.rand(T, copies, J, generator=gen).argsort(-1)[..., :kick]
+        trial.scatter_(2, cells, 1 - trial.gather(2, cells))
+        f, u = local_search(post, trial)
+        better = u < U
+        best, U = torch.where(better[:, None], f, best), torch.where(better, u, U)
+    return best, U
+
+
+@torch.no_grad()
+def local_search(
+    post: GaussianPosterior, starts: torch.Tensor, max_iters: int = 500, blocks: bool = True
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Steepest descent on U(f) from each of S starts per target: the best single flip or
+    lit-unlit exchange (all J + J^2 of them, in closed form from r = G f - h) until none lowers
+    U, then (``blocks``) the best configuration of every 2x2 square of the board, and again
+    until neither helps. starts (T, S, J) lit indicators -> (best state (T, J), its U (T,)).
+    A deterministic MAP finder: it stops in a local minimum, which is why it keeps the best
+    of several starts (and why the sampler, not it, is the reference)."""
+    T, S, J = starts.shape
+    f = starts.to(DTYPE).clone()
+    G, h, prior = post.G, post.h, post.prior
+    diag = torch.diagonal(G, dim1=1, dim2=2)  # (T, J)
+    eye = torch.eye(J, dtype=torch.bool)
+    squares = _squares(prior.rows, prior.cols, 2)
+    B = ((torch.arange(16)[:, None] >> torch.arange(4)) & 1).to(DTYPE)  # (16, 4)
+    for _ in range(max_iters):
+        moved = _descend(f, G, h, diag, eye, prior, max_iters)
+        if not blocks:
+            break
+        improved = torch.zeros(T, S, dtype=torch.bool)
+        for idx in squares:  # best of the 16 configurations of each 2x2 square
+            r = torch.einsum("tsj,tij->tsi", f, G) - h[:, None]
+            fB = f[..., idx]
+            GBB = G[:, idx][:, :, idx]  # (T, 4, 4)
+            uB = r[..., idx] - torch.einsum("tab,tsb->tsa", GBB, fB)
+            E_cfg = 0.5 * torch.einsum("ka,tab,kb->tk", B, GBB, B)[:, None] + uB @ B.T
+            n_rest = f.sum(-1).round().long() - fB.sum(-1).round().long()
+            lp = prior.log_prior(n_rest[..., None] + B.sum(1).long())
+            U_cfg = E_cfg - lp  # (T, S, 16)
+            cur = (fB * (2 ** torch.arange(4))).sum(-1).long()
+            best = U_cfg.argmin(-1)
+            gain = (
+                U_cfg.gather(-1, cur[..., None])[..., 0] - U_cfg.gather(-1, best[..., None])[..., 0]
+            )
+            take = gain > 1e-9
+            f[..., idx] = torch.where(take[..., None], B[best], fB)
+            improved |= take
+        if not (moved or improved.any()):
+            break
+    U = post.neg_log_posterior(f)  # (T, S)
+    at = U.argmin(1)
+    return f[torch.arange(T), at], U[torch.arange(T), at]
+
+
+def _squares(rows: int, cols: int, b: int) -> list[torch.Tensor]:
+    off = (torch.arange(b)[:, None] * cols + torch.arange(b)[None, :]).reshape(-1)
+    return [r * cols + c + off for r in range(rows - b + 1) for c in range(cols - b + 1)]
+
+
+def _descend(f, G, h, diag, eye, prior, max_iters) -> bool:
+    """Best-improvement flips and exchanges on f (T, S, J) in place; True if any move."""
+    moved = False
+    for _ in range(max_iters):
+        r = torch.einsum("tsj,tij->tsi", f, G) - h[:, None]
+        n = f.sum(-1).round().long()
+        lp = prior.log_prior(n)
+        d = 1 - 2 * f
+        dU_flip = (
+            d * r + 0.5 * diag[:, None] - (prior.log_prior(n[..., None] + d.long()) - lp[..., None])
+        )
+        # exchange lit i -> unlit k: -r_i + r_k + G_ii / 2 + G_kk / 2 - G_ik
+        ex = (
+            -r[..., :, None]
+            + r[..., None, :]
+            + 0.5 * diag[:, None, :, None]
+            + 0.5 * diag[:, None, None, :]
+            - G[:, None]
+        )
+        ok = (f[..., :, None] > 0.5) & (f[..., None, :] < 0.5) & ~eye
+        ex = torch.where(ok, ex, torch.full_like(ex, math.inf))
+        T, S, J = f.shape
+        best_ex, at_ex = ex.reshape(T, S, -1).min(-1)
+        best_fl, at_fl = dU_flip.min(-1)
+        use_ex = best_ex < best_fl
+        gain = torch.minimum(best_ex, best_fl)
+        go = gain < -1e-9
+        if not go.any():
+            break
+        moved = True
+        i, k = at_ex // J, at_ex % J
+        ts = go & ~use_ex
+        te = go & use_ex
+        tt, ss = torch.nonzero(ts, as_tuple=True)
+        f[tt, ss, at_fl[ts]] = 1 - f[tt, ss, at_fl[ts]]
+        tt, ss = torch.nonzero(te, as_tuple=True)
+        f[tt, ss, i[te]] = 0.0
+        f[tt, ss, k[te]] = 1.0
+    return moved

@@ -53,7 +53,7 @@ from nlos_render.manifest import (  # noqa: F401  (re-exported)
     check_matches,
     read_manifest,
 )
-from nlos_render.noise import background, noise_from_config
+from nlos_render.noise import background, model_kwargs, noise_from_config
 from nlos_render.pipeline import STREAM_NOISE, STREAM_TARGET, make_transport, rng_for
 from nlos_render.scene import Scene
 from nlos_render.spot import SpotProfile
@@ -199,6 +199,7 @@ class Sampler:
             else None
         )
         self._fov = self.scene.fov_rectangle().center
+        self._noise_kw = model_kwargs(cfg) if cfg.noise.enabled else None
 
     @property
     def uses_mesh(self) -> bool:
@@ -258,7 +259,7 @@ class Sampler:
         if self.background is None:
             return y_clean, 0.0
         model = noise_from_config(
-            self.cfg, y_clean, self.background, self.scene.pixel_area, self._fov
+            self.cfg, y_clean, self.background, self.scene.pixel_area, self._fov, self._noise_kw
         )
         y = model.apply(y_clean, self.background, rng_for(seed, STREAM_NOISE))
         return y.astype(np.float32), float(model.k)

@@ -146,6 +146,8 @@ class NoiseModel:
         lo, hi = -200.0, math.log(k_hi) if math.isfinite(k_hi) else 200.0
         for _ in range(200):  # bisection on log k; the SNR increases with k
             mid = 0.5 * (lo + hi)
+            if mid in (lo, hi):  # lo, hi adjacent floats: later steps change nothing
+                break
             if np.mean(_snr_db(math.exp(mid), *sums, probe)) < snr_db:
                 lo = mid
             else:
@@ -175,12 +177,18 @@ def model_kwargs(cfg: DictConfig) -> dict:
 
 
 def noise_from_config(
-    cfg: DictConfig, y: np.ndarray, b: np.ndarray, pixel_area: float, fov_center: np.ndarray
+    cfg: DictConfig,
+    y: np.ndarray,
+    b: np.ndarray,
+    pixel_area: float,
+    fov_center: np.ndarray,
+    kw: dict | None = None,
 ) -> NoiseModel:
     """The NoiseModel of a render config: calibrated to ``noise.snr_db`` if set, else the
-    camera's physical gain."""
+    camera's physical gain. ``kw``: :func:`model_kwargs` of ``cfg`` if already at hand (a
+    corpus sampler reads the config once, not per sample)."""
     n = cfg.noise
-    kw = model_kwargs(cfg)
+    kw = model_kwargs(cfg) if kw is None else kw
     if n.snr_db is not None:
         return NoiseModel.calibrated(float(n.snr_db), y, b, **kw)
     sensor_pixel_area = pixel_area / kw["pixels"]  # a stack pixel's wall footprint / binning^2

@@ -95,6 +95,12 @@ def test_solver_on_clean_data_recovers_targets(run):
         )
     )
     assert good["ssim_mean"] > 0.99 and good["psnr_mean"] > 40
+    # exact recoveries count 60 dB (the MSE floor), and are counted
+    rows = read_csv(run_dir / "eval" / "test-tsvd" / "metrics.csv")
+    exact = [int(r["exact"]) for r in rows]
+    assert good["exact_rate"] == pytest.approx(np.mean(exact)) and good["psnr_mean"] <= 60.0
+    mses = [float(r["mse"]) for r in rows]
+    assert good["dataset_psnr"] == pytest.approx(-10 * np.log10(max(np.mean(mses), 1e-6)))
     crude = evaluate(
         compose(
             [f"run_dir={run_dir}", "method=tsvd", "solver.rtol=0.1", "fps_iters=2"],
@@ -102,6 +108,20 @@ def test_solver_on_clean_data_recovers_targets(run):
         )
     )
     assert crude["ssim_mean"] < good["ssim_mean"] - 0.1
+
+
+def test_refine_search_never_scores_below_a_crude_solver(run):
+    """refine=search (local search on each stack's posterior) from a crude TSVD's output:
+    on these clean 4x4-cell stacks the search lands on the targets (the likelihood's
+    minimum), where the crude solver alone is blurred."""
+    run_dir, _ = run
+    common = [f"run_dir={run_dir}", "method=tsvd", "solver.rtol=0.1", "fps_iters=2", "figure=0"]
+    crude = evaluate(compose(common, config_name="eval"))
+    refined = evaluate(compose([*common, "refine=search"], config_name="eval"))
+    assert refined["out_dir"].endswith("test-tsvd-search") and refined["refine"]
+    assert refined["exact_rate"] == 1.0 and refined["ssim_mean"] > crude["ssim_mean"] + 0.1
+    with pytest.raises(ConfigError, match="refine='x': choose one of"):
+        compose([*common, "refine=x"], config_name="eval")
 
 
 def test_eval_on_a_materialised_corpus(run):
@@ -191,3 +211,32 @@ def test_jvc_and_fista_tv_run_in_the_harness(run, method):
     assert -1 <= result["ssim_mean"] <= 1  # registered and run; 50 iterations are not tuned
     with pytest.raises(ConfigError, match="solver.relaxation=2.5: must lie in \\(0, 2\\]"):
         compose([f"run_dir={run_dir}", "solver.relaxation=2.5"], config_name="eval")
+
+
+def test_posterior_method_matches_the_bound_on_the_same_targets(tmp_path):
+    """nlos-eval method=posterior on a noisy 4x4-cell streamed run: the same targets and noise
+    as nlos-bound's (the test split's first samples), R-hat and the better-than-truth rate in
+    the summary, the MAP estimate at least as exact as the mean's thresholding."""
+    from nlos_learn.bound import test_indices
+    from nlos_learn.evaluate import stream_indices
+
+    noisy = [*GEN4_LIST, "noise.snr_db=30"]
+    gen = "[" + ",".join(f'"{o}"' for o in noisy) + "]"
+    cfg = tiny(tmp_path, "train.epochs=1", f"data.generate={gen}")
+    train(cfg, tmp_path / "run")
+    common = [f"run_dir={tmp_path / 'run'}", "method=posterior", "figure=0"]
+    small = ["posterior.sweeps=150", "posterior.burn=50", "posterior.temperatures=4"]
+    s = evaluate(compose([*common, *small, "posterior.block=2"], config_name="eval"))
+    assert s["n"] == 4 and s["fps_setup"]["batch"] == 4
+    assert {"rhat_max", "better_than_truth_rate", "exact_rate", "dataset_psnr"} <= set(s)
+    m = evaluate(
+        compose(
+            [*common, *small, "estimate=map", "out_dir=" + str(tmp_path / "m")], config_name="eval"
+        )
+    )
+    assert m["exact_rate"] >= 0.5 and m["ssim_mean"] > 0.8  # SNR 30 dB, 16 cells: easy
+    parts, _ = split_datasets(cfg.data)
+    stream, idx = stream_indices(parts["test"])
+    assert list(idx) == list(test_indices(stream.cfg, 4))
+    with pytest.raises(ConfigError, match="posterior.burn=150: must be <"):
+        compose([*common, "posterior.sweeps=150", "posterior.burn=150"], config_name="eval")

@@ -178,3 +178,30 @@ def test_nlos_bound_bad_value_one_line(tmp_path, override, key):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"nlos-bound: invalid config: {key}=")
     assert not (tmp_path / "r").exists()
+
+
+def test_search_restores_corrupted_proposals(tmp_path):
+    """LikelihoodSearch from the truth with 2 of 16 cells flipped, at SNR 30 dB on 4x4-cell
+    stacks (the decoder estimates the noise scale itself): back to the truth for all 20 (the
+    search only ever lowers U, and here the truth is the posterior's mode)."""
+    from omegaconf import OmegaConf
+    from test_eval import GEN4_LIST
+
+    from nlos_learn.data import BasisStream
+    from nlos_learn.refine import LikelihoodSearch
+    from nlos_render.corpus_config import compose
+
+    cfg = compose([*GEN4_LIST, "noise.snr_db=30", f"corpus.basis_cache={tmp_path}"])
+    stream = BasisStream(cfg, basis_cache=str(tmp_path))
+    search = LikelihoodSearch(OmegaConf.to_container(cfg, resolve=True), basis_cache=str(tmp_path))
+    rng = np.random.default_rng(0)
+    restored = 0
+    for i in range(20):
+        x, f = stream[i]
+        f = f[0].numpy().reshape(-1)
+        proposal = f.copy()
+        flip = rng.choice(16, 2, replace=False)
+        proposal[flip] = 1 - proposal[flip]
+        out = search(x[0::3].double().numpy().reshape(-1), proposal)
+        restored += np.array_equal(out > 0.5, f > 0.5)
+    assert restored == 20

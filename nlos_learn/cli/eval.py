@@ -31,13 +31,12 @@ def app(cfg: DictConfig) -> None:
         s = evaluate(without_hydra(cfg))
     except (ConfigError, CorpusError, ValueError) as err:
         fail("nlos-eval", err)
-    psnr = (
-        f"{s['psnr_mean']:.2f} +- {s['psnr_std']:.2f} dB" if s["psnr_mean"] is not None else "inf"
-    )
+    psnr = f"{s['psnr_mean']:.2f} +- {s['psnr_std']:.2f} dB (dataset {s['dataset_psnr']:.2f} dB)"
     fs = s["fps_setup"]
     print(f"nlos-eval: {s['method']} on {s['split']} ({s['n']} samples, {s['data']})")
     at = "x".join(str(v) for v in s["metric_size"])
     print(f"  SSIM {s['ssim_mean']:.4f} +- {s['ssim_std']:.4f}, PSNR {psnr} (at {at} px)")
+    print(f"  exact recoveries {s['exact_rate']:.1%} of the targets")
     print(
         f"  {s['fps']:.1f} FPS (batch 1, {fs['device']}, {fs['threads']} threads, "
         f"after {fs['warmup']} warm-up)"

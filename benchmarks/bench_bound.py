@@ -1,0 +1,125 @@
+"""What a scene allows, against the board's distance from the wall: the linear MMSE and the
+Bayes posterior (``nlos-bound``) side by side, at the paper's protocol (25 spots, 32 px stacks
+binned from the 256 px sensor, SNR 15.76 dB, 5-20 of 8x8 units), scored at 256 px.
+
+    .venv/bin/python benchmarks/bench_bound.py              # runs the nlos-bound sweep (~15 min)
+    .venv/bin/python benchmarks/bench_bound.py --collect DIR  # tables from an existing sweep
+
+Writes benchmarks/results/bound.{md,json} and bound_sweep.png (SSIM and PSNR of the linear
+MMSE, the posterior mean and the most probable state found, against the distance). The
+posterior's numbers hold only where its R-hat column is < 1.05: elsewhere the chains started
+apart disagree, and the row is a lower bound on what the Bayes estimator does (the sampler's
+states, not the posterior's).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from _common import RESULTS, table
+
+from nlos_render import io
+
+SWEEP = [
+    "scene.target.distance=0.1,0.25,0.5",
+    "bound.targets=24",
+    "bound.sweeps=1200",
+    "bound.burn=400",
+]
+COLUMNS = [
+    "distance",
+    "cond",
+    "above_noise",
+    "lmmse_psnr",
+    "posterior_ssim",
+    "posterior_psnr",
+    "posterior_dataset_psnr",
+    "map_ssim",
+    "map_psnr",
+    "exact_rate",
+    "better_than_truth_rate",
+    "rhat_max",
+    "converged_rate",
+    "seconds_per_target",
+]
+FMT = {c: "{:.3f}" for c in COLUMNS} | {
+    "cond": "{:.1e}",
+    "above_noise": "{}",
+    "distance": "{:.2f}",
+    "lmmse_psnr": "{:.2f}",
+    "posterior_psnr": "{:.2f}",
+    "posterior_dataset_psnr": "{:.2f}",
+    "map_psnr": "{:.2f}",
+    "rhat_max": "{:.2f}",
+    "seconds_per_target": "{:.1f}",
+}
+
+
+def collect(sweep: Path) -> list[dict]:
+    rows = []
+    for path in sorted(sweep.glob("*/bound.json")):
+        r = json.loads(path.read_text())
+        rows.append({"distance": r["config"]["scene"]["target"]["distance"]} | r)
+    return sorted(rows, key=lambda r: r["distance"])
+
+
+def plot(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    d = [r["distance"] for r in rows]
+    fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.4), constrained_layout=True)
+    a.plot(d, [r["posterior_ssim"] for r in rows], "o-", label="posterior mean (sampled)")
+    a.plot(d, [r["map_ssim"] for r in rows], "x-", label="best state found")
+    a.axhline(0.9193, color="k", ls="--", lw=0.8, label="paper 0.9193")
+    a.set_xlabel("board distance from the wall (m)")
+    a.set_ylabel("SSIM at 256 px")
+    a.legend(fontsize=7)
+    b.plot(d, [r["lmmse_psnr"] for r in rows], "s-", label="linear MMSE (exact)")
+    b.plot(d, [r["posterior_dataset_psnr"] for r in rows], "o-", label="posterior mean")
+    b.plot(d, [r["map_psnr"] for r in rows], "x-", label="best state found (per sample)")
+    b.axhline(18.77, color="k", ls="--", lw=0.8, label="paper 18.77 dB")
+    b.set_xlabel("board distance from the wall (m)")
+    b.set_ylabel("PSNR (dB)")
+    b.legend(fontsize=7)
+    fig.suptitle(
+        "What the stacks allow: paper protocol, 5-20 of 8x8 units, SNR 15.76 dB", fontsize=9
+    )
+    io.write_png(path, fig)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--collect", type=Path, help="an existing nlos-bound -m sweep directory")
+    args = ap.parse_args()
+    sweep = args.collect
+    if sweep is None:
+        sweep = Path("outputs/bound/bench")
+        cmd = [sys.executable, "-m", "nlos_learn.cli.bound", "-m", *SWEEP]
+        cmd.append(f"hydra.sweep.dir={sweep}")
+        subprocess.run(cmd, check=True, env=dict(os.environ, OMP_NUM_THREADS="2"))
+    rows = collect(sweep)
+    md = "# What a scene allows: nlos-bound against the board distance\n\n" + table(
+        rows, COLUMNS, FMT
+    )
+    md += "\nPoints: " + "; ".join(" ".join(r["overrides"]) for r in rows) + "\n"
+    slim = [{k: v for k, v in r.items() if k not in ("per_target", "config")} for r in rows]
+    io.write_json(
+        RESULTS / "bound.json",
+        {"sweep_dir": str(sweep), "rows": slim, "versions": io.versions()},
+    )
+    with io.atomic_path(RESULTS / "bound.md") as tmp:
+        tmp.write_text(md)
+    plot(rows, RESULTS / "bound_sweep.png")
+    print(md)
+
+
+if __name__ == "__main__":
+    main()

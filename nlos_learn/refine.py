@@ -1,0 +1,80 @@
+"""A reconstruction refined against the likelihood of its own stack: local search on the
+posterior of unit targets (:func:`nlos_learn.posterior.local_search`) started from a model's
+or solver's output (``nlos-eval refine=search``).
+
+The decoder knows what a deployed one would: the analytic basis A, the background b, the
+target prior and the noise model's *shape*, not the capture's gain. Its likelihood is
+Gaussian with per-pixel variance s^2 p_i, p = A E[f] + c b (c = 2 with a captured
+background, 1 otherwise: the shot noise of the captures, which dominates at the paper's
+exposure; the read-out floor is neglected), and s^2 estimated from this stack alone: the
+whitened residual outside range(W^1/2 A), |r|^2 / (M - J) (M - J ~ 25 000 degrees of
+freedom at the protocol: ~1% error). Starts: the output's cell values ranked, its top n lit
+for n = n_hat - 3 .. n_hat + 3 (n_hat its rounded sum, clipped to the prior); iterated local
+search from them (random kicks of the best state, searched again); the state of lowest U
+wins. Units as the network input (radiance / reference peak).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from omegaconf import OmegaConf
+
+from nlos_learn.bound import prior_moments, units_prior
+from nlos_learn.posterior import DTYPE, GaussianPosterior, iterated_local_search
+
+
+class LikelihoodSearch:
+    """y (M,) peak-normalised stack and a proposal (J,) in [0, 1] -> refined f (J,)."""
+
+    def __init__(
+        self, corpus_config: dict, spots="all", basis_cache=None, spread: int = 3, **kicks
+    ):
+        from nlos_learn.data import spot_subset
+        from nlos_learn.datasets import analytic_matrix
+        from nlos_render.corpus import Sampler
+
+        cfg = OmegaConf.create(corpus_config)
+        self.prior = units_prior(cfg)
+        self.A = analytic_matrix(corpus_config, spots, basis_cache)  # (M, J)
+        sampler = Sampler(cfg, basis_cache)
+        idx = spot_subset(sampler.scene.spot_grid, spots)
+        # without a noise model there is no background (and the search is on clean stacks)
+        b = 0.0 if sampler.background is None else sampler.background[idx].reshape(-1)
+        b = b / sampler.reference_peak()
+        unit_mean, _ = prior_moments(self.prior)
+        c = 2.0 if cfg.noise.background_subtraction == "captured" else 1.0
+        p = self.A @ unit_mean + c * b
+        self.p = np.maximum(p, 1e-6 * p.max())
+        Aw = self.A / np.sqrt(self.p)[:, None]
+        self.U = np.linalg.svd(Aw, full_matrices=False)[0]  # (M, J)
+        self.G0 = Aw.T @ Aw
+        self.spread, self.kicks = int(spread), kicks  # iterated_local_search's rounds etc.
+
+    def noise_scale(self, y: np.ndarray) -> float:
+        """s^2: the whitened residual's variance outside range(W^1/2 A)."""
+        yw = y / np.sqrt(self.p)
+        r = yw - self.U @ (self.U.T @ yw)
+        M, J = self.A.shape
+        # floored at a relative 1e-6 of the stack's rms (clean stacks: the residual is float32
+        # rounding, and energies of ~1e18 would leave float64 no digits for their differences)
+        return float(max(r @ r / (M - J), 1e-12 * (yw @ yw) / M, 1e-300))
+
+    def __call__(self, y: np.ndarray, proposal: np.ndarray) -> np.ndarray:
+        y = np.asarray(y, dtype=np.float64).reshape(-1)
+        s2 = self.noise_scale(y)
+        v = self.prior.value
+        G = torch.as_tensor(v * v * self.G0 / s2, dtype=DTYPE)[None]
+        h = torch.as_tensor(v * (self.A.T @ (y / self.p)) / s2, dtype=DTYPE)[None]
+        post = GaussianPosterior(G, h, self.prior)
+        q = np.asarray(proposal, dtype=np.float64).reshape(-1) / v
+        n_hat = int(np.clip(round(q.sum()), self.prior.n_min, self.prior.n_max))
+        lo = max(self.prior.n_min, n_hat - self.spread)
+        hi = min(self.prior.n_max, n_hat + self.spread)
+        rank = np.argsort(np.argsort(-q, kind="stable"), kind="stable")
+        starts = [rank < n for n in range(lo, hi + 1)]
+        if self.prior.n_min <= np.count_nonzero(q > 0.5) <= self.prior.n_max:
+            starts.append(q > 0.5)
+        starts = np.stack(starts).astype(np.float64)
+        best, _ = iterated_local_search(post, torch.as_tensor(starts)[None], **self.kicks)
+        return v * best[0].numpy()
