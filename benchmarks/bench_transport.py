@@ -332,7 +332,7 @@ def main() -> None:
     torch.set_num_threads(THREADS)
     import drjit as dr
 
-    from nlos_render.mitsuba_transport import _mi
+    from nlos_render.mitsuba_variant import mitsuba as _mi
 
     dr.set_thread_count(THREADS)
     out = RESULTS / "transport.json"

@@ -30,7 +30,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig
 
-from nlos_learn.posterior import GaussianPosterior, ParallelTempering, UnitsPrior
+from nlos_learn.posterior import GaussianPosterior, ParallelTempering, UnitsPrior, prior_moments
 from nlos_render.config import ConfigError, plain
 
 
@@ -41,18 +41,6 @@ def units_prior(cfg: DictConfig) -> UnitsPrior:
         raise ConfigError("target", str(t.kind), "the Bayes reference needs target=units")
     rows, cols = (int(v) for v in cfg.scene.target.cells)
     return UnitsPrior(rows, cols, int(t.min_units), int(t.max_units), float(t.value))
-
-
-def prior_moments(prior: UnitsPrior) -> tuple[np.ndarray, np.ndarray]:
-    """Exact mean (J,) and covariance (J, J) of f under the units prior (f units)."""
-    J, v = prior.cells, prior.value
-    n = np.arange(prior.n_min, prior.n_max + 1, dtype=np.float64)
-    e1 = np.mean(n / J)  # P(f_i lit)
-    e2 = np.mean(n * (n - 1) / (J * (J - 1)))  # P(f_i and f_j lit), i != j
-    second = np.full((J, J), e2)
-    np.fill_diagonal(second, e1)
-    mean = np.full(J, e1)
-    return v * mean, v * v * (second - np.outer(mean, mean))
 
 
 def test_indices(cfg: DictConfig, count: int) -> np.ndarray:
@@ -122,7 +110,7 @@ def linear_bound(A, var, prior: UnitsPrior) -> dict:
 def score(estimates: np.ndarray, truth: np.ndarray, cells, metric_size) -> dict:
     """SSIM / PSNR of (T, J) cell estimates against (T, J) truths at ``metric_size`` px, as
     nlos-eval scores (:func:`nlos_learn.evaluate.summary_scores`)."""
-    from nlos_learn.evaluate import image_metrics, summary_scores, upsample
+    from nlos_learn.metrics import image_metrics, summary_scores, upsample
 
     rows = []
     for e, t in zip(estimates, truth, strict=True):

@@ -19,58 +19,19 @@ from pathlib import Path
 import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
-from skimage.metrics import peak_signal_noise_ratio, structural_similarity
 
 from nlos_learn.datasets import analytic_matrix
-from nlos_learn.losses import fitting_sigma
+from nlos_learn.metrics import (  # noqa: F401  (image_metrics, upsample: re-exported)
+    MSE_FLOOR,
+    cell_values,
+    floored_psnr,
+    image_metrics,
+    summary_scores,
+    upsample,
+)
 from nlos_learn.models.unet import target_images
 from nlos_render import io
 from nlos_render.config import ConfigError, plain
-
-MSE_FLOOR = 1e-6  # per-sample PSNR: an exact reconstruction counts 60 dB, not inf
-
-
-def floored_psnr(mse: float) -> float:
-    """PSNR (dB, data range 1) of an MSE floored at MSE_FLOOR: at most 60 dB."""
-    return float(-10.0 * np.log10(max(float(mse), MSE_FLOOR)))
-
-
-def cell_values(image: np.ndarray, cells) -> np.ndarray:
-    """(H, W) image -> (rows, cols) means over each cell's pixels."""
-    rows, cols = (int(v) for v in cells)
-    H, W = image.shape
-    return image.reshape(rows, H // rows, cols, W // cols).mean(axis=(1, 3))
-
-
-def summary_scores(rows: list[dict]) -> dict:
-    """Means over per-sample rows (ssim, mse, exact): SSIM, the mean per-sample PSNR (MSE
-    floored at 1e-6), the PSNR of the mean MSE, the exact-recovery rate."""
-    ssims = np.array([r["ssim"] for r in rows])
-    psnrs = np.array([floored_psnr(r["mse"]) for r in rows])
-    return {
-        "ssim_mean": float(ssims.mean()),
-        "ssim_std": float(ssims.std()),
-        "psnr_mean": float(psnrs.mean()),
-        "psnr_std": float(psnrs.std()),
-        "dataset_psnr": floored_psnr(np.mean([r["mse"] for r in rows])),
-        "exact_rate": float(np.mean([bool(r["exact"]) for r in rows])),
-    }
-
-
-def image_metrics(pred: np.ndarray, target: np.ndarray) -> dict:
-    """SSIM and PSNR (dB) of two (H, W) images in [0, 1], data_range 1, and their MSE."""
-    sigma = fitting_sigma(1.5, min(target.shape))
-    s = structural_similarity(
-        pred,
-        target,
-        gaussian_weights=True,
-        sigma=sigma,
-        use_sample_covariance=False,
-        data_range=1.0,
-    )
-    mse = float(np.mean((pred - target) ** 2))
-    psnr = float(peak_signal_noise_ratio(target, pred, data_range=1.0)) if mse > 0 else float("inf")
-    return {"ssim": float(s), "psnr": psnr, "mse": mse}
 
 
 class ModelMethod:
@@ -138,13 +99,14 @@ class PosteriorMethod:
     split: every sample's posterior at once (``batch``), its mean or most probable state
     found as the image; ``diagnostics`` holds R-hat, swap acceptance, better-than-truth."""
 
-    def __init__(self, sampler_cfg, estimate: str, size, cells):
+    def __init__(self, sampler_cfg, estimate: str, size, cells, metric_size=None):
         self.sampler_cfg, self.estimate = sampler_cfg, estimate
         self.size, self.cells = tuple(size), tuple(cells)
+        self.metric_size = tuple(metric_size or size)
         self.diagnostics: dict = {}
 
     def batch(self, data) -> list[np.ndarray]:
-        from nlos_learn.bound import problem, sampler_from
+        from nlos_learn.bound import problem, sampler_from, score
         from nlos_learn.posterior import GaussianPosterior
 
         stream, idx = stream_indices(data)
@@ -161,16 +123,13 @@ class PosteriorMethod:
             "swap_acceptance_min": float(np.min(res.swap_acceptance)),
             "better_than_truth_rate": float(np.mean(res.better_than_truth)),
         }
+        v = p["prior"].value
+        for name, e in (("mean", res.mean), ("map", res.map)):  # both estimates, scored alike
+            sc = score(e, v * p["truth"], self.cells, self.metric_size)
+            self.diagnostics |= {f"{name}_ssim": sc["ssim"], f"{name}_psnr": sc["psnr"]}
+            self.diagnostics[f"{name}_dataset_psnr"] = sc["dataset_psnr"]
         f = torch.from_numpy(est.reshape(-1, 1, *self.cells))
         return list(target_images(f, [self.size])[0][:, 0].numpy())
-
-
-def upsample(image: np.ndarray, size) -> np.ndarray:
-    """(h, w) -> ``size`` (H, W) by pixel repetition; H, W multiples of h, w."""
-    (h, w), (H, W) = image.shape, tuple(int(v) for v in size)
-    if H % h or W % w:
-        raise ValueError(f"metric_size {H}x{W} is not a multiple of the {h}x{w} image grid")
-    return image.repeat(H // h, axis=0).repeat(W // w, axis=1)
 
 
 def frames_per_second(method, x: torch.Tensor, warmup: int, iters: int) -> float:
@@ -276,7 +235,8 @@ def prepare(cfg: DictConfig):
             "epoch": state["epoch"],
         }
     elif cfg.method == "posterior":
-        method = PosteriorMethod(cfg.posterior, cfg.estimate, info.size, info.cells)
+        size = tuple(plain(cfg.metric_size)) or info.size
+        method = PosteriorMethod(cfg.posterior, cfg.estimate, info.size, info.cells, size)
         provenance = {"posterior": OmegaConf.to_container(cfg.posterior), "estimate": cfg.estimate}
     else:
         s = cfg.solver

@@ -76,6 +76,18 @@ class UnitsPrior:
         return f.reshape(*shape, J)
 
 
+def prior_moments(prior: UnitsPrior) -> tuple[np.ndarray, np.ndarray]:
+    """Exact mean (J,) and covariance (J, J) of f under the units prior (f units)."""
+    J, v = prior.cells, prior.value
+    n = np.arange(prior.n_min, prior.n_max + 1, dtype=np.float64)
+    e1 = np.mean(n / J)  # P(f_i lit)
+    e2 = np.mean(n * (n - 1) / (J * (J - 1)))  # P(f_i and f_j lit), i != j
+    second = np.full((J, J), e2)
+    np.fill_diagonal(second, e1)
+    mean = np.full(J, e1)
+    return v * mean, v * v * (second - np.outer(mean, mean))
+
+
 @dataclass
 class GaussianPosterior:
     """The posterior of T targets: G (T, J, J) and h (T, J) in lit-indicator units (a lit cell
@@ -191,8 +203,6 @@ class ParallelTempering:
     def linear_start(self, post: GaussianPosterior) -> torch.Tensor:
         """(T, J) lit indicators: the linear-MMSE estimate's top n cells, n its rounded sum
         clipped to the prior's range (a data-driven start; nothing of the truth)."""
-        from nlos_learn.bound import prior_moments
-
         p = post.prior
         unit = UnitsPrior(p.rows, p.cols, p.n_min, p.n_max, 1.0)
         mu, C = (torch.as_tensor(v, dtype=DTYPE) for v in prior_moments(unit))

@@ -20,8 +20,8 @@ import numpy as np
 import torch
 from omegaconf import OmegaConf
 
-from nlos_learn.bound import prior_moments, units_prior
-from nlos_learn.posterior import DTYPE, GaussianPosterior, iterated_local_search
+from nlos_learn.bound import units_prior
+from nlos_learn.posterior import DTYPE, GaussianPosterior, iterated_local_search, prior_moments
 
 
 class LikelihoodSearch:

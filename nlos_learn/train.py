@@ -38,7 +38,8 @@ from torch.utils.data import DataLoader
 
 from nlos_learn.datasets import DataInfo, analytic_matrix, check_fits, split_datasets
 from nlos_learn.losses import MultiScaleLoss, fitting_sigma, ssim
-from nlos_learn.models.unet import NLOS_OT, SUBSPACE, build_model, output_sizes, target_images
+from nlos_learn.models.registry import build_model
+from nlos_learn.models.unet import NLOS_OT, SUBSPACE, output_sizes, target_images
 from nlos_render import io
 
 log = logging.getLogger(__name__)

@@ -31,7 +31,8 @@ import numpy as np
 
 from nlos_render.config import ConfigError, check_sample_count
 from nlos_render.meshes import TargetMesh, wall_mesh
-from nlos_render.mitsuba_variant import select_variant
+from nlos_render.mitsuba_variant import mitsuba
+from nlos_render.phong_bsdf import phong_dict
 from nlos_render.scene import Scene
 from nlos_render.spot import SpotProfile
 
@@ -41,12 +42,7 @@ OTHER_SPOTS_SCALE = 1e-30  # radiance factor of the spots not being rendered (pa
 SPOT_ORDER = 8  # spot quadrature order that sizes and normalises the emitter bitmap
 
 
-def _mi():
-    import mitsuba as mi
-
-    if mi.variant() is None:
-        mi.set_variant(select_variant())
-    return mi
+_mi = mitsuba  # the mitsuba module with its variant set (mitsuba_variant.mitsuba)
 
 
 def _frame_matrix(center, half_u, half_v, normal):
@@ -113,7 +109,6 @@ def target_bsdf(scene: Scene, value: float) -> dict:
     normalised Phong lobe (``nlos_phong``) when the scene's target is specular."""
     if scene.target_specular == 0.0:
         return _diffuse(scene.target_albedo * value)
-    from nlos_render.phong_bsdf import phong_dict
 
     return phong_dict(
         scene.target_albedo * value, scene.target_specular * value, scene.target_shininess

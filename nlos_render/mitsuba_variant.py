@@ -46,3 +46,12 @@ def select_variant() -> str:
         FALLBACK,
     )
     return FALLBACK
+
+
+def mitsuba():
+    """The mitsuba module with a variant set (:func:`select_variant` unless one is already)."""
+    import mitsuba as mi
+
+    if mi.variant() is None:
+        mi.set_variant(select_variant())
+    return mi

@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-from nlos_render.mitsuba_transport import _mi
+from nlos_render.mitsuba_variant import mitsuba as _mi
 
 PLUGIN = "nlos_phong"
 DEFAULTS = {"kd": 0.5, "ks": 0.0, "gamma": 1.0}

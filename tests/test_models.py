@@ -10,7 +10,8 @@ from torch import nn
 from nlos_learn.config import compose
 from nlos_learn.losses import MultiScaleLoss
 from nlos_learn.models.nlos_ot import NLOSOT
-from nlos_learn.models.unet import UNet, build_model, output_sizes, target_images
+from nlos_learn.models.registry import build_model
+from nlos_learn.models.unet import UNet, output_sizes, target_images
 from nlos_learn.train import batch_loss, torch_settings
 
 

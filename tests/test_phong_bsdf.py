@@ -7,7 +7,7 @@ import functools
 import numpy as np
 import pytest
 
-from nlos_render.mitsuba_transport import _mi
+from nlos_render.mitsuba_variant import mitsuba as _mi
 from nlos_render.phong_bsdf import (
     PLUGIN,
     load_phong,

@@ -14,8 +14,13 @@ import numpy as np
 import pytest
 import torch
 
-from nlos_learn.bound import prior_moments
-from nlos_learn.posterior import GaussianPosterior, ParallelTempering, UnitsPrior, split_rhat
+from nlos_learn.posterior import (
+    GaussianPosterior,
+    ParallelTempering,
+    UnitsPrior,
+    prior_moments,
+    split_rhat,
+)
 
 
 def _enumerated(prior: UnitsPrior):
@@ -205,3 +210,25 @@ def test_search_restores_corrupted_proposals(tmp_path):
         out = search(x[0::3].double().numpy().reshape(-1), proposal)
         restored += np.array_equal(out > 0.5, f > 0.5)
     assert restored == 20
+
+
+def test_module_imports_form_no_cycle():
+    """Each module imports only modules below it (issue 10 part 5); the one cycle left,
+    config <-> scene (config.validate builds the Scene for the geometric checks), is named."""
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    graph = {}
+    for pkg in ("nlos_render", "nlos_learn"):
+        for p in (root / pkg).rglob("*.py"):
+            name = ".".join(p.relative_to(root).with_suffix("").parts).removesuffix(".__init__")
+            tree = ast.parse(p.read_text())
+            graph[name] = {
+                n.module
+                for n in ast.walk(tree)
+                if isinstance(n, ast.ImportFrom) and n.module and n.module.startswith("nlos_")
+            }
+    known = {frozenset({"nlos_render.config", "nlos_render.scene"})}
+    pairs = {frozenset({a, b}) for a in graph for b in graph[a] if a in graph.get(b, ())}
+    assert pairs - known == set()

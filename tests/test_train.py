@@ -15,7 +15,8 @@ import torch
 from nlos_learn.config import compose
 from nlos_learn.datasets import split_datasets
 from nlos_learn.losses import MultiScaleLoss, ssim
-from nlos_learn.models.unet import build_model, output_sizes, target_images
+from nlos_learn.models.registry import build_model
+from nlos_learn.models.unet import output_sizes, target_images
 from nlos_learn.train import learning_rate, torch_settings, train
 from nlos_render.config import ConfigError
 

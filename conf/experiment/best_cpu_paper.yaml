@@ -1,0 +1,15 @@
+# @package _global_
+# experiment=best_cpu in the default (paper) scene: the same decoder and budget, for the
+# default-scene rows beside the Bayes reference.
+defaults:
+  - best_cpu
+name: best_cpu_paper
+data:
+  generate:
+    - corpus=units_paper
+    - scene=paper
+    - corpus.n=24000
+    - corpus.split.test=400
+    - corpus.split.train_val=[19,1]
+    - scene.camera.resolution=[32,32]
+    - scene.camera.binning=8
