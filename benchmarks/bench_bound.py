@@ -23,6 +23,7 @@ from pathlib import Path
 
 from _common import RESULTS, table
 
+from nlos_learn.cli.bound import SHOWN
 from nlos_render import io
 
 SWEEP = [
@@ -31,22 +32,7 @@ SWEEP = [
     "bound.sweeps=1200",
     "bound.burn=400",
 ]
-COLUMNS = [
-    "distance",
-    "cond",
-    "above_noise",
-    "lmmse_psnr",
-    "posterior_ssim",
-    "posterior_psnr",
-    "posterior_dataset_psnr",
-    "map_ssim",
-    "map_psnr",
-    "exact_rate",
-    "better_than_truth_rate",
-    "rhat_max",
-    "converged_rate",
-    "seconds_per_target",
-]
+COLUMNS = ["distance", *SHOWN[:7], "map_psnr", *SHOWN[7:]]  # nlos-bound's headline keys
 FMT = {c: "{:.3f}" for c in COLUMNS} | {
     "cond": "{:.1e}",
     "above_noise": "{}",

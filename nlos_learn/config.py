@@ -161,6 +161,12 @@ class EvalConfig:
     method: str = "model"  # model, tikhonov, tsvd, fista, fista_tv, jvc
     split: str = "test"
     corpus_dir: str = ""  # another materialised corpus to evaluate on ("": the run's data)
+    # a JSON object {name: rows x cols array of 0/1, row 0 = top}: those targets rendered
+    # under the run's protocol, noise included (each its own draw), instead of the split
+    targets: str = ""
+    # a fresh test set: the run's corpus config with this seed (targets and noise unseen in
+    # training); None: the run's own split
+    seed: int | None = None
     limit: int = 0  # first n samples of the split (0: all)
     figure: int = 6  # samples shown in figure.png (0: no figure)
     warmup: int = 5  # FPS: untimed forwards (batch 1) before the timed ones
@@ -205,6 +211,10 @@ def validate_eval(cfg: DictConfig) -> None:
     ckpt = Path(cfg.run_dir) / "checkpoints" / f"{cfg.checkpoint}.pt"
     if cfg.method == "model" and not ckpt.is_file():
         raise ConfigError("checkpoint", cfg.checkpoint, f"{ckpt} does not exist")
+    if cfg.targets and not Path(cfg.targets).is_file():
+        raise ConfigError("targets", cfg.targets, "no such file (a JSON object name -> 0/1 rows)")
+    if cfg.targets and cfg.corpus_dir:
+        raise ConfigError("targets", cfg.targets, "give targets= or corpus_dir=, not both")
     if cfg.corpus_dir and not (Path(cfg.corpus_dir) / "manifest.json").is_file():
         raise ConfigError("corpus_dir", cfg.corpus_dir, "holds no manifest.json (no corpus)")
     if cfg.split not in ("train", "val", "test"):

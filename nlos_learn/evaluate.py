@@ -195,6 +195,64 @@ def evaluate(cfg: DictConfig) -> dict:
         return _evaluate(cfg)
 
 
+class TargetItems(torch.utils.data.Dataset):
+    """(x, f) of given targets under a stream's protocol, each with its own noise draw."""
+
+    def __init__(self, stream, targets: dict, seed: int):
+        self.names = list(targets)
+        self.items = [
+            stream.item(np.asarray(targets[n], dtype=np.float64), seed=seed * 100_003 + k)
+            for k, n in enumerate(self.names)
+        ]
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def __getitem__(self, k: int):
+        return self.items[k]
+
+
+def other_targets(cfg: DictConfig, data_cfg: DictConfig, info):
+    """The data of ``targets=`` (a JSON file of hand-made targets) or ``seed=`` (a fresh test
+    set of the run's corpus config with another seed), under the run's protocol."""
+    import json
+
+    from torch.utils.data import Subset
+
+    from nlos_learn.data import BasisStream
+    from nlos_render.corpus import split_codes
+
+    if data_cfg.physics:
+        raise ConfigError("targets", cfg.targets or cfg.seed, "not with data.physics=true")
+    ccfg = OmegaConf.create(info.corpus_config)
+    if cfg.seed is not None:
+        ccfg.seed = int(cfg.seed)
+    stream = BasisStream(
+        ccfg, spots=data_cfg.spots, clean=bool(data_cfg.clean), basis_cache=data_cfg.basis_cache
+    )
+    if not cfg.targets:
+        c = ccfg.corpus
+        codes = split_codes(int(c.n), int(c.split.test), list(c.split.train_val), ccfg.seed)
+        return Subset(stream, np.flatnonzero(codes == 2).tolist())
+    try:
+        targets = json.loads(Path(cfg.targets).read_text())
+    except json.JSONDecodeError as err:
+        raise ConfigError("targets", cfg.targets, f"is not JSON ({err.msg})") from None
+    cells = tuple(info.cells)
+    bad = (
+        [n for n, v in targets.items() if np.shape(v) != cells or not np.isin(v, (0, 1)).all()]
+        if isinstance(targets, dict)
+        else ["(not an object)"]
+    )
+    if bad or not targets:
+        raise ConfigError(
+            "targets", cfg.targets, f"needs {{name: {cells[0]}x{cells[1]} 0/1 rows}}: {bad[:3]}"
+        )
+    value = float(ccfg.target.value) if "value" in ccfg.target else 1.0
+    scaled = {n: value * np.asarray(v, dtype=np.float64) for n, v in targets.items()}
+    return TargetItems(stream, scaled, 0 if cfg.seed is None else int(cfg.seed))
+
+
 def prepare(cfg: DictConfig):
     """(data, info, method, provenance) of an eval config: the split's dataset, what it holds
     (:class:`nlos_learn.datasets.DataInfo`), the reconstruction callable (x (1, C, H, W) ->
@@ -217,6 +275,8 @@ def prepare(cfg: DictConfig):
         )
     parts, info = split_datasets(data_cfg)
     data = parts[cfg.split]
+    if cfg.targets or cfg.seed is not None:
+        data = other_targets(cfg, data_cfg, info)
     if cfg.limit and cfg.limit < len(data):
         data = Subset(data, range(int(cfg.limit)))
     device = torch.device(cfg.device)
@@ -292,7 +352,8 @@ def _evaluate(cfg: DictConfig) -> dict:
         target = target_images(f[None], [info.size])[0][0, 0].numpy()
         scored = (upsample(v.astype(np.float64), metric_size) for v in (pred, target))
         exact = np.array_equal(cell_values(pred, info.cells) > 0.5, f[0].numpy() > 0.5)
-        rows.append({"index": k, **image_metrics(*scored), "exact": int(exact)})
+        name = data.names[k] if isinstance(data, TargetItems) else k
+        rows.append({"index": name, **image_metrics(*scored), "exact": int(exact)})
         if k < cfg.figure:
             for store, v in zip(shown, (x.numpy(), target, pred), strict=True):
                 store.append(v)

@@ -183,7 +183,7 @@ class ParallelTempering:
         adapt_every: int = 25,
         adapt_rate: float = 1.0,
         init: str = "mixed",
-        exchange_every: int = 8,
+        exchange_every: int = 2,
     ):
         if not 0 <= burn < sweeps:
             raise ValueError(f"burn={burn}: must lie in [0, sweeps={sweeps})")
@@ -197,7 +197,9 @@ class ParallelTempering:
             raise ValueError(f"init={init!r}: choose 'prior' or 'mixed'")
         self.init = init
         # a replica diffuses along the ladder by +-1 per accepted swap: K^2 / acceptance
-        # attempts per round trip (~2500 at K = 32), so exchanges run every few moves
+        # attempts per round trip (~2500 at K = 32), so exchanges run every few moves (board
+        # 0.1 m from the wall, 20 targets, 800 sweeps: exact MAP 60% with exchanges every 2
+        # moves, 45% every 8; 16 temperatures instead of 32: 40%)
         self.exchange_every = int(exchange_every)
 
     def linear_start(self, post: GaussianPosterior) -> torch.Tensor:

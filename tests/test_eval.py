@@ -240,3 +240,32 @@ def test_posterior_method_matches_the_bound_on_the_same_targets(tmp_path):
     assert list(idx) == list(test_indices(stream.cfg, 4))
     with pytest.raises(ConfigError, match="posterior.burn=150: must be <"):
         compose([*common, "posterior.sweeps=150", "posterior.burn=150"], config_name="eval")
+
+
+def test_eval_on_hand_made_targets_and_a_fresh_seed(run, tmp_path):
+    """targets=<json>: those targets under the run's protocol, named in metrics.csv (clean
+    4x4-cell stacks: TSVD recovers them exactly); seed=<n>: a test set of other targets;
+    a malformed file is refused in one line naming the key."""
+    run_dir, cfg = run
+    hand = {
+        "bar": [[1, 1, 1, 1], [0] * 4, [0] * 4, [0] * 4],
+        "dot": [[0] * 4, [0, 1, 0, 0], [0] * 4, [0] * 4],
+    }
+    path = tmp_path / "t.json"
+    path.write_text(json.dumps(hand))
+    common = [f"run_dir={run_dir}", "method=tsvd", "solver.rtol=1e-7", "fps_iters=1", "figure=0"]
+    s = evaluate(
+        compose([*common, f"targets={path}", f"out_dir={tmp_path / 'h'}"], config_name="eval")
+    )
+    rows = read_csv(tmp_path / "h" / "metrics.csv")
+    assert [r["index"] for r in rows] == ["bar", "dot"] and s["n"] == 2 and s["exact_rate"] == 1.0
+    own = first_test_prediction(run_dir, cfg)[1]
+    fresh = evaluate(compose([*common, "seed=7", f"out_dir={tmp_path / 's'}"], config_name="eval"))
+    assert fresh["n"] == 4 and fresh["config"]["seed"] == 7
+    from nlos_learn.evaluate import prepare
+
+    data = prepare(compose([*common, "seed=7"], config_name="eval"))[0]
+    assert not np.array_equal(target_images(data[0][1][None], [own.shape])[0][0, 0].numpy(), own)
+    path.write_text(json.dumps({"bad": [[1, 2], [0, 0]]}))
+    with pytest.raises(ConfigError, match=r"^targets=.*needs \{name: 4x4 0/1 rows\}"):
+        evaluate(compose([*common, f"targets={path}"], config_name="eval"))
