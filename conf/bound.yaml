@@ -28,6 +28,11 @@ hydra:
     subdir: ${nlos_dirname:${hydra.job.override_dirname}}
   job:
     chdir: false
+    config:
+      override_dirname:
+        exclude_keys:
+          - progress
+          - bound.out_dir
   callbacks:
     validate:
       _target_: nlos_learn.cli.bound.ValidateBound

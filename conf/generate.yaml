@@ -35,6 +35,7 @@ hydra:
           - corpus.basis_cache
           - transport.threads
           - render.threads
+          - progress
   callbacks:
     validate:
       _target_: nlos_render.cli.generate.ValidateGenerate

@@ -34,6 +34,7 @@ hydra:
           - train.tensorboard
           - data.workers
           - data.basis_cache
+          - progress
   callbacks:
     validate:
       _target_: nlos_learn.cli.train.ValidateTrain

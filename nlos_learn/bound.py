@@ -32,6 +32,7 @@ from omegaconf import DictConfig
 
 from nlos_learn.posterior import GaussianPosterior, ParallelTempering, UnitsPrior, prior_moments
 from nlos_render.config import ConfigError, plain
+from nlos_render.progress import Progress
 
 
 def units_prior(cfg: DictConfig) -> UnitsPrior:
@@ -139,7 +140,7 @@ def sampler_from(b: DictConfig) -> ParallelTempering:
     )
 
 
-def measure(cfg: DictConfig, progress=None) -> dict:
+def measure(cfg: DictConfig) -> dict:
     """The bound of a bound config (generate config + ``bound`` node) as a dict."""
     b = cfg.bound
     idx = test_indices(cfg, int(b.targets))
@@ -150,7 +151,8 @@ def measure(cfg: DictConfig, progress=None) -> dict:
     post = GaussianPosterior.from_stacks(p["A"], p["y"], p["var"], prior)
     threads = torch.get_num_threads()
     t0 = time.perf_counter()
-    res = sampler_from(b).run(post, truth, progress=progress)
+    with Progress(int(b.sweeps), "nlos-bound: sweeps", bool(cfg.get("progress", True))) as bar:
+        res = sampler_from(b).run(post, truth, progress=lambda *_: bar.update(1))
     seconds = time.perf_counter() - t0
     cells, size = (prior.rows, prior.cols), tuple(plain(b.metric_size))
     v = prior.value

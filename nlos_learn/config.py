@@ -120,6 +120,7 @@ class TrainConfig:
     data: DataConfig = MISSING
     train: TrainLoopConfig = field(default_factory=TrainLoopConfig)
     seed: int = 0
+    progress: bool = True  # a bar per epoch on a terminal, a line per 10% otherwise
 
 
 @dataclass
@@ -186,6 +187,7 @@ class EvalConfig:
     # the posterior mean ("mean") or the most probable state found ("map")
     posterior: SamplerConfig = field(default_factory=SamplerConfig)
     estimate: str = "mean"
+    progress: bool = True  # a bar on a terminal, a line per 10% otherwise
 
 
 METHODS = ("model", "tikhonov", "tsvd", "fista", "fista_tv", "jvc", "posterior")

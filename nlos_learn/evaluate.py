@@ -32,6 +32,7 @@ from nlos_learn.metrics import (  # noqa: F401  (image_metrics, upsample: re-exp
 from nlos_learn.models.unet import target_images
 from nlos_render import io
 from nlos_render.config import ConfigError, plain
+from nlos_render.progress import Progress
 
 
 class ModelMethod:
@@ -103,6 +104,7 @@ class PosteriorMethod:
         self.sampler_cfg, self.estimate = sampler_cfg, estimate
         self.size, self.cells = tuple(size), tuple(cells)
         self.metric_size = tuple(metric_size or size)
+        self.progress = True
         self.diagnostics: dict = {}
 
     def batch(self, data) -> list[np.ndarray]:
@@ -114,7 +116,8 @@ class PosteriorMethod:
             raise ConfigError("data.spots", stream.spots, "method=posterior uses every spot")
         p = problem(stream.cfg, idx, basis_cache=stream.basis_cache)
         post = GaussianPosterior.from_stacks(p["A"], p["y"], p["var"], p["prior"])
-        res = sampler_from(self.sampler_cfg).run(post, p["truth"])
+        with Progress(self.sampler_cfg.sweeps, "nlos-eval: posterior sweeps", self.progress) as bar:
+            res = sampler_from(self.sampler_cfg).run(post, p["truth"], lambda *_: bar.update(1))
         est = res.mean if self.estimate == "mean" else res.map
         self.diagnostics = {
             "rhat_max": float(np.max(res.rhat)),
@@ -297,6 +300,7 @@ def prepare(cfg: DictConfig):
     elif cfg.method == "posterior":
         size = tuple(plain(cfg.metric_size)) or info.size
         method = PosteriorMethod(cfg.posterior, cfg.estimate, info.size, info.cells, size)
+        method.progress = bool(cfg.progress)
         provenance = {"posterior": OmegaConf.to_container(cfg.posterior), "estimate": cfg.estimate}
     else:
         s = cfg.solver
@@ -346,7 +350,9 @@ def _evaluate(cfg: DictConfig) -> dict:
         t0 = time.perf_counter()
         batched = method.batch(data)
         fps = len(data) / (time.perf_counter() - t0)
+    bar = Progress(len(data), f"nlos-eval: {cfg.method}", bool(cfg.progress), "sample")
     for k in range(len(data)):
+        bar.update(1)
         x, f = data[k]
         pred = np.clip(method(x[None]) if batched is None else batched[k], 0.0, 1.0)
         target = target_images(f[None], [info.size])[0][0, 0].numpy()
@@ -357,6 +363,7 @@ def _evaluate(cfg: DictConfig) -> dict:
         if k < cfg.figure:
             for store, v in zip(shown, (x.numpy(), target, pred), strict=True):
                 store.append(v)
+    bar.close()
     if batched is None:
         fps = frames_per_second(method, data[0][0][None], int(cfg.warmup), int(cfg.fps_iters))
     summary = {

@@ -41,6 +41,7 @@ from nlos_learn.losses import MultiScaleLoss, fitting_sigma, ssim
 from nlos_learn.models.registry import build_model
 from nlos_learn.models.unet import NLOS_OT, SUBSPACE, output_sizes, target_images
 from nlos_render import io
+from nlos_render.progress import Progress
 
 log = logging.getLogger(__name__)
 
@@ -243,13 +244,16 @@ def _train(cfg: DictConfig, run_dir: Path) -> dict:
             group["lr"] = lr
         model.train()
         total, n = 0.0, 0
-        for x, f in loader:
-            x, f = x.to(device), f.to(device)
-            loss = batch_loss(model, loss_fn, x, f, sizes, st, cfg.model.latent_weight)
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            opt.step()
-            total, n = total + loss.item() * len(x), n + len(x)
+        desc = f"nlos-train: epoch {epoch + 1}/{int(t.epochs)}"
+        with Progress(len(loader), desc, bool(cfg.get("progress", True)), "batch") as bar:
+            for x, f in loader:
+                x, f = x.to(device), f.to(device)
+                loss = batch_loss(model, loss_fn, x, f, sizes, st, cfg.model.latent_weight)
+                opt.zero_grad(set_to_none=True)
+                loss.backward()
+                opt.step()
+                total, n = total + loss.item() * len(x), n + len(x)
+                bar.update(1, loss=total / n)
         entry = {"epoch": epoch, "lr": lr, "train_loss": total / n} | ({"stage": st} if st else {})
         entry |= validate(model, val_loader, loss_fn, cfg, device) if len(parts["val"]) else {}
         entry["seconds"] = time.perf_counter() - t0

@@ -55,6 +55,7 @@ from nlos_render.manifest import (  # noqa: F401  (re-exported)
 )
 from nlos_render.noise import background, model_kwargs, noise_from_config
 from nlos_render.pipeline import STREAM_NOISE, STREAM_TARGET, make_transport, rng_for
+from nlos_render.progress import Progress
 from nlos_render.scene import Scene
 from nlos_render.spot import SpotProfile
 from nlos_render.targets import make_target, place_glyph, rasterize
@@ -624,23 +625,29 @@ def generate(
     report.basis_cached = sampler.basis_info.get("cached")
     group = zarr.open_group(corpus_dir / DATA, mode="r+")
     scale = float(group["y"].attrs["scale"])
-    for s in shards:
-        if _marker(corpus_dir, s).exists():
-            why = _check_shard(corpus_dir, s) if cfg.corpus.verify else None
-            if why is None:
-                report.skipped.append(s)
-                continue
-            if not cfg.corpus.repair:
-                raise CorpusError(
-                    f"{corpus_dir}: shard {s} is done but {why}; nothing was overwritten: "
-                    "rerun with corpus.repair=true to regenerate it"
-                )
-            report.repaired.append(s)
-            _marker(corpus_dir, s).unlink()
-        _write_shard(group, corpus_dir, cfg, layout, sampler, s, scale)
-        report.written.append(s)
-        if progress is not None:
-            progress(s)
+    with Progress(
+        len(shards), "nlos-generate: shards", bool(cfg.get("progress", True)), "shard"
+    ) as bar:
+        for s in shards:
+            if _marker(corpus_dir, s).exists():
+                why = _check_shard(corpus_dir, s) if cfg.corpus.verify else None
+                if why is None:
+                    report.skipped.append(s)
+                    bar.update(1)
+                    continue
+                if not cfg.corpus.repair:
+                    raise CorpusError(
+                        f"{corpus_dir}: shard {s} is done but {why}; nothing was overwritten: "
+                        "rerun with corpus.repair=true to regenerate it"
+                    )
+                report.repaired.append(s)
+                _marker(corpus_dir, s).unlink()
+            _write_shard(group, corpus_dir, cfg, layout, sampler, s, scale)
+            report.written.append(s)
+            elapsed = time.perf_counter() - t0
+            bar.update(1, samples_per_s=len(report.written) * layout.shard_size / elapsed)
+            if progress is not None:
+                progress(s)
     report.complete = finalize(corpus_dir, cfg, layout)
     report.seconds = time.perf_counter() - t0
     return report

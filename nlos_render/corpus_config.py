@@ -37,6 +37,7 @@ EXECUTION_KEYS = (
     "corpus.basis_cache",
     "transport.threads",
     "render.threads",
+    "progress",
 )
 
 
@@ -95,6 +96,7 @@ class GenerateConfig:
     render: MonteCarloConfig = field(default_factory=MonteCarloConfig)
     corpus: CorpusConfig = field(default_factory=CorpusConfig)
     seed: int = 0
+    progress: bool = True  # a bar on a terminal, a line per 10% otherwise (not in the hash)
 
 
 def register_generate_configs() -> None:
