@@ -69,7 +69,12 @@ def plot(rows: list[dict], path: Path) -> None:
     a.set_ylabel("SSIM at 256 px")
     a.legend(fontsize=7)
     b.plot(d, [r["lmmse_psnr"] for r in rows], "s-", label="linear MMSE (exact)")
-    b.plot(d, [r["posterior_dataset_psnr"] for r in rows], "o-", label="posterior mean")
+    b.plot(
+        d,
+        [r["posterior_dataset_psnr"] for r in rows],
+        "o-",
+        label="posterior mean (PSNR of the mean MSE)",
+    )
     b.plot(d, [r["map_psnr"] for r in rows], "x-", label="best state found (per sample)")
     b.axhline(18.77, color="k", ls="--", lw=0.8, label="paper 18.77 dB")
     b.set_xlabel("board distance from the wall (m)")
