@@ -265,6 +265,7 @@ class RenderConfig:
     render: MonteCarloConfig = field(default_factory=MonteCarloConfig)
     seed: int = 0
     pictures: bool = True  # write stack.png / target.png
+    progress: bool = True  # a bar on a terminal, a line per 10% otherwise (basis passes)
 
 
 def register_configs() -> None:

@@ -33,6 +33,7 @@ from nlos_render.config import ConfigError, check_sample_count
 from nlos_render.meshes import TargetMesh, wall_mesh
 from nlos_render.mitsuba_variant import mitsuba
 from nlos_render.phong_bsdf import phong_dict
+from nlos_render.progress import Progress
 from nlos_render.scene import Scene
 from nlos_render.spot import SpotProfile
 
@@ -403,14 +404,17 @@ class MitsubaTransport:
         mi_scene = self._cells(np.ones(J))
         integrator = mi_scene.integrator()
         out = np.empty((L, H, W, J), np.float32)
+        bar = Progress(J, f"mitsuba basis ({self.spp} spp)", unit="cell")
         try:
             for j in range(J):  # target shapes are sorted by id: index j is cell j
                 integrator.only = dr.opaque(mi.UInt32, j)
                 cell_seed = mi.UInt32((seed * 1000003 + j) % 2**32)
                 img = np.array(mi.render(mi_scene, spp=self.spp, seed=cell_seed))
                 out[..., j] = np.moveaxis(img[..., 1:], -1, 0)
+                bar.update(1)
         finally:
             integrator.only = None
+            bar.close()
         return out
 
     def render_mesh(self, mesh: TargetMesh, value: float = 1.0, seed: int | None = None):

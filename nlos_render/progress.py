@@ -1,18 +1,35 @@
 """Progress of long work, one way for every app: a tqdm bar when stderr is a terminal, else a
-line on stderr at every 10% (count, rate, ETA), nothing with ``progress=false``."""
+line on stderr at every 10% (count, rate, ETA) once the work has run for ``min_seconds``
+(short work stays quiet), nothing with ``progress=false`` (the apps call :func:`configure`)."""
 
 from __future__ import annotations
 
 import sys
 import time
 
+_ENABLED = True
+
+
+def configure(enabled: bool) -> None:
+    """The default of every Progress made after this call (an app's ``progress`` key)."""
+    global _ENABLED
+    _ENABLED = bool(enabled)
+
 
 class Progress:
     """``with Progress(n, "nlos-train: epoch 1/4", unit="batch") as p: p.update(1, loss=l)``"""
 
-    def __init__(self, total: int, desc: str, enabled: bool = True, unit: str = "it"):
+    def __init__(
+        self,
+        total: int,
+        desc: str,
+        enabled: bool | None = None,
+        unit: str = "it",
+        min_seconds: float = 1.0,
+    ):
         self.total, self.desc, self.unit = max(int(total), 1), desc, unit
-        self.enabled, self.n, self.next_tenth = bool(enabled), 0, 1
+        self.enabled = _ENABLED if enabled is None else bool(enabled) and _ENABLED
+        self.n, self.next_tenth, self.min_seconds = 0, 1, float(min_seconds)
         self.t0 = time.perf_counter()
         self.bar = None
         if self.enabled and sys.stderr.isatty():
@@ -31,8 +48,10 @@ class Progress:
             return
         if self.n * 10 < self.next_tenth * self.total and self.n < self.total:
             return
-        self.next_tenth = self.n * 10 // self.total + 1
         dt = time.perf_counter() - self.t0
+        if dt < self.min_seconds:
+            return
+        self.next_tenth = self.n * 10 // self.total + 1
         rate = self.n / dt if dt > 0 else float("inf")
         eta = (self.total - self.n) / rate if rate > 0 else float("inf")
         extra = "".join(

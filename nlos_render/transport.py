@@ -34,6 +34,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from nlos_render.config import ConfigError
+from nlos_render.progress import Progress
 from nlos_render.quadrature import gauss_square
 from nlos_render.scene import WALL_NORMAL, Scene
 from nlos_render.spot import SpotProfile
@@ -276,9 +277,11 @@ class AnalyticTransport:
         L, H, W, J = self.shape
         out = torch.empty((L, H * W, J), dtype=self.dtype)
         peak = 0.0
-        for start, stop, block in self.blocks():
-            out[:, start:stop] = block
-            peak = _max_nan(peak, _peak(block))
+        with Progress(H * W, "analytic basis", unit="px") as bar:
+            for start, stop, block in self.blocks():
+                out[:, start:stop] = block
+                peak = _max_nan(peak, _peak(block))
+                bar.update(stop - start)
         return self._checked(out.view(L, H, W, J), peak)
 
     def render(self, f) -> torch.Tensor:

@@ -18,6 +18,7 @@ import nlos_render.cli.generate  # noqa: F401,E402
 from nlos_learn.config import register_bound_configs, validate_bound
 from nlos_render.cli import ValidatingCallback, fail
 from nlos_render.config import CONF_DIR, ConfigError, without_hydra
+from nlos_render.progress import configure
 
 SHOWN = (
     "cond",
@@ -109,6 +110,7 @@ class SweepSummary(Callback):
 def app(cfg: DictConfig) -> None:
     hc = HydraConfig.get()
     task = without_hydra(cfg)
+    configure(task.progress)
     out_dir = Path(task.bound.out_dir or hc.runtime.output_dir)
     try:
         r = run(task, out_dir, overrides=list(hc.overrides.task))

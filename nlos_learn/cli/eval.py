@@ -26,7 +26,9 @@ class ValidateEval(ValidatingCallback):
 def app(cfg: DictConfig) -> None:
     from nlos_learn.evaluate import evaluate
     from nlos_render.corpus import CorpusError
+    from nlos_render.progress import configure
 
+    configure(cfg.progress)
     try:
         s = evaluate(without_hydra(cfg))
     except (ConfigError, CorpusError, ValueError) as err:

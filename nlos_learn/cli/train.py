@@ -34,9 +34,11 @@ class ValidateTrain(ValidatingCallback):
 def app(cfg: DictConfig) -> None:
     from nlos_learn.train import train
     from nlos_render.corpus import CorpusError
+    from nlos_render.progress import configure
 
     outdir = Path(HydraConfig.get().runtime.output_dir)
     task = without_hydra(cfg)
+    configure(task.progress)
     try:
         result = train(task, outdir)
     except (ConfigError, CorpusError, ValueError) as err:

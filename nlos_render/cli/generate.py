@@ -26,6 +26,7 @@ from nlos_render.corpus_config import (
     validate_generate,
 )
 from nlos_render.manifest import CorpusError
+from nlos_render.progress import configure
 
 CORPUS = "corpus"  # the corpus directory inside a run directory
 
@@ -123,6 +124,7 @@ def app(cfg: DictConfig) -> None:
     outdir = Path(hc.runtime.output_dir)
     overrides = [o for o in hc.overrides.task if o.split("=", 1)[0] not in EXECUTION_KEYS]
     task = without_hydra(cfg)
+    configure(task.progress)
     try:
         report = generate(task, outdir / CORPUS, overrides=overrides)
     except (ConfigError, CorpusError) as err:

@@ -29,7 +29,9 @@ class ValidateConfig(ValidatingCallback):
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="render")
 def app(cfg: DictConfig) -> None:
     from nlos_render import pipeline
+    from nlos_render.progress import configure
 
+    configure(cfg.progress)
     t0 = time.perf_counter()
     outdir = Path(HydraConfig.get().runtime.output_dir)
     try:  # values that only the computation can reject (e.g. a power that overflows float32)
