@@ -148,6 +148,28 @@ class PosteriorResult:
     truth_u: np.ndarray | None = None
 
 
+def block_configs(nb: int) -> torch.Tensor:
+    """(2^nb, nb) float64: every 0/1 configuration of nb cells, row c the bits of c."""
+    return ((torch.arange(2**nb)[:, None] >> torch.arange(nb)) & 1).to(DTYPE)
+
+
+def config_code(fB: torch.Tensor) -> torch.Tensor:
+    """The row of :func:`block_configs` that each (..., nb) 0/1 block equals (long)."""
+    return (fB * (2 ** torch.arange(fB.shape[-1]))).sum(-1).long()
+
+
+def square_offsets(b: int, cols: int) -> torch.Tensor:
+    """(b^2,) flat offsets of a b x b square of a board ``cols`` cells wide from its corner."""
+    return (torch.arange(b)[:, None] * cols + torch.arange(b)[None, :]).reshape(-1)
+
+
+def residual(post: GaussianPosterior, f: torch.Tensor) -> torch.Tensor:
+    """r = G f - h for states f (T, ..., J) of their targets -> same shape."""
+    T, J = post.targets, post.prior.cells
+    flat = f.reshape(T, -1, J)
+    return (torch.einsum("tcj,tij->tci", flat, post.G) - post.h[:, None]).reshape(f.shape)
+
+
 def split_rhat(trace: torch.Tensor) -> torch.Tensor:
     """Split R-hat of traces (..., chains, S) -> (...): each chain halved; 1 where every
     sequence is constant and equal, inf where they are constant but differ."""
@@ -268,9 +290,7 @@ class ParallelTempering:
         return int(acc.sum()), int(valid.sum())
 
     def _configs(self, b: int) -> tuple[torch.Tensor, torch.Tensor]:
-        nb = b * b
-        codes = torch.arange(2**nb)
-        B = ((codes[:, None] >> torch.arange(nb)) & 1).to(DTYPE)  # (2^nb, nb)
+        B = block_configs(b * b)  # (2^nb, nb)
         P = (B[:, :, None] * B[:, None, :]).reshape(len(B), -1)  # (2^nb, nb^2)
         return B, P
 
@@ -282,8 +302,7 @@ class ParallelTempering:
         if st["sweep"] % (2 * self.block_every) == 0:  # a square of the board
             r0 = torch.randint(0, rows - b + 1, (N,), generator=gen)
             c0 = torch.randint(0, cols - b + 1, (N,), generator=gen)
-            off = (torch.arange(b)[:, None] * cols + torch.arange(b)[None, :]).reshape(-1)
-            idx = (r0 * cols + c0)[:, None] + off  # (N, b^2)
+            idx = (r0 * cols + c0)[:, None] + square_offsets(b, cols)  # (N, b^2)
         else:  # a random cell and the b^2 - 1 cells most correlated with it under G
             idx = st["coupled"][tid, torch.randint(0, J, (N,), generator=gen)]
         count = B.sum(1)  # (2^nb,)
@@ -304,9 +323,7 @@ class ParallelTempering:
             delta = new - fB
             f[sl] = f[sl].scatter(1, ix, new)
             r[sl] += torch.einsum("nb,nbj->nj", delta, Grows)
-            E_old = torch.gather(
-                E_cfg, 1, (fB * (2 ** torch.arange(ix.shape[1]))).sum(1).long()[:, None]
-            )
+            E_old = torch.gather(E_cfg, 1, config_code(fB)[:, None])
             st["E"][sl] += E_cfg[torch.arange(len(t)), pick] - E_old[:, 0]
             st["n"][sl] = n_rest + new.sum(1).round().long()
             st["lp"][sl] = lp[torch.arange(len(t)), pick]
@@ -353,15 +370,7 @@ class ParallelTempering:
         gaps = torch.ones(T, max(K - 1, 1), dtype=DTYPE)
         betas = self.ladder(gaps)
         beta = betas[tid, kid]
-        r = torch.einsum("nj,nij->ni", f, post.G[tid]) if N * J * J < 5e8 else None
-        if r is None:
-            r = torch.cat(
-                [
-                    torch.einsum("nj,nij->ni", f[s : s + 4096], post.G[tid[s : s + 4096]])
-                    for s in range(0, N, 4096)
-                ]
-            )
-        r = r - post.h[tid]
+        r = residual(post, f.view(T, C * K, J)).reshape(N, J)
         E = 0.5 * (f * (r - post.h[tid])).sum(1)
         n = f.sum(1).round().long()
         st = {"f": f, "r": r, "E": E, "n": n, "lp": post.prior.log_prior(n), "tid": tid}
@@ -392,8 +401,7 @@ class ParallelTempering:
             if self.block and sweep % self.block_every == 0:
                 self._block_step(post, st, gen, B, P)
             # exact energies from the exact residual (no drift of the running sums)
-            st["r"] = torch.einsum("tcj,tij->tci", st["f"].view(T, C * K, J), post.G).reshape(N, J)
-            st["r"] -= post.h[tid]
+            st["r"] = residual(post, st["f"].view(T, C * K, J)).reshape(N, J)
             st["E"] = 0.5 * (st["f"] * (st["r"] - post.h[tid])).sum(1)
             self._exchange(st, sweep % 2, T, sw_acc, sw_try)
             if sweep < self.burn and K > 2 and (sweep + 1) % self.adapt_every == 0:
@@ -481,18 +489,21 @@ def local_search(
     of several starts (and why the sampler, not it, is the reference)."""
     T, S, J = starts.shape
     f = starts.to(DTYPE).clone()
-    G, h, prior = post.G, post.h, post.prior
+    G, prior = post.G, post.prior
     diag = torch.diagonal(G, dim1=1, dim2=2)  # (T, J)
     eye = torch.eye(J, dtype=torch.bool)
-    squares = _squares(prior.rows, prior.cols, 2)
-    B = ((torch.arange(16)[:, None] >> torch.arange(4)) & 1).to(DTYPE)  # (16, 4)
+    off = square_offsets(2, prior.cols)
+    squares = [
+        r * prior.cols + c + off for r in range(prior.rows - 1) for c in range(prior.cols - 1)
+    ]
+    B = block_configs(4)  # (16, 4)
     for _ in range(max_iters):
-        moved = _descend(f, G, h, diag, eye, prior, max_iters)
+        moved = _descend(f, post, diag, eye, max_iters)
         if not blocks:
             break
         improved = torch.zeros(T, S, dtype=torch.bool)
+        r = residual(post, f)  # kept current below as the squares change f
         for idx in squares:  # best of the 16 configurations of each 2x2 square
-            r = torch.einsum("tsj,tij->tsi", f, G) - h[:, None]
             fB = f[..., idx]
             GBB = G[:, idx][:, :, idx]  # (T, 4, 4)
             uB = r[..., idx] - torch.einsum("tab,tsb->tsa", GBB, fB)
@@ -500,13 +511,15 @@ def local_search(
             n_rest = f.sum(-1).round().long() - fB.sum(-1).round().long()
             lp = prior.log_prior(n_rest[..., None] + B.sum(1).long())
             U_cfg = E_cfg - lp  # (T, S, 16)
-            cur = (fB * (2 ** torch.arange(4))).sum(-1).long()
+            cur = config_code(fB)
             best = U_cfg.argmin(-1)
             gain = (
                 U_cfg.gather(-1, cur[..., None])[..., 0] - U_cfg.gather(-1, best[..., None])[..., 0]
             )
             take = gain > 1e-9
-            f[..., idx] = torch.where(take[..., None], B[best], fB)
+            new = torch.where(take[..., None], B[best], fB)
+            r += torch.einsum("tsb,tbj->tsj", new - fB, G[:, idx])
+            f[..., idx] = new
             improved |= take
         if not (moved or improved.any()):
             break
@@ -515,16 +528,12 @@ def local_search(
     return f[torch.arange(T), at], U[torch.arange(T), at]
 
 
-def _squares(rows: int, cols: int, b: int) -> list[torch.Tensor]:
-    off = (torch.arange(b)[:, None] * cols + torch.arange(b)[None, :]).reshape(-1)
-    return [r * cols + c + off for r in range(rows - b + 1) for c in range(cols - b + 1)]
-
-
-def _descend(f, G, h, diag, eye, prior, max_iters) -> bool:
+def _descend(f, post, diag, eye, max_iters) -> bool:
     """Best-improvement flips and exchanges on f (T, S, J) in place; True if any move."""
+    G, prior = post.G, post.prior
     moved = False
     for _ in range(max_iters):
-        r = torch.einsum("tsj,tij->tsi", f, G) - h[:, None]
+        r = residual(post, f)
         n = f.sum(-1).round().long()
         lp = prior.log_prior(n)
         d = 1 - 2 * f
