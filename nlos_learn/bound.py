@@ -46,11 +46,9 @@ def units_prior(cfg: DictConfig) -> UnitsPrior:
 
 def test_indices(cfg: DictConfig, count: int) -> np.ndarray:
     """The first ``count`` sample indices of the corpus's test split (ascending)."""
-    from nlos_render.corpus import split_codes
+    from nlos_learn.datasets import split_indices
 
-    c = cfg.corpus
-    codes = split_codes(int(c.n), int(c.split.test), list(c.split.train_val), int(cfg.seed))
-    idx = np.flatnonzero(codes == 2)
+    idx = split_indices(cfg, "test")
     if count > len(idx):
         raise ConfigError("bound.targets", count, f"exceeds the {len(idx)} test samples")
     return idx[:count]
@@ -84,7 +82,6 @@ def problem(cfg: DictConfig, indices, basis_cache=None) -> dict:
         "var": np.stack(var),
         "truth": np.stack(truth),
         "prior": prior,
-        "peak": sampler.reference_peak(),
     }
 
 

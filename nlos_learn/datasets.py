@@ -32,6 +32,17 @@ def generate_config(d: DictConfig) -> DictConfig:
     return compose([*plain(d.generate), f"corpus.basis_cache='{d.basis_cache}'"])
 
 
+def split_indices(corpus_cfg: DictConfig, split: str) -> np.ndarray:
+    """Ascending sample indices of ``split`` ("train", "val", "test") of a corpus config
+    (:func:`nlos_render.corpus.split_codes`; glyph corpora split every glyph alike)."""
+    c = corpus_cfg.corpus
+    classes = len(GLYPHS) if corpus_cfg.target.kind == "glyph" else 0
+    codes = split_codes(
+        int(c.n), int(c.split.test), list(c.split.train_val), int(corpus_cfg.seed), classes
+    )
+    return np.flatnonzero(codes == SPLITS.index(split))
+
+
 def split_datasets(d: DictConfig) -> tuple[dict[str, Dataset], DataInfo]:
     """{"train", "val", "test"} datasets of ``(x, f)`` (paper layout) and what they hold."""
     if d.source == "corpus":
@@ -42,14 +53,7 @@ def split_datasets(d: DictConfig) -> tuple[dict[str, Dataset], DataInfo]:
     else:
         gcfg = generate_config(d)
         stream = BasisStream(gcfg, spots=d.spots, clean=d.clean, basis_cache=d.basis_cache)
-        c = gcfg.corpus
-        classes = len(GLYPHS) if gcfg.target.kind == "glyph" else 0
-        codes = split_codes(
-            int(c.n), int(c.split.test), list(c.split.train_val), gcfg.seed, classes
-        )
-        parts = {
-            s: Subset(stream, np.flatnonzero(codes == i).tolist()) for i, s in enumerate(SPLITS)
-        }
+        parts = {s: Subset(stream, split_indices(gcfg, s).tolist()) for s in SPLITS}
         source = "stream: " + " ".join(plain(d.generate))
         ccfg = OmegaConf.to_container(gcfg, resolve=True)
     for split, limit in (("train", d.limit_train), ("val", d.limit_val)):
@@ -73,7 +77,11 @@ def analytic_matrix(corpus_config: dict, spots="all", basis_cache=None) -> np.nd
     (radiance / reference peak), rows in the order of x's images (spot, row, col)."""
     from nlos_render.corpus import Sampler
 
-    sampler = Sampler(OmegaConf.create(corpus_config), basis_cache)
+    return sampler_matrix(Sampler(OmegaConf.create(corpus_config), basis_cache), spots)
+
+
+def sampler_matrix(sampler, spots="all") -> np.ndarray:
+    """:func:`analytic_matrix` of a built :class:`nlos_render.corpus.Sampler`."""
     if sampler.compose != "basis":
         raise ValueError("the analytic basis is needed (a corpus composed from it)")
     L, H, W = sampler.stack_shape

@@ -21,14 +21,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from nlos_learn.datasets import analytic_matrix
-from nlos_learn.metrics import (  # noqa: F401  (image_metrics, upsample: re-exported)
-    MSE_FLOOR,
-    cell_values,
-    floored_psnr,
-    image_metrics,
-    summary_scores,
-    upsample,
-)
+from nlos_learn.metrics import cell_values, image_metrics, summary_scores, upsample
 from nlos_learn.models.unet import target_images
 from nlos_render import io
 from nlos_render.config import ConfigError, plain
@@ -100,11 +93,11 @@ class PosteriorMethod:
     split: every sample's posterior at once (``batch``), its mean or most probable state
     found as the image; ``diagnostics`` holds R-hat, swap acceptance, better-than-truth."""
 
-    def __init__(self, sampler_cfg, estimate: str, size, cells, metric_size=None):
+    def __init__(self, sampler_cfg, estimate: str, size, cells, metric_size=None, progress=True):
         self.sampler_cfg, self.estimate = sampler_cfg, estimate
         self.size, self.cells = tuple(size), tuple(cells)
         self.metric_size = tuple(metric_size or size)
-        self.progress = True
+        self.progress = bool(progress)
         self.diagnostics: dict = {}
 
     def batch(self, data) -> list[np.ndarray]:
@@ -223,7 +216,7 @@ def other_targets(cfg: DictConfig, data_cfg: DictConfig, info):
     from torch.utils.data import Subset
 
     from nlos_learn.data import BasisStream
-    from nlos_render.corpus import split_codes
+    from nlos_learn.datasets import split_indices
 
     if data_cfg.physics:
         raise ConfigError("targets", cfg.targets or cfg.seed, "not with data.physics=true")
@@ -234,9 +227,7 @@ def other_targets(cfg: DictConfig, data_cfg: DictConfig, info):
         ccfg, spots=data_cfg.spots, clean=bool(data_cfg.clean), basis_cache=data_cfg.basis_cache
     )
     if not cfg.targets:
-        c = ccfg.corpus
-        codes = split_codes(int(c.n), int(c.split.test), list(c.split.train_val), ccfg.seed)
-        return Subset(stream, np.flatnonzero(codes == 2).tolist())
+        return Subset(stream, split_indices(ccfg, "test").tolist())
     try:
         targets = json.loads(Path(cfg.targets).read_text())
     except json.JSONDecodeError as err:
@@ -299,8 +290,9 @@ def prepare(cfg: DictConfig):
         }
     elif cfg.method == "posterior":
         size = tuple(plain(cfg.metric_size)) or info.size
-        method = PosteriorMethod(cfg.posterior, cfg.estimate, info.size, info.cells, size)
-        method.progress = bool(cfg.progress)
+        method = PosteriorMethod(
+            cfg.posterior, cfg.estimate, info.size, info.cells, size, bool(cfg.progress)
+        )
         provenance = {"posterior": OmegaConf.to_container(cfg.posterior), "estimate": cfg.estimate}
     else:
         s = cfg.solver
@@ -352,7 +344,6 @@ def _evaluate(cfg: DictConfig) -> dict:
         fps = len(data) / (time.perf_counter() - t0)
     bar = Progress(len(data), f"nlos-eval: {cfg.method}", bool(cfg.progress), "sample")
     for k in range(len(data)):
-        bar.update(1)
         x, f = data[k]
         pred = np.clip(method(x[None]) if batched is None else batched[k], 0.0, 1.0)
         target = target_images(f[None], [info.size])[0][0, 0].numpy()
@@ -360,6 +351,7 @@ def _evaluate(cfg: DictConfig) -> dict:
         exact = np.array_equal(cell_values(pred, info.cells) > 0.5, f[0].numpy() > 0.5)
         name = data.names[k] if isinstance(data, TargetItems) else k
         rows.append({"index": name, **image_metrics(*scored), "exact": int(exact)})
+        bar.update(1)
         if k < cfg.figure:
             for store, v in zip(shown, (x.numpy(), target, pred), strict=True):
                 store.append(v)

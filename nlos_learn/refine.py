@@ -31,13 +31,13 @@ class LikelihoodSearch:
         self, corpus_config: dict, spots="all", basis_cache=None, spread: int = 3, **kicks
     ):
         from nlos_learn.data import spot_subset
-        from nlos_learn.datasets import analytic_matrix
+        from nlos_learn.datasets import sampler_matrix
         from nlos_render.corpus import Sampler
 
         cfg = OmegaConf.create(corpus_config)
         self.prior = units_prior(cfg)
-        self.A = analytic_matrix(corpus_config, spots, basis_cache)  # (M, J)
         sampler = Sampler(cfg, basis_cache)
+        self.A = sampler_matrix(sampler, spots)  # (M, J), radiance / reference peak
         idx = spot_subset(sampler.scene.spot_grid, spots)
         # without a noise model there is no background (and the search is on clean stacks)
         b = 0.0 if sampler.background is None else sampler.background[idx].reshape(-1)
