@@ -2,14 +2,15 @@
 Bayes posterior (``nlos-bound``) side by side, at the paper's protocol (25 spots, 32 px stacks
 binned from the 256 px sensor, SNR 15.76 dB, 5-20 of 8x8 units), scored at 256 px.
 
-    .venv/bin/python benchmarks/bench_bound.py              # runs the nlos-bound sweep (~15 min)
+    .venv/bin/python benchmarks/bench_bound.py              # runs the nlos-bound sweep (~10 min)
     .venv/bin/python benchmarks/bench_bound.py --collect DIR  # tables from an existing sweep
 
 Writes benchmarks/results/bound.{md,json} and bound_sweep.png (SSIM and PSNR of the linear
-MMSE, the posterior mean and the most probable state found, against the distance). The
-posterior's numbers hold only where its R-hat column is < 1.05: elsewhere the chains started
-apart disagree, and the row is a lower bound on what the Bayes estimator does (the sampler's
-states, not the posterior's).
+MMSE, the posterior mean and the MAP, against the distance). The lattice engine
+(nlos_learn/lattice.py) proves the MAP where its search finishes (``certified_rate``);
+elsewhere the MAP column is the best state found, and ``better_than_truth_rate`` counts
+states found more probable than the truth (a fact, certified or not). The posterior mean sums
+the states within ``bound.spread`` nats of the MAP.
 """
 
 from __future__ import annotations
@@ -27,12 +28,19 @@ from nlos_learn.cli.bound import SHOWN
 from nlos_render import io
 
 SWEEP = [
-    "scene.target.distance=0.1,0.25,0.5",
-    "bound.targets=24",
-    "bound.sweeps=1200",
-    "bound.burn=400",
+    "scene.target.distance=0.1,0.15,0.2,0.25,0.3,0.4,0.5",
+    "bound.targets=200",
+    "bound.engine=lattice",
 ]
-COLUMNS = ["distance", *SHOWN[:7], "map_psnr", *SHOWN[7:]]  # nlos-bound's headline keys
+COLUMNS = [
+    "distance",
+    *[k for k in SHOWN if k not in ("rhat_max", "converged_rate")][:7],
+    "map_psnr",
+    "exact_rate",
+    "better_than_truth_rate",
+    "certified_rate",
+    "seconds_per_target",
+]
 FMT = {c: "{:.3f}" for c in COLUMNS} | {
     "cond": "{:.1e}",
     "above_noise": "{}",
@@ -41,8 +49,7 @@ FMT = {c: "{:.3f}" for c in COLUMNS} | {
     "posterior_psnr": "{:.2f}",
     "posterior_dataset_psnr": "{:.2f}",
     "map_psnr": "{:.2f}",
-    "rhat_max": "{:.2f}",
-    "seconds_per_target": "{:.1f}",
+    "seconds_per_target": "{:.2f}",
 }
 
 
@@ -50,6 +57,8 @@ def collect(sweep: Path) -> list[dict]:
     rows = []
     for path in sorted(sweep.glob("*/bound.json")):
         r = json.loads(path.read_text())
+        if r["config"]["bound"].get("engine") != "lattice":
+            continue  # an older point of the same directory (the tempering engine)
         rows.append({"distance": r["config"]["scene"]["target"]["distance"]} | r)
     return sorted(rows, key=lambda r: r["distance"])
 
@@ -62,11 +71,13 @@ def plot(rows: list[dict], path: Path) -> None:
 
     d = [r["distance"] for r in rows]
     fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.4), constrained_layout=True)
-    a.plot(d, [r["posterior_ssim"] for r in rows], "o-", label="posterior mean (sampled)")
-    a.plot(d, [r["map_ssim"] for r in rows], "x-", label="best state found")
+    a.plot(d, [r["posterior_ssim"] for r in rows], "o-", label="posterior mean")
+    a.plot(d, [r["map_ssim"] for r in rows], "x-", label="MAP")
+    a.plot(d, [r["exact_rate"] for r in rows], "s:", label="MAP = truth (rate)")
+    a.plot(d, [r["better_than_truth_rate"] for r in rows], "v:", label="state > truth (rate)")
     a.axhline(0.9193, color="k", ls="--", lw=0.8, label="paper 0.9193")
     a.set_xlabel("board distance from the wall (m)")
-    a.set_ylabel("SSIM at 256 px")
+    a.set_ylabel("SSIM at 256 px / rate")
     a.legend(fontsize=7)
     b.plot(d, [r["lmmse_psnr"] for r in rows], "s-", label="linear MMSE (exact)")
     b.plot(
@@ -75,7 +86,7 @@ def plot(rows: list[dict], path: Path) -> None:
         "o-",
         label="posterior mean (PSNR of the mean MSE)",
     )
-    b.plot(d, [r["map_psnr"] for r in rows], "x-", label="best state found (per sample)")
+    b.plot(d, [r["map_psnr"] for r in rows], "x-", label="MAP (per sample)")
     b.axhline(18.77, color="k", ls="--", lw=0.8, label="paper 18.77 dB")
     b.set_xlabel("board distance from the wall (m)")
     b.set_ylabel("PSNR (dB)")

@@ -124,7 +124,17 @@ def score(estimates: np.ndarray, truth: np.ndarray, cells, metric_size) -> dict:
     }
 
 
-def sampler_from(b: DictConfig) -> ParallelTempering:
+def sampler_from(b: DictConfig):
+    """The engine of a :class:`nlos_learn.config.SamplerConfig` node."""
+    if b.engine == "lattice":
+        from nlos_learn.lattice import LatticeSearch
+
+        return LatticeSearch(
+            lam=float(b.lam),
+            spread=float(b.spread),
+            max_states=int(b.max_states),
+            max_nodes=int(b.max_nodes),
+        )
     return ParallelTempering(
         sweeps=int(b.sweeps),
         burn=int(b.burn),
@@ -135,6 +145,15 @@ def sampler_from(b: DictConfig) -> ParallelTempering:
         block_every=int(b.block_every),
         seed=int(b.seed),
     )
+
+
+def run_engine(b: DictConfig, post: GaussianPosterior, truth, label: str, progress: bool):
+    """The engine of ``b`` on ``post`` with a progress bar (targets for the lattice search,
+    sweeps for tempering) -> :class:`nlos_learn.posterior.PosteriorResult`."""
+    lattice = b.engine == "lattice"
+    steps = post.targets if lattice else int(b.sweeps)
+    with Progress(steps, f"{label}: {'targets' if lattice else 'sweeps'}", progress) as bar:
+        return sampler_from(b).run(post, truth, progress=lambda *_: bar.update(1))
 
 
 def measure(cfg: DictConfig) -> dict:
@@ -148,8 +167,7 @@ def measure(cfg: DictConfig) -> dict:
     post = GaussianPosterior.from_stacks(p["A"], p["y"], p["var"], prior)
     threads = torch.get_num_threads()
     t0 = time.perf_counter()
-    with Progress(int(b.sweeps), "nlos-bound: sweeps", bool(cfg.get("progress", True))) as bar:
-        res = sampler_from(b).run(post, truth, progress=lambda *_: bar.update(1))
+    res = run_engine(b, post, truth, "nlos-bound", bool(cfg.get("progress", True)))
     seconds = time.perf_counter() - t0
     cells, size = (prior.rows, prior.cols), tuple(plain(b.metric_size))
     v = prior.value
@@ -165,18 +183,11 @@ def measure(cfg: DictConfig) -> dict:
         "map_psnr": mp["psnr"],
         "marginal_map_ssim": marginal["ssim"],
         "exact_rate": float(np.mean(exact)),
-        "better_than_truth_rate": float(np.mean(res.better_than_truth)),
-        "better_distance_mean": float(
-            np.mean(res.better_distance[res.better_than_truth])
-            if res.better_than_truth.any()
-            else 0
-        ),
         "cell_accuracy": float(np.mean((res.mean > 0.5 * v) == (truth > 0.5))),
-        "rhat_max": float(np.max(res.rhat)),
-        "rhat_median": float(np.median(res.rhat)),
-        "converged_rate": float(np.mean(res.rhat < 1.05)),
-        "swap_acceptance_min": float(np.min(res.swap_acceptance)),
-        "move_acceptance": float(res.move_acceptance),
+        "engine": str(b.engine),
+    }
+    out |= res.diagnostics()
+    out |= {
         "seconds_per_target": seconds / len(idx),
         "threads": threads,
         "metric_size": list(size),
@@ -184,11 +195,14 @@ def measure(cfg: DictConfig) -> dict:
         "per_target": {
             "posterior_ssim": pm["per_sample_ssim"],
             "map_ssim": mp["per_sample_ssim"],
-            "rhat": res.rhat.tolist(),
             "better_than_truth": res.better_than_truth.tolist(),
             "better_distance": res.better_distance.tolist(),
             "n_lit": truth.sum(1).astype(int).tolist(),
         },
-        "swap_acceptance": res.swap_acceptance.tolist(),
     }
+    if res.rhat is not None:
+        out["per_target"]["rhat"] = res.rhat.tolist()
+        out["swap_acceptance"] = res.swap_acceptance.tolist()
+    if res.certified is not None:
+        out["per_target"]["certified"] = res.certified.tolist()
     return out

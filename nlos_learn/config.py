@@ -137,9 +137,19 @@ class SolverConfig:
 
 @dataclass
 class SamplerConfig:
-    """The parallel-tempering sampler of the Bayes reference
-    (:class:`nlos_learn.posterior.ParallelTempering`)."""
+    """The Bayes reference's engine: ``lattice`` (exact MAP and the states within ``spread``
+    nats of it by lattice decoding, :class:`nlos_learn.lattice.LatticeSearch`) or
+    ``tempering`` (the parallel-tempering sampler,
+    :class:`nlos_learn.posterior.ParallelTempering`, with the keys after ``max_states``)."""
 
+    engine: str = "lattice"
+    lam: float = 15.0  # nats per off-binary entry (exact for any > 0; 6-30 search fastest)
+    spread: float = 12.0  # nats: the posterior mean sums the states this close to the MAP
+    max_nodes: int = 20_000_000  # per target and phase (~0.5 s); beyond: not certified
+    max_states: int = 4096
+    # nlos-eval method=lattice: the count range of its prior, "prior" (the corpus's) or
+    # "any" (0..J lit cells, uniform: hand-made targets beyond the training prior)
+    counts: str = "prior"
     sweeps: int = 1200
     burn: int = 400  # sweeps discarded (the ladder adapts during them)
     # 32 from 1e-6: swap acceptance 0.3-0.45 at every rung after adaptation; 16 from 1e-3 left
@@ -190,7 +200,7 @@ class EvalConfig:
     progress: bool = True  # a bar on a terminal, a line per 10% otherwise
 
 
-METHODS = ("model", "tikhonov", "tsvd", "fista", "fista_tv", "jvc", "posterior")
+METHODS = ("model", "tikhonov", "tsvd", "fista", "fista_tv", "jvc", "posterior", "lattice")
 
 
 def validate_eval(cfg: DictConfig) -> None:
@@ -351,13 +361,23 @@ def register_bound_configs() -> None:
     ConfigStore.instance().store(name="bound_schema", node=BoundConfig)
 
 
+ENGINES = ("lattice", "tempering")
+
+
 def validate_sampler(cfg: DictConfig, node: str, cells=None) -> None:
     """Check a :class:`SamplerConfig` node (``bound`` or ``posterior``)."""
+    b = cfg[node]
+    if b.engine not in ENGINES:
+        raise ConfigError(f"{node}.engine", b.engine, f"choose one of {list(ENGINES)}")
+    for key in ("lam", "max_nodes", "max_states"):
+        _positive(cfg, f"{node}.{key}")
+    _positive(cfg, f"{node}.spread", allow_zero=True)
+    if b.counts not in ("prior", "any"):
+        raise ConfigError(f"{node}.counts", b.counts, "choose one of ['prior', 'any']")
     for key in ("sweeps", "temperatures", "groups"):
         _positive(cfg, f"{node}.{key}")
     for key in ("burn", "block", "block_every"):
         _positive(cfg, f"{node}.{key}", allow_zero=True)
-    b = cfg[node]
     if b.burn >= b.sweeps:
         raise ConfigError(f"{node}.burn", b.burn, f"must be < {node}.sweeps={b.sweeps}")
     if b.groups < 2:

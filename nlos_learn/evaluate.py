@@ -71,6 +71,34 @@ class RefinedMethod:
         return target_images(f, [self.size])[0][0, 0].numpy()
 
 
+class DecoderMethod:
+    """x (1, C, H, W) -> image (H, W) by :class:`nlos_learn.refine.LatticeDecoder` on its
+    stack (x's images, peak-normalised)."""
+
+    def __init__(self, decoder, size, cells):
+        self.decoder = decoder
+        self.size, self.cells = tuple(size), tuple(cells)
+        self.n_images = decoder.likelihood.A.shape[0] // (self.size[0] * self.size[1])
+        self.calls = self.certified = 0
+        self.seconds = 0.0
+
+    def __call__(self, x: torch.Tensor) -> np.ndarray:
+        t0 = time.perf_counter()
+        y = x[0, 0 : 3 * self.n_images : 3].double().numpy().reshape(-1)
+        f = torch.from_numpy(self.decoder(y).reshape(1, 1, *self.cells))
+        self.seconds += time.perf_counter() - t0
+        self.calls += 1
+        self.certified += bool(self.decoder.last.complete)
+        return target_images(f, [self.size])[0][0, 0].numpy()
+
+    @property
+    def diagnostics(self) -> dict:
+        """Over every decode so far (the split's and the FPS loop's): the share certified,
+        and decodes per second (the search's time varies per stack: ``fps`` times one)."""
+        n = max(self.calls, 1)
+        return {"certified_rate": self.certified / n, "decodes_per_second": n / self.seconds}
+
+
 def stream_indices(data):
     """(the BasisStream, its sample indices) under a split's Subset layers; ConfigError for
     data that are not streamed."""
@@ -101,7 +129,7 @@ class PosteriorMethod:
         self.diagnostics: dict = {}
 
     def batch(self, data) -> list[np.ndarray]:
-        from nlos_learn.bound import problem, sampler_from, score
+        from nlos_learn.bound import problem, run_engine, score
         from nlos_learn.posterior import GaussianPosterior
 
         stream, idx = stream_indices(data)
@@ -109,16 +137,9 @@ class PosteriorMethod:
             raise ConfigError("data.spots", stream.spots, "method=posterior uses every spot")
         p = problem(stream.cfg, idx, basis_cache=stream.basis_cache)
         post = GaussianPosterior.from_stacks(p["A"], p["y"], p["var"], p["prior"])
-        with Progress(self.sampler_cfg.sweeps, "nlos-eval: posterior sweeps", self.progress) as bar:
-            res = sampler_from(self.sampler_cfg).run(post, p["truth"], lambda *_: bar.update(1))
+        res = run_engine(self.sampler_cfg, post, p["truth"], "nlos-eval: posterior", self.progress)
         est = res.mean if self.estimate == "mean" else res.map
-        self.diagnostics = {
-            "rhat_max": float(np.max(res.rhat)),
-            "rhat_median": float(np.median(res.rhat)),
-            "converged_rate": float(np.mean(res.rhat < 1.05)),
-            "swap_acceptance_min": float(np.min(res.swap_acceptance)),
-            "better_than_truth_rate": float(np.mean(res.better_than_truth)),
-        }
+        self.diagnostics = res.diagnostics() | {"engine": str(self.sampler_cfg.engine)}
         v = p["prior"].value
         for name, e in (("mean", res.mean), ("map", res.map)):  # both estimates, scored alike
             sc = score(e, v * p["truth"], self.cells, self.metric_size)
@@ -294,6 +315,14 @@ def prepare(cfg: DictConfig):
             cfg.posterior, cfg.estimate, info.size, info.cells, size, bool(cfg.progress)
         )
         provenance = {"posterior": OmegaConf.to_container(cfg.posterior), "estimate": cfg.estimate}
+    elif cfg.method == "lattice":
+        from nlos_learn.refine import LatticeDecoder, LikelihoodSearch
+
+        p = cfg.posterior
+        likelihood = LikelihoodSearch(info.corpus_config, data_cfg.spots, data_cfg.basis_cache)
+        decoder = LatticeDecoder(likelihood, p.lam, p.max_nodes, p.counts)
+        method = DecoderMethod(decoder, info.size, info.cells)
+        provenance = {"lattice": {k: p[k] for k in ("lam", "max_nodes", "counts")}}
     else:
         s = cfg.solver
         cls, kw = {

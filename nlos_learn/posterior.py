@@ -131,21 +131,59 @@ class GaussianPosterior:
 @dataclass
 class PosteriorResult:
     """Per target (T): the posterior mean (T, J) of the lit indicators (times the cell value:
-    f units), the most probable state found (T, J) and its U, the split R-hat, and the
-    ladder's swap acceptance (K - 1,)."""
+    f units), the most probable state found (T, J) and its U; then what the engine can say
+    of its own convergence: parallel tempering the split R-hat (T,) and the ladder's swap
+    acceptance (K - 1,), the lattice search whether each search finished (``certified``:
+    the MAP exact, the mean over every state within its spread)."""
 
     mean: np.ndarray
     map: np.ndarray
     map_u: np.ndarray
-    rhat: np.ndarray
-    swap_acceptance: np.ndarray
-    move_acceptance: float
-    sweeps: int
-    burn: int
-    betas: np.ndarray  # (T, K) the ladders used after burn-in
+    rhat: np.ndarray | None = None
+    swap_acceptance: np.ndarray | None = None
+    move_acceptance: float | None = None
+    sweeps: int = 0
+    burn: int = 0
+    betas: np.ndarray | None = None  # (T, K) the ladders used after burn-in
+    certified: np.ndarray | None = None  # (T,) bool
+    states: np.ndarray | None = None  # (T,) states the lattice search kept
     better_than_truth: np.ndarray | None = None  # (T,) bool
     better_distance: np.ndarray | None = None  # (T,) cells (0 where none better)
     truth_u: np.ndarray | None = None
+
+    def compare_truth(self, post: GaussianPosterior, truth, tol: float) -> None:
+        """Fill the better-than-truth fields: a state found more probable than ``truth``
+        (T, J) lit indicators by more than ``tol`` nats, and its distance (cells)."""
+        T, J = post.targets, post.prior.cells
+        t = torch.as_tensor(np.asarray(truth), dtype=DTYPE).reshape(T, J)
+        tu = post.neg_log_posterior(t[:, None])[:, 0].numpy()
+        self.truth_u = tu
+        self.better_than_truth = self.map_u < tu - tol
+        dist = (self.map / post.prior.value > 0.5).astype(np.float64) != t.numpy()
+        self.better_distance = np.where(self.better_than_truth, dist.sum(1), 0)
+
+    def diagnostics(self) -> dict:
+        """The engine's convergence numbers (JSON-ready) and the better-than-truth rate."""
+        out = {}
+        if self.rhat is not None:
+            out |= {
+                "rhat_max": float(np.max(self.rhat)),
+                "rhat_median": float(np.median(self.rhat)),
+                "converged_rate": float(np.mean(self.rhat < 1.05)),
+                "swap_acceptance_min": float(np.min(self.swap_acceptance)),
+                "move_acceptance": float(self.move_acceptance),
+            }
+        if self.certified is not None:
+            out |= {
+                "certified_rate": float(np.mean(self.certified)),
+                "states_mean": float(np.mean(self.states)),
+            }
+        if self.better_than_truth is not None:
+            out["better_than_truth_rate"] = float(np.mean(self.better_than_truth))
+            bt = self.better_than_truth
+            dist = self.better_distance[bt]
+            out["better_distance_mean"] = float(np.mean(dist) if bt.any() else 0)
+        return out
 
 
 def block_configs(nb: int) -> torch.Tensor:
@@ -443,12 +481,7 @@ class ParallelTempering:
             burn=self.burn,
         )
         if truth is not None:
-            t = torch.as_tensor(np.asarray(truth), dtype=DTYPE).reshape(T, J)
-            tu = post.neg_log_posterior(t[:, None])[:, 0]
-            res.truth_u = tu.numpy()
-            res.better_than_truth = (best_u < tu - self.tol).numpy()
-            dist = (best_f != t).sum(1).numpy()
-            res.better_distance = np.where(res.better_than_truth, dist, 0)
+            res.compare_truth(post, truth, self.tol)
         return res
 
 

@@ -60,13 +60,20 @@ class LikelihoodSearch:
         # rounding, and energies of ~1e18 would leave float64 no digits for their differences)
         return float(max(r @ r / (M - J), 1e-12 * (yw @ yw) / M, 1e-300))
 
-    def __call__(self, y: np.ndarray, proposal: np.ndarray) -> np.ndarray:
+    def posterior(self, y: np.ndarray, prior=None) -> GaussianPosterior:
+        """The posterior of one stack y (M,) under the estimated noise scale (``prior``:
+        another units prior than the corpus's, e.g. any count)."""
         y = np.asarray(y, dtype=np.float64).reshape(-1)
         s2 = self.noise_scale(y)
-        v = self.prior.value
+        prior = prior or self.prior
+        v = prior.value
         G = torch.as_tensor(v * v * self.G0 / s2, dtype=DTYPE)[None]
         h = torch.as_tensor(v * (self.A.T @ (y / self.p)) / s2, dtype=DTYPE)[None]
-        post = GaussianPosterior(G, h, self.prior)
+        return GaussianPosterior(G, h, prior)
+
+    def __call__(self, y: np.ndarray, proposal: np.ndarray) -> np.ndarray:
+        post = self.posterior(y)
+        v = self.prior.value
         q = np.asarray(proposal, dtype=np.float64).reshape(-1) / v
         n_hat = int(np.clip(round(q.sum()), self.prior.n_min, self.prior.n_max))
         lo = max(self.prior.n_min, n_hat - self.spread)
@@ -78,3 +85,29 @@ class LikelihoodSearch:
         starts = np.stack(starts).astype(np.float64)
         best, _ = iterated_local_search(post, torch.as_tensor(starts)[None], **self.kicks)
         return v * best[0].numpy()
+
+
+class LatticeDecoder:
+    """y (M,) peak-normalised stack -> f (J,): the MAP of the stack's own posterior (the
+    likelihood of :class:`LikelihoodSearch`) by lattice decoding
+    (:func:`nlos_learn.lattice.lattice_map`). ``counts="any"`` replaces the corpus's count
+    range by 0..J (uniform), for targets outside the training prior; ``last`` holds the
+    last search's :class:`~nlos_learn.lattice.LatticeResult`."""
+
+    def __init__(self, likelihood, lam=15.0, max_nodes=20_000_000, counts="prior"):
+        from nlos_learn.posterior import UnitsPrior
+
+        self.likelihood = likelihood
+        p = likelihood.prior
+        self.prior = p if counts == "prior" else UnitsPrior(p.rows, p.cols, 0, p.cells, p.value)
+        self.log_prior = self.prior.log_prior(torch.arange(p.cells + 1)).numpy()
+        self.lam, self.max_nodes = float(lam), int(max_nodes)
+        self.last = None
+
+    def __call__(self, y: np.ndarray) -> np.ndarray:
+        from nlos_learn.lattice import lattice_map
+
+        post = self.likelihood.posterior(y, self.prior)
+        G, h = post.G[0].numpy(), post.h[0].numpy()
+        self.last = lattice_map(G, h, self.log_prior, self.lam, max_nodes=self.max_nodes)
+        return self.prior.value * self.last.map

@@ -213,19 +213,33 @@ def test_jvc_and_fista_tv_run_in_the_harness(run, method):
         compose([f"run_dir={run_dir}", "solver.relaxation=2.5"], config_name="eval")
 
 
-def test_posterior_method_matches_the_bound_on_the_same_targets(tmp_path):
+@pytest.fixture(scope="module")
+def noisy_run(tmp_path_factory):
+    """A streamed 4x4-cell run on noisy stacks (SNR 30 dB), one epoch."""
+    tmp = tmp_path_factory.mktemp("noisy")
+    noisy = [*GEN4_LIST, "noise.snr_db=30"]
+    gen = "[" + ",".join(f'"{o}"' for o in noisy) + "]"
+    cfg = tiny(tmp, "train.epochs=1", f"data.generate={gen}")
+    train(cfg, tmp / "run")
+    return tmp / "run", cfg
+
+
+def test_posterior_method_matches_the_bound_on_the_same_targets(noisy_run, tmp_path):
     """nlos-eval method=posterior on a noisy 4x4-cell streamed run: the same targets and noise
-    as nlos-bound's (the test split's first samples), R-hat and the better-than-truth rate in
-    the summary, the MAP estimate at least as exact as the mean's thresholding."""
+    as nlos-bound's (the test split's first samples); tempering puts R-hat and the
+    better-than-truth rate in the summary, the lattice engine its certified rate, and its
+    exact MAP is at least as exact as the sampler's best state."""
     from nlos_learn.bound import test_indices
     from nlos_learn.evaluate import stream_indices
 
-    noisy = [*GEN4_LIST, "noise.snr_db=30"]
-    gen = "[" + ",".join(f'"{o}"' for o in noisy) + "]"
-    cfg = tiny(tmp_path, "train.epochs=1", f"data.generate={gen}")
-    train(cfg, tmp_path / "run")
-    common = [f"run_dir={tmp_path / 'run'}", "method=posterior", "figure=0"]
-    small = ["posterior.sweeps=150", "posterior.burn=50", "posterior.temperatures=4"]
+    run_dir, cfg = noisy_run
+    common = [f"run_dir={run_dir}", "method=posterior", "figure=0"]
+    small = [
+        "posterior.engine=tempering",
+        "posterior.sweeps=150",
+        "posterior.burn=50",
+        "posterior.temperatures=4",
+    ]
     s = evaluate(compose([*common, *small, "posterior.block=2"], config_name="eval"))
     assert s["n"] == 4 and s["fps_setup"]["batch"] == 4
     assert {"rhat_max", "better_than_truth_rate", "exact_rate", "dataset_psnr"} <= set(s)
@@ -235,11 +249,45 @@ def test_posterior_method_matches_the_bound_on_the_same_targets(tmp_path):
         )
     )
     assert m["exact_rate"] >= 0.5 and m["ssim_mean"] > 0.8  # SNR 30 dB, 16 cells: easy
+    lat = evaluate(
+        compose([*common, "estimate=map", f"out_dir={tmp_path / 'l'}"], config_name="eval")
+    )
+    assert lat["engine"] == "lattice" and lat["certified_rate"] == 1.0
+    assert lat["exact_rate"] >= m["exact_rate"] and "rhat_max" not in lat
     parts, _ = split_datasets(cfg.data)
     stream, idx = stream_indices(parts["test"])
     assert list(idx) == list(test_indices(stream.cfg, 4))
     with pytest.raises(ConfigError, match="posterior.burn=150: must be <"):
         compose([*common, "posterior.sweeps=150", "posterior.burn=150"], config_name="eval")
+
+
+def test_lattice_decoder_recovers_targets_beyond_the_training_prior(noisy_run, tmp_path):
+    """method=lattice decodes each stack alone (its own noise scale, no truth, no recorded
+    gain): on the noisy 4x4-cell test split it recovers every target, certified. Hand-made
+    targets with 12 and 16 lit cells (the training prior allows <= 8): with posterior.counts=
+    prior the MAP cannot have them (at most 8 lit), with counts=any both come back exactly."""
+    run_dir, _ = noisy_run
+    common = [f"run_dir={run_dir}", "method=lattice", "figure=0", "fps_iters=2"]
+    s = evaluate(compose(common, config_name="eval"))
+    assert s["exact_rate"] == 1.0 and s["certified_rate"] == 1.0 and s["n"] == 4
+    assert s["psnr_mean"] == 60.0 and s["decodes_per_second"] > 0
+    hand = {
+        "twelve": [[1, 1, 1, 1], [1, 0, 0, 1], [1, 0, 0, 1], [1, 1, 1, 1]],
+        "full": [[1] * 4] * 4,
+    }
+    path = tmp_path / "t.json"
+    path.write_text(json.dumps(hand))
+    for counts, want in (("prior", 0.0), ("any", 1.0)):
+        out = [
+            *common,
+            f"targets={path}",
+            f"posterior.counts={counts}",
+            f"out_dir={tmp_path / counts}",
+        ]
+        r = evaluate(compose(out, config_name="eval"))
+        assert r["exact_rate"] == want, counts
+    with pytest.raises(ConfigError, match="posterior.counts='some': choose one of"):
+        compose([*common, "posterior.counts=some"], config_name="eval")
 
 
 def test_eval_on_hand_made_targets_and_a_fresh_seed(run, tmp_path):

@@ -102,6 +102,28 @@ def test_posterior_mean_and_map_match_enumeration(block):
     assert np.array_equal(res.better_than_truth, res.map_u < tu - 1e-6)
 
 
+@pytest.mark.parametrize("sigma", [2.0, 0.3])
+def test_lattice_engine_matches_enumeration(sigma):
+    """The lattice engine: the exact MAP of every target, certified, and (spread 30 nats,
+    so the states left out weigh < 4096 exp(-30) ~ 4e-10 of the MAP's) the exact posterior
+    mean; at sigma 2 the posterior is broad (hundreds of states within the spread)."""
+    from nlos_learn.lattice import LatticeSearch
+
+    prior, A, y, var, truth = _problem(sigma=sigma)
+    post = GaussianPosterior.from_stacks(A, y, var, prior)
+    states = _enumerated(prior)
+    U = post.neg_log_posterior(states[None].expand(3, -1, -1))
+    exact = (torch.softmax(-U, dim=1) @ states).numpy()
+    res = LatticeSearch(spread=30.0).run(post, truth)
+    assert res.certified.all()
+    np.testing.assert_allclose(res.map_u, U.min(1).values.numpy(), rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(res.mean, exact, atol=1e-8)
+    tu = post.neg_log_posterior(torch.as_tensor(truth)[:, None])[:, 0].numpy()
+    assert np.array_equal(res.better_than_truth, res.map_u < tu - 1e-6)
+    if sigma == 2.0:
+        assert res.states.min() > 50
+
+
 def test_cold_chains_started_apart_in_two_modes_give_infinite_rhat():
     """A posterior with two far-apart modes and no ladder (one temperature): the groups stay
     where they start, and R-hat says so instead of averaging them."""
@@ -114,7 +136,8 @@ def test_cold_chains_started_apart_in_two_modes_give_infinite_rhat():
     assert math.isinf(res.rhat[0]) or res.rhat[0] > 1.5
 
 
-def test_nlos_bound_writes_its_record(tmp_path):
+@pytest.mark.parametrize("engine", ["lattice", "tempering"])
+def test_nlos_bound_writes_its_record(tmp_path, engine):
     """nlos-bound on a 4x4-cell, 16 px scene: bound.json with the issue's keys, a figure, a
     linear bound below the posterior's MAP on an easy (well-conditioned) scene."""
     cmd = [
@@ -130,6 +153,7 @@ def test_nlos_bound_writes_its_record(tmp_path):
         "corpus.split.test=6",
         f"corpus.basis_cache={tmp_path / 'basis'}",
         "noise.snr_db=30",
+        f"bound.engine={engine}",
         "bound.targets=6",
         "bound.sweeps=200",
         "bound.burn=60",
@@ -153,7 +177,7 @@ def test_nlos_bound_writes_its_record(tmp_path):
         "map_ssim",
         "exact_rate",
         "better_than_truth_rate",
-        "rhat_max",
+        "certified_rate" if engine == "lattice" else "rhat_max",
     ):
         assert key in r and r[key] == r[key]  # present, not NaN
     assert (tmp_path / "out" / "bound.png").stat().st_size > 0
@@ -168,6 +192,8 @@ def test_nlos_bound_writes_its_record(tmp_path):
         ("bound.burn=2000", "bound.burn"),
         ("target=glyph", "target"),
         ("bound.block=9", "bound.block"),
+        ("bound.engine=gibbs", "bound.engine"),
+        ("bound.lam=0", "bound.lam"),
     ],
 )
 def test_nlos_bound_bad_value_one_line(tmp_path, override, key):

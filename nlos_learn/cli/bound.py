@@ -30,10 +30,29 @@ SHOWN = (
     "map_ssim",
     "exact_rate",
     "better_than_truth_rate",
-    "rhat_max",
+    "certified_rate",  # lattice engine: searches finished (the MAP exact)
+    "rhat_max",  # tempering engine: split R-hat over chain groups
     "converged_rate",
     "seconds_per_target",
 )
+
+
+def shown(r: dict) -> dict:
+    """The headline keys of a result (an engine reports only its own convergence keys)."""
+    return {k: r[k] for k in SHOWN if k in r}
+
+
+def convergence(r: dict) -> str:
+    """One line on how far the engine's numbers can be trusted."""
+    if "certified_rate" in r:
+        return (
+            f"lattice search finished (MAP exact) for {r['certified_rate']:.0%}, "
+            f"{r['states_mean']:.1f} states per target within the spread"
+        )
+    return (
+        f"R-hat max {r['rhat_max']:.3f} (< 1.05 for {r['converged_rate']:.0%}), "
+        f"swap acceptance >= {r['swap_acceptance_min']:.2f}"
+    )
 
 
 class ValidateBound(ValidatingCallback):
@@ -49,7 +68,7 @@ def run(task: DictConfig, out_dir: Path, overrides=()) -> dict:
     from nlos_render import io
 
     result = measure(task)
-    record = {k: result[k] for k in SHOWN} | result
+    record = shown(result) | result
     record |= {
         "overrides": list(overrides),
         "config": OmegaConf.to_container(task, resolve=True),
@@ -82,7 +101,7 @@ def figure(r: dict, title: str):
     b.set_ylabel("whitened singular value")
     fig.suptitle(
         f"{title}: posterior SSIM {r['posterior_ssim']:.3f}, {r['posterior_psnr']:.2f} dB; "
-        f"MAP SSIM {r['map_ssim']:.3f}; R-hat max {r['rhat_max']:.2f}",
+        f"MAP SSIM {r['map_ssim']:.3f}; {convergence(r)}",
         fontsize=8,
     )
     return fig
@@ -100,9 +119,7 @@ class SweepSummary(Callback):
         rows = []
         for path in sorted(sweep.glob("*/bound.json")):
             r = json.loads(path.read_text())
-            rows.append(
-                {"point": path.parent.name, "overrides": r["overrides"]} | {k: r[k] for k in SHOWN}
-            )
+            rows.append({"point": path.parent.name, "overrides": r["overrides"]} | shown(r))
         io.write_json(sweep / "summary.json", {"rows": rows})
 
 
@@ -128,10 +145,7 @@ def app(cfg: DictConfig) -> None:
         f"exact {r['exact_rate']:.0%}, "
         f"more probable than the truth {r['better_than_truth_rate']:.0%}"
     )
-    print(
-        f"  convergence: R-hat max {r['rhat_max']:.3f} (< 1.05 for {r['converged_rate']:.0%}), "
-        f"swap acceptance >= {r['swap_acceptance_min']:.2f}; {r['seconds_per_target']:.2f} s/target"
-    )
+    print(f"  convergence: {convergence(r)}; {r['seconds_per_target']:.2f} s/target")
     print(f"  outputs: {out_dir} (bound.json, bound.png)")
 
 
