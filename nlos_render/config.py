@@ -20,16 +20,10 @@ from typing import Any
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf, open_dict
 
+from nlos_render.errors import ConfigError, plain  # noqa: F401 (re-exported: the old home)
+
 CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")  # the Hydra config groups
 GLYPHS = tuple("0123456789AHVXFLKZ")
-
-
-class ConfigError(ValueError):
-    """A config value is invalid. ``str(err)`` is one line: ``key=value: reason``."""
-
-    def __init__(self, key: str, value: Any, reason: str):
-        self.key, self.value, self.reason = key, value, reason
-        super().__init__(f"{key}={value!r}: {reason}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -194,6 +188,10 @@ class NoiseConfig:
     # "captured": subtract a second, independently noisy capture without the target (paper);
     # "ideal": subtract its expectation; "none": leave it in.
     background_subtraction: str = "captured"
+    # What snr_db measures (the paper does not say): "subtracted", the background-subtracted
+    # projected image (signal y, the variance of the subtracted value); "raw", one capture
+    # before subtraction (signal y + b, its own shot and floor noise).
+    snr_image: str = "subtracted"
 
 
 # --------------------------------------------------------------------------------------------
@@ -378,10 +376,6 @@ def _choice(cfg: DictConfig, key: str, choices: tuple[str, ...]) -> None:
         raise ConfigError(key, value, f"choose one of {list(choices)}")
 
 
-def plain(value: Any) -> Any:
-    return OmegaConf.to_container(value) if OmegaConf.is_config(value) else value
-
-
 def validate(cfg: DictConfig) -> None:
     """Check every value of a composed render config; raise :class:`ConfigError` on the first."""
     _walk_finite(OmegaConf.to_container(cfg, resolve=True), "")
@@ -504,6 +498,7 @@ def _validate_noise(cfg: DictConfig) -> None:
     _positive(cfg, "noise.full_well")
     _in_range(cfg, "noise.bits", 0, 24)
     _choice(cfg, "noise.background_subtraction", ("captured", "ideal", "none"))
+    _choice(cfg, "noise.snr_image", ("subtracted", "raw"))
 
 
 def check_sample_count(spp: int, sampler: str) -> None:

@@ -15,7 +15,8 @@ the field of view and ambient light.
 
 The SNR of projected image l is 10 log10(sum_i y_li^2 / sum_i Var_li) with Var the expected
 noise variance of the background-subtracted value of a sensor pixel; the average SNR is its
-mean over l.
+mean over l. ``snr_image="raw"`` reads it on one capture before subtraction instead:
+10 log10(sum_i (y + b)_li^2 / sum_i Var_raw,li), Var_raw of that single capture.
 
 Binning (``pixels`` = n = binning^2 sensor pixels summed per stack pixel, each seeing radiance
 L): the summed electrons are Poisson(n (k L + dark)) + N(0, n read^2) exactly (sums of
@@ -63,6 +64,7 @@ class NoiseModel:
     bits: int = 12
     background_subtraction: str = "captured"
     pixels: int = 1  # sensor pixels summed into one value (binning^2)
+    snr_image: str = "subtracted"  # what snr_db and calibration read: "subtracted" or "raw"
 
     @property
     def step(self) -> float:
@@ -85,12 +87,18 @@ class NoiseModel:
         """(L,) expected SNR per projected image, dB. y, b: (L, H, W)."""
         return _snr_db(self.k, *self._sums(y, b), self)
 
+    def _captures(self) -> int:
+        """Captures whose noise the SNR's variance holds."""
+        raw = self.snr_image == "raw"
+        return 1 if raw or self.background_subtraction != "captured" else 2
+
     def _sums(self, y, b):
         y = np.asarray(y, dtype=np.float64)
         b = np.broadcast_to(np.asarray(b, dtype=np.float64), y.shape)
         axes = tuple(range(1, y.ndim))
-        extra = b.sum(axes) if self.background_subtraction == "captured" else 0.0
-        return (y * y).sum(axes), (y + b).sum(axes) + extra, y[0].size
+        signal = y + b if self.snr_image == "raw" else y
+        extra = b.sum(axes) if self._captures() == 2 else 0.0
+        return (signal * signal).sum(axes), (y + b).sum(axes) + extra, y[0].size
 
     def capture(self, radiance: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """One noisy capture of ``radiance`` (any shape), returned in radiance units (binned:
@@ -157,8 +165,7 @@ class NoiseModel:
 
 def _snr_db(k, s2, s1, n, model: NoiseModel) -> np.ndarray:
     """Per-image SNR (dB) at gain k from sums: s2 = sum y^2, s1 = sum of Poisson means / k."""
-    captures = 2 if model.background_subtraction == "captured" else 1
-    noise = (k * s1 + captures * n * model._floor_var()) / k**2
+    noise = (k * s1 + model._captures() * n * model._floor_var()) / k**2
     with np.errstate(divide="ignore"):
         return 10.0 * np.log10(s2 / noise)
 
@@ -173,6 +180,7 @@ def model_kwargs(cfg: DictConfig) -> dict:
         bits=int(n.bits),
         background_subtraction=str(n.background_subtraction),
         pixels=int(cfg.scene.camera.binning) ** 2,
+        snr_image=str(n.get("snr_image", "subtracted")),
     )
 
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from omegaconf import DictConfig
 
-from nlos_render.config import ConfigError, plain
+from nlos_render.errors import ConfigError, plain
 
 log = logging.getLogger(__name__)
 

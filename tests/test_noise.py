@@ -49,6 +49,24 @@ def test_calibration_hits_the_requested_snr(rng):
     assert measured.mean() == pytest.approx(15.76, abs=0.1)
 
 
+def test_raw_snr_reading_is_the_single_capture_snr(rng):
+    """snr_image=raw: calibrated so one capture before subtraction has the requested SNR
+    (signal y + b, noise of that capture, measured from draws); with a background that
+    lowers the gain, so the subtracted stack's SNR falls below the requested value."""
+    y = np.abs(rng.normal(1.0, 0.5, size=(9, 96, 96))) * 1e-5
+    b = np.full_like(y, 2e-5)
+    kw = dict(read_noise=2.0, dark_current=0.5, bits=0)
+    raw = NoiseModel.calibrated(15.76, y, b, snr_image="raw", **kw)
+    sub = NoiseModel.calibrated(15.76, y, b, **kw)
+    assert raw.k < sub.k
+    total = y + b
+    measured = raw.capture(total, rng)
+    snr = 10 * np.log10((total**2).sum((1, 2)) / ((measured - total) ** 2).sum((1, 2)))
+    assert snr.mean() == pytest.approx(15.76, abs=0.1)
+    plain = NoiseModel(k=raw.k, **kw)  # the same gain read the default way
+    assert plain.snr_db(y, b).mean() < 15.76 - 3.0
+
+
 def test_unreachable_snr_is_an_error():
     y = np.ones((2, 8, 8))
     with pytest.raises(ConfigError, match=r"noise\.snr_db=80\.0: unreachable"):

@@ -239,8 +239,9 @@ def test_search_restores_corrupted_proposals(tmp_path):
 
 
 def test_module_imports_form_no_cycle():
-    """Each module imports only modules below it (issue 10 part 5); the one cycle left,
-    config <-> scene (config.validate builds the Scene for the geometric checks), is named."""
+    """Each module imports only modules below it (issue 10 part 5): the import graph has no
+    cycle of any length (ConfigError and plain live in nlos_render.errors, below config and
+    scene)."""
     import ast
     from pathlib import Path
 
@@ -254,7 +255,18 @@ def test_module_imports_form_no_cycle():
                 n.module
                 for n in ast.walk(tree)
                 if isinstance(n, ast.ImportFrom) and n.module and n.module.startswith("nlos_")
+            } | {
+                a.name
+                for n in ast.walk(tree)
+                if isinstance(n, ast.Import)
+                for a in n.names
+                if a.name.startswith("nlos_")
             }
-    known = {frozenset({"nlos_render.config", "nlos_render.scene"})}
-    pairs = {frozenset({a, b}) for a in graph for b in graph[a] if a in graph.get(b, ())}
-    assert pairs - known == set()
+    # Kahn's algorithm: peel modules that import nothing unpeeled; what remains is on a cycle
+    deps = {m: {d for d in ds if d in graph and d != m} for m, ds in graph.items()}
+    while True:
+        leaves = {m for m, ds in deps.items() if not ds}
+        if not leaves:
+            break
+        deps = {m: ds - leaves for m, ds in deps.items() if m not in leaves}
+    assert deps == {}, f"modules on an import cycle: {sorted(deps)}"
