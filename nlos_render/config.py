@@ -2,7 +2,7 @@
 
 Every length is in metres, powers in watts, times in seconds, angles in degrees. Defaults are
 the paper's long-range scene (Chen et al. 2023, Sec. 2.1 and 3.1); the geometry the paper leaves
-open is chosen here and documented in README.md ("Default geometry").
+open is chosen here and documented in docs/physics.md ("Default geometry").
 
 Structural errors (a string where a float belongs, an unknown key) fail when Hydra composes the
 config. Value errors (a negative size, NaN, a target behind the wall, an unknown glyph) are raised
@@ -264,6 +264,9 @@ class RenderConfig:
     seed: int = 0
     pictures: bool = True  # write stack.png / target.png
     progress: bool = True  # a bar on a terminal, a line per 10% otherwise (basis passes)
+    # "xml": also write the scene as Mitsuba 3 XML into <run dir>/mitsuba (nlos_render/
+    # scene_xml.py: one file per spot for the stock path integrator, bitmaps and meshes)
+    export: str = "none"
 
 
 def register_configs() -> None:
@@ -499,6 +502,8 @@ def _validate_noise(cfg: DictConfig) -> None:
     _in_range(cfg, "noise.bits", 0, 24)
     _choice(cfg, "noise.background_subtraction", ("captured", "ideal", "none"))
     _choice(cfg, "noise.snr_image", ("subtracted", "raw"))
+    if "export" in cfg:
+        _choice(cfg, "export", ("none", "xml"))
 
 
 def check_sample_count(spp: int, sampler: str) -> None:

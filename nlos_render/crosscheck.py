@@ -60,6 +60,28 @@ def agreement(
     n = int(ok.sum())
     total_var = float(np.sum(se**2))
     sref2 = float(np.sum(reference**2))
+    return _result(samples, reference, z, n, diff, total_var, sref2, alpha, nmse_factor)
+
+
+def paired_agreement(
+    a: np.ndarray, b: np.ndarray, alpha: float = 1e-3, nmse_factor: float = 2.0
+) -> Agreement:
+    """Two Monte Carlo estimators of the same stack: a, b (K, L, H, W), K independent renders
+    each (render k of a independent of render k of b). The tests of :func:`agreement` on the
+    K differences a_k - b_k (expected 0), the NMSE normalised by mean(b)^2."""
+    d = np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64)
+    k = d.shape[0]
+    se = d.std(axis=0, ddof=1) / np.sqrt(k)
+    diff = d.mean(axis=0)
+    ok = se > 0
+    z = np.abs(diff[ok]) / se[ok]
+    sref2 = float(np.sum(np.asarray(b, dtype=np.float64).mean(axis=0) ** 2))
+    zero = np.zeros(d.shape[1:])
+    return _result(d, zero, z, int(ok.sum()), diff, float(np.sum(se**2)), sref2, alpha, nmse_factor)
+
+
+def _result(samples, reference, z, n, diff, total_var, sref2, alpha, nmse_factor) -> Agreement:
+    k = samples.shape[0]
     return Agreement(
         max_abs_z=float(z.max(initial=0.0)),
         z_bound=float(t.isf(alpha / (2 * max(n, 1)), df=k - 1)),

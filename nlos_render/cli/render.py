@@ -39,6 +39,13 @@ def app(cfg: DictConfig) -> None:
     except ConfigError as err:
         fail("nlos-render", err, str(outdir))
     pipeline.write(rendered, outdir)
+    if cfg.export == "xml":
+        from nlos_render.scene_xml import export
+
+        try:
+            export(cfg, outdir / "mitsuba")
+        except ConfigError as err:
+            fail("nlos-render", err, str(outdir))
     sc = rendered.scene
     L, H, W = rendered.y.shape
     m = rendered.transport.to_meta()
@@ -67,6 +74,10 @@ def app(cfg: DictConfig) -> None:
     if rendered.singular_values is not None:
         sv = rendered.singular_values["all"]
         print(f"  cond(A), all spots stacked: {sv[0] / sv[-1]:.3g}")
+    if cfg.export == "xml":
+        print(
+            f"  Mitsuba XML: {outdir / 'mitsuba'} (scene.xml, spot_NNN.xml: `mitsuba spot_000.xml`)"
+        )
     print(f"  outputs: {outdir}")
 
 
