@@ -4,13 +4,13 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 # The CPU wheel of torch 2.13.0 (an unpinned `torch` would pull a multi-GB CUDA build).
-# GPU users: install the CUDA build of the same release into .venv first (see README), or
+# GPU users: install the CUDA build of the same release into .venv first (docs/index.md), or
 # override, e.g. `make TORCH_SPEC="torch==2.13.0" PIP_EXTRA="--index-url <cuda index>"`.
 TORCH_SPEC ?= torch==2.13.0
 PIP_EXTRA  ?=
 export OMP_NUM_THREADS ?= 2
 
-.PHONY: all demo test bench lint format llvm clean
+.PHONY: all demo test bench docs scenes lint format llvm clean
 
 all: $(STAMP)
 
@@ -32,6 +32,17 @@ test: $(STAMP) llvm
 bench: $(STAMP) llvm
 	$(BIN)/python benchmarks/bench_analytic.py
 
+# scenes/: the default (paper) and close-range scenes as Mitsuba 3 XML (tests/test_scene_xml.py
+# checks they are current)
+scenes: $(STAMP)
+	$(BIN)/python -m nlos_render.scene_xml scenes/paper scene=paper
+	$(BIN)/python -m nlos_render.scene_xml scenes/close_range scene=close_range
+
+# The documentation site (mkdocs.yml) into site/. No -q: mkdocs 1.6's --quiet hides the
+# warnings from --strict too (mkdocs/mkdocs#4126), so a broken link would pass.
+docs: $(STAMP)
+	$(BIN)/mkdocs build --strict
+
 lint: $(STAMP)
 	$(BIN)/ruff check . && $(BIN)/ruff format --check .
 
@@ -39,4 +50,4 @@ format: $(STAMP)
 	$(BIN)/ruff format . && $(BIN)/ruff check --fix .
 
 clean:
-	rm -rf $(VENV) outputs multirun .pytest_cache .ruff_cache
+	rm -rf $(VENV) outputs multirun site .pytest_cache .ruff_cache

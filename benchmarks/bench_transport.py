@@ -164,7 +164,7 @@ def by_design_rows(res: int) -> list[dict]:
     ratio_row(
         "path depth 3, background subtracted / analytic",
         totals[3, "subtract"],
-        "expectation 1: cells on the board cast no extra shadow (see README)",
+        "expectation 1: cells on the board cast no extra shadow (see docs/benchmarks.md)",
     )
     ratio_row(
         "occluder light: (no subtraction - subtracted) / analytic",

@@ -1,6 +1,6 @@
 # The same wall layout seen from ~1 m (the paper's close-range experiment, Sec. 3.2.1): the
 # scanner faces the scan region and a wider occluder keeps the board hidden from the camera.
-# At this range the spot is almost a point (README: "When is the point spot enough?").
+# At this range the spot is almost a point (docs/benchmarks.md: "When is the point spot enough?").
 defaults:
   - paper
 camera:

@@ -1,6 +1,6 @@
 # Slurm through submitit: one array task per job, e.g. one task per shard
 #   nlos-generate -m corpus=units_paper 'corpus.job=range(0,157)' hydra/launcher=slurm
-# Set partition / account for your cluster (hydra.launcher.partition=...). README: "Corpora".
+# Set partition / account for your cluster (hydra.launcher.partition=...). docs/corpora.md.
 defaults:
   - submitit_slurm
 
