@@ -97,10 +97,67 @@ def plot(rows: list[dict], path: Path) -> None:
     io.write_png(path, fig)
 
 
+# What "SNR 15.76 dB" could mean (the paper does not define it): noise.py's power ratio of
+# the background-subtracted image (the default), the same number read as an amplitude ratio
+# (20 log10: a power ratio of 31.52 dB), and the power ratio of one raw capture before the
+# background is subtracted
+READINGS = {
+    "power, subtracted image (default)": [],
+    "amplitude, subtracted image (31.52 dB power)": ["noise.snr_db=31.52"],
+    "power, raw image before subtraction": ["noise.snr_image=raw"],
+}
+READING_SCENES = {
+    "default (board 0.5 m)": "scene=paper",
+    "attainable (board 0.1 m)": "scene=attainable",
+}
+READING_COLUMNS = ["scene", "reading", "map_ssim", "map_psnr", "posterior_dataset_psnr"]
+READING_COLUMNS += ["exact_rate", "better_than_truth_rate", "certified_rate", "above_noise"]
+
+
+def readings(targets: int) -> str:
+    """nlos-bound under each SNR reading in both scenes; an unreachable reading is a row."""
+    rows = []
+    for scene_label, scene in READING_SCENES.items():
+        for label, over in READINGS.items():
+            out = Path("outputs/bound/readings") / f"{scene.split('=')[1]}-{len(rows)}"
+            cmd = [sys.executable, "-m", "nlos_learn.cli.bound", scene, *over]
+            cmd += [f"bound.targets={targets}", f"bound.out_dir={out}", "progress=false"]
+            cmd.append(f"hydra.run.dir={out}/hydra")
+            env = dict(os.environ, OMP_NUM_THREADS="2")
+            proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
+            row = {"scene": scene_label, "reading": label}
+            if proc.returncode == 0:
+                r = json.loads((out / "bound.json").read_text())
+                row |= {k: r[k] for k in READING_COLUMNS[2:]}
+            elif proc.returncode == 2:  # a config the physics refuses (one line on stderr)
+                why = proc.stderr.strip().splitlines()[-1].split(": ", 2)[-1]
+                row |= {k: "-" for k in READING_COLUMNS[2:]} | {"map_ssim": why}
+            else:
+                raise RuntimeError(proc.stderr[-2000:])
+            rows.append(row)
+
+    def cell(key, v):
+        if not isinstance(v, float | int) or key in ("scene", "reading", "above_noise"):
+            return str(v)
+        return ("{:.3f}" if key.endswith(("ssim", "rate")) else "{:.2f}").format(v)
+
+    lines = [{k: cell(k, v) for k, v in r.items()} for r in rows]
+    md = f"# The paper's SNR under three readings ({targets} test targets, lattice engine)\n\n"
+    md += table(lines, READING_COLUMNS, {})
+    io.write_json(RESULTS / "snr_readings.json", {"rows": rows, "versions": io.versions()})
+    with io.atomic_path(RESULTS / "snr_readings.md") as tmp:
+        tmp.write_text(md)
+    return md
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--collect", type=Path, help="an existing nlos-bound -m sweep directory")
+    ap.add_argument("--readings", type=int, default=0, help="only the SNR readings, n targets")
     args = ap.parse_args()
+    if args.readings:
+        print(readings(args.readings))
+        return
     sweep = args.collect
     if sweep is None:
         sweep = Path("outputs/bound/bench")

@@ -12,18 +12,26 @@ Rows per scene:
 - the lattice decoder (``nlos-eval method=lattice``): each stack alone, its noise scale
   estimated from the stack, no truth, batch 1; ``fps`` is decodes per second over all 400
   stacks (the search's time varies per stack), 2 threads;
+- the SubspaceMLP trained by ``nlos-train experiment=best_cpu`` / ``best_cpu_paper`` (~12 min
+  each; the row is left out when outputs/train/<experiment>/default holds no run);
 - Tikhonov on the same stacks (rel_lambda 1e-6, Table 1's tuned value).
 Hand-made targets (the paper's F and T and four more, 16-32 lit cells: beyond the training
 prior's 20 except the ring) with the decoder's prior over counts widened to 0..64
 (``posterior.counts=any``) and kept at the training prior (``counts=prior``).
 
-Writes benchmarks/results/decoders.{md,json} and decoders_figure.png.
+Then, for the lattice decoder on the first ``--side-limit`` test targets of each scene: the
+spot ablation (1, 3x3, 5x5 spots) and stacks unlike the decoder's model (SNR 10 and 25 dB, the
+board 1 cm further than the decoder assumes).
+
+Writes benchmarks/results/decoders.{md,json}, decoders_side.md (ablation, mismatch) and
+decoders_figure.png.
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -34,7 +42,7 @@ from omegaconf import OmegaConf
 from nlos_learn.bound import problem, sampler_from, score
 from nlos_learn.config import SamplerConfig, compose
 from nlos_learn.datasets import split_datasets
-from nlos_learn.evaluate import DecoderMethod, SolverMethod, figure
+from nlos_learn.evaluate import DecoderMethod, SolverMethod, figure, prepare
 from nlos_learn.metrics import cell_values
 from nlos_learn.posterior import GaussianPosterior
 from nlos_learn.refine import LatticeDecoder, LikelihoodSearch
@@ -42,6 +50,7 @@ from nlos_learn.solvers import Tikhonov
 from nlos_render import io
 from nlos_render.progress import Progress
 
+ROOT = Path(__file__).resolve().parents[1]
 SCENES = {"attainable (board 0.1 m)": "best_cpu", "default (board 0.5 m)": "best_cpu_paper"}
 COLUMNS = ["method", "ssim", "psnr", "dataset_psnr", "exact", "certified", "fps"]
 FMT = {
@@ -122,6 +131,14 @@ def scene_rows(experiment: str, limit: int) -> tuple[list[dict], dict]:
     decoder = DecoderMethod(LatticeDecoder(likelihood), info.size, info.cells)
     row, _ = method_row("lattice decoder (stack only)", decoder, items, cells)
     rows.append(row | {"certified": f"{decoder.diagnostics['certified_rate']:.3f}"})
+    run = ROOT / "outputs" / "train" / experiment / "default"  # nlos-train experiment=...
+    if (run / "checkpoints" / "best.pt").is_file():
+        model = prepare(compose([f"run_dir={run}"], config_name="eval"))[2]
+        rows.append(
+            method_row(f"SubspaceMLP (nlos-train experiment={experiment})", model, items, cells)[0]
+        )
+    else:
+        print(f"bench_decoders: no trained run at {run}: the SubspaceMLP row is left out")
     tik = SolverMethod(Tikhonov, ccfg, spots, info.size, info.cells, cache, rel_lambda=1e-6)
     rows.append(method_row("Tikhonov", tik, items, cells)[0])
     # hand-made targets: each with its own noise draw, as bench_table1 renders them
@@ -135,9 +152,48 @@ def scene_rows(experiment: str, limit: int) -> tuple[list[dict], dict]:
     return rows, shown
 
 
+# stacks of another config than the decoder's (what a deployed decoder meets): label ->
+# overrides of the stacks' corpus config; the decoder keeps the scene's own
+MISMATCH = {
+    "matched (reference)": [],
+    "SNR 10 dB": ["noise.snr_db=10"],
+    "SNR 25 dB": ["noise.snr_db=25"],
+    "board 1 cm further (decoder not told)": ["scene.target.distance={d}"],
+}
+
+
+def stream_of(experiment: str, spots="all", extra=()):
+    """(test items' stream, test indices, info) of an experiment's stream, its corpus config
+    changed by ``extra`` (formatted with the scene's board distance + 0.01 m)."""
+    from nlos_learn.data import BasisStream
+    from nlos_learn.datasets import generate_config, split_indices
+
+    cfg = compose([f"experiment={experiment}"])
+    parts, info = split_datasets(cfg.data)
+    gcfg = generate_config(cfg.data)
+    fmt = {"d": float(gcfg.scene.target.distance) + 0.01}
+    if extra:
+        over = OmegaConf.from_dotlist([e.format(**fmt) for e in extra])
+        gcfg = OmegaConf.merge(gcfg, over)
+    stream = BasisStream(gcfg, spots=spots, basis_cache=cfg.data.basis_cache)
+    return stream, split_indices(gcfg, "test"), info, cfg
+
+
+def decoder_row(name, experiment, spots, limit, extra=()) -> dict:
+    """The lattice decoder built for ``experiment`` (spots subset) on stacks of its stream
+    (changed by ``extra``)."""
+    stream, idx, info, cfg = stream_of(experiment, spots, extra)
+    items = [stream[int(i)] for i in idx[:limit]]
+    likelihood = LikelihoodSearch(info.corpus_config, spots, cfg.data.basis_cache)
+    dec = DecoderMethod(LatticeDecoder(likelihood), info.size, info.cells)
+    row, _ = method_row(name, dec, items, tuple(info.cells))
+    return row | {"certified": f"{dec.diagnostics['certified_rate']:.3f}"}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--limit", type=int, default=0, help="first n test targets (0: all 400)")
+    ap.add_argument("--side-limit", type=int, default=100, help="targets per ablation row")
     args = ap.parse_args()
     quiet()
     torch.set_num_threads(2)
@@ -151,9 +207,20 @@ def main() -> None:
         md += "\n"
     paper = "; ".join(f"{k} {s} / {p} dB / {f} FPS" for k, (s, p, f) in PAPER.items())
     md += f"Paper (Table 1, simulated): {paper}\n"
+    n = args.side_limit
+    side = f"# The lattice decoder: spot ablation and mismatched stacks ({n} test targets)\n\n"
+    for label, experiment in SCENES.items():
+        rows = [decoder_row(f"spots {s}", experiment, s, n) for s in ("1", "3x3", "all")]
+        out[f"ablation, {label}"] = rows
+        side += f"## Spot ablation, {label}\n\n" + table(rows, COLUMNS, FMT) + "\n"
+        rows = [decoder_row(k, experiment, "all", n, v) for k, v in MISMATCH.items()]
+        out[f"mismatch, {label}"] = rows
+        side += f"## Stacks unlike the decoder's model, {label}\n\n"
+        side += table(rows, COLUMNS, FMT) + "\n"
     io.write_json(RESULTS / "decoders.json", {"scenes": out, "versions": io.versions()})
-    with io.atomic_path(RESULTS / "decoders.md") as tmp:
-        tmp.write_text(md)
+    for name, text in (("decoders.md", md), ("decoders_side.md", side)):
+        with io.atomic_path(RESULTS / name) as tmp:
+            tmp.write_text(text)
     label = next(iter(SCENES))
     s = figs[label]
     fig = figure(
@@ -163,7 +230,7 @@ def main() -> None:
         f"lattice decoder on hand-made targets, {label}",
     )
     io.write_png(RESULTS / "decoders_figure.png", fig)
-    print(md)
+    print(md + "\n" + side)
 
 
 if __name__ == "__main__":

@@ -74,75 +74,12 @@ SOLVERS = [
     ),
     ("JVC", "jvc", {"solver.iterations": [10, 100, 1000]}, []),
 ]
-HAND_MADE = {  # 8x8, row 0 at the top
-    "F": [
-        "11111100",
-        "11111100",
-        "11000000",
-        "11111000",
-        "11111000",
-        "11000000",
-        "11000000",
-        "11000000",
-    ],
-    "T": [
-        "01111110",
-        "01111110",
-        "00011000",
-        "00011000",
-        "00011000",
-        "00011000",
-        "00011000",
-        "00000000",
-    ],
-    "L": [
-        "01100000",
-        "01100000",
-        "01100000",
-        "01100000",
-        "01100000",
-        "01111110",
-        "01111110",
-        "00000000",
-    ],
-    "H": [
-        "01100110",
-        "01100110",
-        "01100110",
-        "01111110",
-        "01111110",
-        "01100110",
-        "01100110",
-        "00000000",
-    ],
-    "X": [
-        "11000011",
-        "01100110",
-        "00111100",
-        "00011000",
-        "00111100",
-        "01100110",
-        "11000011",
-        "00000000",
-    ],
-    "ring": [
-        "00000000",
-        "00111100",
-        "01000010",
-        "01000010",
-        "01000010",
-        "01000010",
-        "00111100",
-        "00000000",
-    ],
-}
+# the paper's F and T and four more, 8x8, row 0 at the top (nlos-eval targets=<json> format)
+HAND_MADE = ROOT / "conf" / "handmade_targets.json"
 
 
 def hand_made() -> dict[str, np.ndarray]:
-    return {
-        k: np.array([[int(c) for c in r] for r in v], dtype=np.float64)
-        for k, v in HAND_MADE.items()
-    }
+    return {k: np.array(v, dtype=np.float64) for k, v in json.loads(HAND_MADE.read_text()).items()}
 
 
 def corpus(name: str, overrides: list[str]) -> Path:

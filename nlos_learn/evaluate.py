@@ -420,7 +420,8 @@ def _evaluate(cfg: DictConfig) -> dict:
             w.writerows(rows)
     io.write_json(out_dir / "summary.json", summary)
     if cfg.figure:
-        title = f"{cfg.method} on {cfg.split}: SSIM {summary['ssim_mean']:.3f}, {info.source}"
+        where = "hand-made targets" if cfg.targets else cfg.split
+        title = f"{cfg.method} on {where}: SSIM {summary['ssim_mean']:.3f}, {info.source}"
         io.write_png(out_dir / "figure.png", figure(*shown, title=title))
     summary["out_dir"] = str(out_dir)
     return summary

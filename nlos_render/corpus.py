@@ -663,7 +663,14 @@ def _job_shards(cfg: DictConfig, layout: Layout) -> list[int]:
 
 def _write_shard(group, corpus_dir, cfg, layout: Layout, sampler: Sampler, s: int, scale) -> None:
     idx = layout.samples(s)
-    samples = [sampler.sample(i) for i in idx]
+    # per-sample transport (a Mitsuba render each): a shard takes minutes, so its samples get
+    # their own progress (basis-composed samples take milliseconds: the shard bar suffices)
+    per_sample = sampler.compose != "basis" and bool(cfg.get("progress", True))
+    samples = []
+    with Progress(len(idx), f"nlos-generate: shard {s}", per_sample, "sample") as bar:
+        for i in idx:
+            samples.append(sampler.sample(i))
+            bar.update(1)
     dtype = str(cfg.corpus.dtype)
     data = {
         "f": np.stack([x.f for x in samples]),

@@ -1,7 +1,9 @@
 """``make demo``: render the paper's default scene with both transports, a glyph as cells and
 as a path-traced foam-board mesh, and ``transport=auto``; print the agreement and the paths.
-Then train a reconstructor briefly (``nlos-train experiment=demo``) and score it on held-out
-targets beside Tikhonov (``nlos-eval``)."""
+Then, in the scene where the paper's Table 1 is attainable (``scene=attainable``), train a
+reconstructor briefly (``nlos-train experiment=demo``) and score it on held-out targets
+beside Tikhonov and the lattice decoder (``nlos-eval``), and decode the paper's hand-made
+letters (conf/handmade_targets.json) with the lattice decoder."""
 
 from __future__ import annotations
 
@@ -42,9 +44,17 @@ def main() -> int:
 
 
 TRAIN_DIR = "outputs/demo/train"
+HANDMADE = str(Path(__file__).resolve().parents[1] / "conf" / "handmade_targets.json")
 EVALS = {  # label -> nlos-eval overrides
     "SubspaceMLP (trained)": ["checkpoint=last"],
     "Tikhonov (analytic A)": ["method=tikhonov", "solver.rel_lambda=1e-6"],
+    "lattice decoder (exact MAP of each stack)": ["method=lattice"],
+    "lattice decoder on the hand-made letters (16-32 lit cells)": [
+        "method=lattice",
+        "posterior.counts=any",
+        f"targets={HANDMADE}",
+        f"out_dir={TRAIN_DIR}/eval/handmade-lattice",
+    ],
 }
 
 
@@ -64,7 +74,8 @@ def _train_and_evaluate(run_dir: str, train_extra=(), eval_extra=()) -> int:
             return rc
     print(
         f"  look at {run_dir}/eval/*/figure.png and metrics.csv; the full comparison under the "
-        "paper's protocol: benchmarks/bench_table1.py (README, Reconstruction)\n"
+        "paper's protocol: benchmarks/bench_table1.py, bench_decoders.py "
+        "(docs/reconstruction.md)\n"
     )
     return 0
 

@@ -1,9 +1,10 @@
 # @package _global_
-# The best decoder measured in the attainable scene (scene=attainable: the board 0.1 m from
-# the wall) on 2 CPU cores: the SubspaceMLP trained on a stream of fresh protocol samples
-# (5-20 of 8x8 units, 25 spots, 32 px stacks binned from the 256 px sensor, SNR 15.76 dB),
-# scored with `nlos-eval ... refine=search` (its output refined by local search on each
-# stack's posterior). ~15 min of training.
+# The attainable scene's protocol on 2 CPU cores (scene=attainable: the board 0.1 m from the
+# wall; 5-20 of 8x8 units, 25 spots, 32 px stacks binned from the 256 px sensor, SNR 15.76 dB),
+# streamed (fresh targets and noise every sample, 22 800 for training). The best decoder
+# measured there needs no training: `nlos-eval run_dir=<this run> method=lattice` (the exact
+# MAP of each stack, every test target recovered, ~38 FPS). What this preset trains is the best
+# learned one, the SubspaceMLP (~12 min), for comparison (benchmarks/bench_decoders.py).
 defaults:
   - override /model: subspace_mlp
   - override /optim: cpu

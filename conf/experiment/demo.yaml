@@ -1,7 +1,8 @@
 # @package _global_
 # make demo's training step (~2 min on 2 cores): the SubspaceMLP on 1024 unit targets under the
 # paper's protocol at CPU size (5-20 of 8x8 units, 25 spots, SNR 15.76 dB on the 256 px sensor
-# read out 8x8-binned into 32 px stacks), composed on the fly from the cached basis.
+# read out 8x8-binned into 32 px stacks) in the attainable scene (board 0.1 m from the wall),
+# composed on the fly from the cached basis.
 defaults:
   - override /model: subspace_mlp
   - override /optim: cpu
@@ -10,6 +11,7 @@ name: demo
 data:
   generate:
     - corpus=units_paper
+    - scene=attainable
     - corpus.n=1024
     - corpus.split.test=64
     - scene.camera.resolution=[32,32]

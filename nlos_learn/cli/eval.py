@@ -35,7 +35,8 @@ def app(cfg: DictConfig) -> None:
         fail("nlos-eval", err)
     psnr = f"{s['psnr_mean']:.2f} +- {s['psnr_std']:.2f} dB (dataset {s['dataset_psnr']:.2f} dB)"
     fs = s["fps_setup"]
-    print(f"nlos-eval: {s['method']} on {s['split']} ({s['n']} samples, {s['data']})")
+    where = f"the targets of {s['config']['targets']}" if s["config"]["targets"] else s["split"]
+    print(f"nlos-eval: {s['method']} on {where} ({s['n']} samples, {s['data']})")
     at = "x".join(str(v) for v in s["metric_size"])
     print(f"  SSIM {s['ssim_mean']:.4f} +- {s['ssim_std']:.4f}, PSNR {psnr} (at {at} px)")
     print(f"  exact recoveries {s['exact_rate']:.1%} of the targets")
