@@ -628,6 +628,7 @@ def generate(
     with Progress(
         len(shards), "nlos-generate: shards", bool(cfg.get("progress", True)), "shard"
     ) as bar:
+        pending = []
         for s in shards:
             if _marker(corpus_dir, s).exists():
                 why = _check_shard(corpus_dir, s) if cfg.corpus.verify else None
@@ -642,15 +643,92 @@ def generate(
                     )
                 report.repaired.append(s)
                 _marker(corpus_dir, s).unlink()
-            _write_shard(group, corpus_dir, cfg, layout, sampler, s, scale)
+            pending.append(s)
+
+        def done(s: int) -> None:
             report.written.append(s)
             elapsed = time.perf_counter() - t0
             bar.update(1, samples_per_s=len(report.written) * layout.shard_size / elapsed)
             if progress is not None:
                 progress(s)
+
+        workers = min(int(cfg.corpus.get("workers", 1)), len(pending))
+        if workers <= 1:
+            for s in pending:
+                _write_shard(group, corpus_dir, cfg, layout, sampler, s, scale)
+                done(s)
+        else:
+            _write_shards_in_pool(cfg, corpus_dir, scale, pending, workers, done)
+        report.written.sort()
     report.complete = finalize(corpus_dir, cfg, layout)
     report.seconds = time.perf_counter() - t0
     return report
+
+
+_WORKER: dict = {}  # a pool worker's own sampler and open zarr group (_worker_init)
+
+
+def _worker_init(cfg: dict, corpus_dir: str, scale: float, parent: int) -> None:
+    """A shard worker: one torch thread (the workers share the cores), its own Sampler (the
+    basis memory-mapped from the cache the parent filled) and zarr group."""
+    import torch
+    import zarr
+
+    _die_with_parent(parent)
+    torch.set_num_threads(1)
+    c = OmegaConf.create(cfg)
+    _WORKER.update(
+        cfg=c,
+        corpus_dir=Path(corpus_dir),
+        layout=layout_for(c),
+        sampler=Sampler(c),
+        group=zarr.open_group(Path(corpus_dir) / DATA, mode="r+"),
+        scale=scale,
+    )
+
+
+def _die_with_parent(parent: int) -> None:
+    """SIGKILL this process when its parent (pid ``parent``) dies, so a killed nlos-generate
+    leaves no worker finishing queued shards behind a resumed run's back (Linux: the parent
+    death signal, armed here, plus a check that the parent did not die while this worker
+    was starting; elsewhere the check only)."""
+    import ctypes
+    import signal
+    import sys
+
+    if sys.platform.startswith("linux"):
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
+    if os.getppid() != parent:
+        os._exit(1)
+
+
+def _worker_shard(s: int) -> int:
+    w = _WORKER
+    _write_shard(w["group"], w["corpus_dir"], w["cfg"], w["layout"], w["sampler"], s, w["scale"])
+    return s
+
+
+def _write_shards_in_pool(cfg, corpus_dir: Path, scale: float, shards, workers: int, done) -> None:
+    """``shards`` written by ``workers`` spawned processes; ``done(s)`` in the parent as each
+    finishes (any order). Every sample's bytes depend only on the config and its index, and
+    each shard has its own files, so the corpus is the single process's, byte for byte. An
+    exception (a failed shard, or ``done`` raising) cancels the shards not yet started."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    args = (OmegaConf.to_container(cfg, resolve=True), str(corpus_dir), scale, os.getpid())
+    pool = ProcessPoolExecutor(
+        workers, multiprocessing.get_context("spawn"), initializer=_worker_init, initargs=args
+    )
+    try:
+        futures = [pool.submit(_worker_shard, s) for s in shards]
+        for fut in as_completed(futures):
+            done(fut.result())
+    except BaseException:
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
 
 
 def _job_shards(cfg: DictConfig, layout: Layout) -> list[int]:

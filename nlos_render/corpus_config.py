@@ -31,6 +31,7 @@ from nlos_render.config import (
 # and from the run directory name, so every shard job of one corpus agrees on both.
 EXECUTION_KEYS = (
     "corpus.job",
+    "corpus.workers",
     "corpus.shards_per_job",
     "corpus.verify",
     "corpus.repair",
@@ -81,6 +82,9 @@ class CorpusConfig:
     # Execution (not part of the corpus identity):
     job: int | None = None  # noqa: UP007  this process's job; None: every pending shard
     shards_per_job: int = 1  # shards per job when ``job`` is set
+    # processes writing shards at once (spawned; each one torch thread); the bytes are the
+    # same for any count
+    workers: int = 1
     verify: bool = True  # on resume, check done shards' sha256 before skipping them
     repair: bool = False  # regenerate shards whose checksum fails instead of stopping
 
@@ -168,7 +172,13 @@ def validate_generate(cfg: DictConfig) -> None:
     c = cfg.corpus
     if not c.name or any(ch in c.name for ch in "/\\"):
         raise ConfigError("corpus.name", c.name, "needs a non-empty name without slashes")
-    for key in ("corpus.n", "corpus.shard_size", "corpus.shards_per_job", "corpus.basis_max_bytes"):
+    for key in (
+        "corpus.n",
+        "corpus.shard_size",
+        "corpus.shards_per_job",
+        "corpus.basis_max_bytes",
+        "corpus.workers",
+    ):
         if OmegaConf.select(cfg, key) <= 0:
             raise ConfigError(key, OmegaConf.select(cfg, key), "must be > 0")
     if c.dtype not in ("float16", "float32"):

@@ -165,6 +165,19 @@ def test_same_bytes_whatever_the_jobs(corpus, tmp_path):
     assert shard_digests(other) == shard_digests(path)
 
 
+def test_same_bytes_with_a_pool_of_workers(corpus, tmp_path):
+    """corpus.workers=2 (spawned processes, shards in any order): the single process's bytes,
+    the same manifest, and the run directory name is not changed by the execution key."""
+    tmp, _, path = corpus
+    cfg = small(tmp, "corpus.workers=2")
+    seen = []
+    report = generate(cfg, tmp_path / "corpus", overrides=SMALL, progress=seen.append)
+    assert report.complete and report.written == list(range(6)) and sorted(seen) == report.written
+    assert shard_digests(tmp_path / "corpus") == shard_digests(path)
+    with pytest.raises(ConfigError, match="corpus.workers=0"):
+        small(tmp, "corpus.workers=0")
+
+
 def test_glyph_corpus_analytic(tmp_path):
     cfg = compose(
         [
@@ -335,12 +348,16 @@ KILL = [
 ]
 
 
-def test_kill_mid_way_then_resume(tmp_path):
+@pytest.mark.parametrize("workers", [1, 2])
+def test_kill_mid_way_then_resume(tmp_path, workers):
+    """SIGKILL mid-way (with a worker pool, the workers die with their parent), then the
+    same command resumes: done shards untouched, the bytes of an uninterrupted run."""
     run_dir = tmp_path / "run"
     cache = f"corpus.basis_cache={tmp_path / 'basis'}"
     proc = cli(
         *KILL,
         cache,
+        f"corpus.workers={workers}",
         f"hydra.run.dir={run_dir}",
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
@@ -356,7 +373,9 @@ def test_kill_mid_way_then_resume(tmp_path):
     assert 1 <= len(done) < 16, "the kill should land mid-way"
     with pytest.raises(CorpusError, match="incomplete"):
         Corpus(run_dir / "corpus")
-    resumed = cli(*KILL, cache, f"hydra.run.dir={run_dir}")
+    time.sleep(0.5)  # a worker that outlived its parent would land a shard by now
+    assert {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in markers.glob(MARKERS)} == done
+    resumed = cli(*KILL, cache, f"corpus.workers={workers}", f"hydra.run.dir={run_dir}")
     assert resumed.returncode == 0, resumed.stderr
     assert f"{len(done)} already done" in resumed.stdout
     for name, (content, mtime) in done.items():  # finished shards were not redone

@@ -9,6 +9,7 @@ corpus:
   n: 10000
   shard_size: 64
   dtype: float16
+  workers: 2  # both cores of a 2-core machine, shards in parallel (same bytes as 1)
   split:
     test: 400
     train_val: [4, 1]
