@@ -151,16 +151,31 @@ class NoiseModel:
                 f"unreachable: the sensor saturates (noise.full_well={probe.full_well:g} e-) "
                 f"at an average SNR of {best:.2f} dB",
             )
+        # Newton on u = log k, kept inside a bracket [lo, hi] (bisection steps where Newton
+        # would leave it): the mean SNR is smooth and increasing in u, with slope between
+        # 10 / ln 10 and 20 / ln 10 dB per unit of u, so a few steps reach float precision
+        s2, s1, n = sums
+        floor = probe._captures() * n * probe._floor_var()
         lo, hi = -200.0, math.log(k_hi) if math.isfinite(k_hi) else 200.0
-        for _ in range(200):  # bisection on log k; the SNR increases with k
-            mid = 0.5 * (lo + hi)
-            if mid in (lo, hi):  # lo, hi adjacent floats: later steps change nothing
-                break
-            if np.mean(_snr_db(math.exp(mid), *sums, probe)) < snr_db:
-                lo = mid
+        u = 0.5 * (lo + hi) if not math.isfinite(k_hi) else hi
+        db = 10.0 / math.log(10.0)
+        for _ in range(100):
+            shot = math.exp(u) * s1
+            with np.errstate(divide="ignore"):
+                g = float(np.mean(db * (np.log(s2) + 2 * u - np.log(shot + floor)))) - snr_db
+            if g < 0:
+                lo = u
             else:
-                hi = mid
-        return cls(k=math.exp(hi), **kw)
+                hi = u
+            slope = float(np.mean(db * (2.0 - shot / (shot + floor))))
+            nxt = u - g / slope
+            if not lo < nxt < hi:
+                nxt = 0.5 * (lo + hi)
+            if abs(nxt - u) <= 1e-15 * max(1.0, abs(u)) or abs(g) < 1e-12:
+                break
+            u = nxt
+        # u where it hits the request to 1e-9 dB, else the bracket's upper end (never below)
+        return cls(k=math.exp(u if g >= 0 or abs(g) < 1e-9 else hi), **kw)
 
 
 def _snr_db(k, s2, s1, n, model: NoiseModel) -> np.ndarray:
