@@ -12,9 +12,11 @@ def table(rows: list[dict], cols: list[str], fmt: dict) -> str:
     """A markdown table of ``rows`` (dicts) with columns ``cols``; ``fmt`` maps a column to a
     format string (default ``{}``)."""
     head = "| " + " | ".join(cols) + " |\n|" + "---|" * len(cols) + "\n"
-    body = "".join(
-        "| " + " | ".join(fmt.get(c, "{}").format(r[c]) for c in cols) + " |\n" for r in rows
-    )
+
+    def cell(c, v):  # text (a reason, "-") as it is, numbers by the column's format
+        return v if isinstance(v, str) else fmt.get(c, "{}").format(v)
+
+    body = "".join("| " + " | ".join(cell(c, r[c]) for c in cols) + " |\n" for r in rows)
     return head + body
 
 

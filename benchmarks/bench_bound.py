@@ -136,14 +136,10 @@ def readings(targets: int) -> str:
                 raise RuntimeError(proc.stderr[-2000:])
             rows.append(row)
 
-    def cell(key, v):
-        if not isinstance(v, float | int) or key in ("scene", "reading", "above_noise"):
-            return str(v)
-        return ("{:.3f}" if key.endswith(("ssim", "rate")) else "{:.2f}").format(v)
-
-    lines = [{k: cell(k, v) for k, v in r.items()} for r in rows]
+    fmt = {k: "{:.3f}" if k.endswith(("ssim", "rate")) else "{:.2f}" for k in READING_COLUMNS}
+    fmt["above_noise"] = "{}"
     md = f"# The paper's SNR under three readings ({targets} test targets, lattice engine)\n\n"
-    md += table(lines, READING_COLUMNS, {})
+    md += table(rows, READING_COLUMNS, fmt)
     io.write_json(RESULTS / "snr_readings.json", {"rows": rows, "versions": io.versions()})
     with io.atomic_path(RESULTS / "snr_readings.md") as tmp:
         tmp.write_text(md)

@@ -28,6 +28,12 @@ from nlos_render.config import ConfigError, plain
 from nlos_render.progress import Progress
 
 
+def stack_of(x: torch.Tensor, n_images: int) -> np.ndarray:
+    """The stack y (n_images H W,) float64 of a paper-layout input x (1, 3 L, H, W): every
+    third channel (the images; the others are spot coordinates), peak-normalised as x is."""
+    return x[0, 0 : 3 * n_images : 3].double().numpy().reshape(-1)
+
+
 class ModelMethod:
     """x (1, C, H, W) -> image (H, W) with a trained UNet."""
 
@@ -50,7 +56,7 @@ class SolverMethod:
         self.size, self.cells = tuple(size), tuple(cells)
 
     def __call__(self, x: torch.Tensor) -> np.ndarray:
-        y = x[0, 0 : 3 * self.n_images : 3].double().numpy().reshape(-1)
+        y = stack_of(x, self.n_images)
         f = torch.from_numpy(self.solver(y).reshape(1, 1, *self.cells))
         return target_images(f, [self.size])[0][0, 0].numpy()
 
@@ -66,7 +72,7 @@ class RefinedMethod:
 
     def __call__(self, x: torch.Tensor) -> np.ndarray:
         proposal = cell_values(np.clip(self.method(x), 0.0, 1.0), self.cells)
-        y = x[0, 0 : 3 * self.n_images : 3].double().numpy().reshape(-1)
+        y = stack_of(x, self.n_images)
         f = torch.from_numpy(self.search(y, proposal).reshape(1, 1, *self.cells))
         return target_images(f, [self.size])[0][0, 0].numpy()
 
@@ -84,7 +90,7 @@ class DecoderMethod:
 
     def __call__(self, x: torch.Tensor) -> np.ndarray:
         t0 = time.perf_counter()
-        y = x[0, 0 : 3 * self.n_images : 3].double().numpy().reshape(-1)
+        y = stack_of(x, self.n_images)
         f = torch.from_numpy(self.decoder(y).reshape(1, 1, *self.cells))
         self.seconds += time.perf_counter() - t0
         self.calls += 1
