@@ -4,6 +4,7 @@ the ``experiment=best_cpu`` / ``best_cpu_paper`` streams), scored at 256 px like
 
     .venv/bin/python benchmarks/bench_decoders.py            # both scenes (~10 min, 2 cores)
     .venv/bin/python benchmarks/bench_decoders.py --limit 50  # smoke run
+    .venv/bin/python benchmarks/bench_decoders.py --side-only # only the ablation / mismatch
 
 Rows per scene:
 - the Bayes reference (nlos_learn/bound.py, lattice engine): the posterior mean over every
@@ -20,8 +21,8 @@ prior's 20 except the ring) with the decoder's prior over counts widened to 0..6
 (``posterior.counts=any``) and kept at the training prior (``counts=prior``).
 
 Then, for the lattice decoder on the first ``--side-limit`` test targets of each scene: the
-spot ablation (1, 3x3, 5x5 spots) and stacks unlike the decoder's model (SNR 10 and 25 dB, the
-board 1 cm further than the decoder assumes).
+spot ablation (1, 3x3, 5x5 spots) and stacks unlike the decoder's model (SNR 10, 25 and
+31.52 dB, the board 1 cm further than the decoder assumes).
 
 Writes benchmarks/results/decoders.{md,json}, decoders_side.md (ablation, mismatch) and
 decoders_figure.png.
@@ -30,6 +31,7 @@ decoders_figure.png.
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 
@@ -48,6 +50,7 @@ from nlos_learn.posterior import GaussianPosterior
 from nlos_learn.refine import LatticeDecoder, LikelihoodSearch
 from nlos_learn.solvers import Tikhonov
 from nlos_render import io
+from nlos_render.errors import ConfigError
 from nlos_render.progress import Progress
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -158,6 +161,7 @@ MISMATCH = {
     "matched (reference)": [],
     "SNR 10 dB": ["noise.snr_db=10"],
     "SNR 25 dB": ["noise.snr_db=25"],
+    "SNR 31.52 dB (15.76 dB read as an amplitude ratio)": ["noise.snr_db=31.52"],
     "board 1 cm further (decoder not told)": ["scene.target.distance={d}"],
 }
 
@@ -182,8 +186,11 @@ def stream_of(experiment: str, spots="all", extra=()):
 def decoder_row(name, experiment, spots, limit, extra=()) -> dict:
     """The lattice decoder built for ``experiment`` (spots subset) on stacks of its stream
     (changed by ``extra``)."""
-    stream, idx, info, cfg = stream_of(experiment, spots, extra)
-    items = [stream[int(i)] for i in idx[:limit]]
+    try:
+        stream, idx, info, cfg = stream_of(experiment, spots, extra)
+        items = [stream[int(i)] for i in idx[:limit]]
+    except ConfigError as err:  # a protocol the physics refuses (e.g. an SNR beyond saturation)
+        return {"method": name} | {c: "-" for c in COLUMNS[1:]} | {"ssim": err.reason}
     likelihood = LikelihoodSearch(info.corpus_config, spots, cfg.data.basis_cache)
     dec = DecoderMethod(LatticeDecoder(likelihood), info.size, info.cells)
     row, _ = method_row(name, dec, items, tuple(info.cells))
@@ -194,12 +201,13 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--limit", type=int, default=0, help="first n test targets (0: all 400)")
     ap.add_argument("--side-limit", type=int, default=100, help="targets per ablation row")
+    ap.add_argument("--side-only", action="store_true", help="only decoders_side.md")
     args = ap.parse_args()
     quiet()
     torch.set_num_threads(2)
     md = "# Decoders against the Bayes reference (paper protocol, 400 test targets)\n\n"
     out, figs = {}, {}
-    for label, experiment in SCENES.items():
+    for label, experiment in {} if args.side_only else SCENES.items():
         rows, shown = scene_rows(experiment, args.limit)
         out[label] = rows
         figs[label] = shown
@@ -217,10 +225,17 @@ def main() -> None:
         out[f"mismatch, {label}"] = rows
         side += f"## Stacks unlike the decoder's model, {label}\n\n"
         side += table(rows, COLUMNS, FMT) + "\n"
+    if args.side_only:  # keep the main tables, replace the side ones
+        old = json.loads((RESULTS / "decoders.json").read_text())["scenes"]
+        out = {k: v for k, v in old.items() if not k.startswith(("ablation", "mismatch"))} | out
     io.write_json(RESULTS / "decoders.json", {"scenes": out, "versions": io.versions()})
-    for name, text in (("decoders.md", md), ("decoders_side.md", side)):
+    texts = [("decoders_side.md", side)] + ([] if args.side_only else [("decoders.md", md)])
+    for name, text in texts:
         with io.atomic_path(RESULTS / name) as tmp:
             tmp.write_text(text)
+    if args.side_only:
+        print(side)
+        return
     label = next(iter(SCENES))
     s = figs[label]
     fig = figure(
