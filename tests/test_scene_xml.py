@@ -5,6 +5,7 @@ the same bytes for the same config, and scenes/ holds them current."""
 from __future__ import annotations
 
 import filecmp
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -101,9 +102,38 @@ def test_bad_export_value_names_the_key():
         load(export="obj")
 
 
+NUMBER = re.compile(r"-?\d+\.?\d*(?:e[-+]?\d+)?")
+
+
+def same_content(a: Path, b: Path) -> bool:
+    """Two exported files hold the same scene: XML equal up to the numbers, which agree to
+    float32 resolution (another CPU's numpy may round a transcendental differently in the
+    last bit: a byte comparison would test the CPU, not the export); bitmaps to 1e-6
+    relative; meshes vertex by vertex."""
+    if a.suffix == ".xml":
+        ta, tb = a.read_text(), b.read_text()
+        if NUMBER.sub("#", ta) != NUMBER.sub("#", tb):
+            return False
+        na = np.array([float(x) for x in NUMBER.findall(ta)])
+        nb = np.array([float(x) for x in NUMBER.findall(tb)])
+        return np.allclose(na, nb, rtol=1e-6, atol=1e-9)
+    if a.suffix == ".exr":
+        mi = mitsuba()
+        ia, ib = (np.array(mi.Bitmap(str(p)), dtype=np.float64) for p in (a, b))
+        return ia.shape == ib.shape and np.allclose(ia, ib, rtol=1e-6, atol=0)
+    if a.suffix == ".ply":
+        import trimesh
+
+        ma, mb = (trimesh.load(str(p), process=False) for p in (a, b))
+        return np.array_equal(ma.faces, mb.faces) and np.allclose(
+            ma.vertices, mb.vertices, rtol=0, atol=1e-9
+        )
+    return a.read_bytes() == b.read_bytes()
+
+
 @pytest.mark.parametrize("name", sorted(SCENES))
 def test_scenes_directory_is_current(name, tmp_path):
-    """scenes/<name> equals a fresh export (`make scenes` rewrites it)."""
+    """scenes/<name> holds what a fresh export writes (`make scenes` rewrites it)."""
     cmd = [sys.executable, "-m", "nlos_render.scene_xml", str(tmp_path / name), *SCENES[name]]
     subprocess.run(cmd, check=True, capture_output=True)
     shipped = ROOT / "scenes" / name
@@ -111,6 +141,24 @@ def test_scenes_directory_is_current(name, tmp_path):
     files = sorted(p.relative_to(fresh) for p in fresh.rglob("*") if p.is_file())
     assert files == sorted(p.relative_to(shipped) for p in shipped.rglob("*") if p.is_file())
     for rel in files:
-        assert (shipped / rel).read_bytes() == (fresh / rel).read_bytes(), (
+        assert same_content(shipped / rel, fresh / rel), (
             f"scenes/{name}/{rel} is stale: run `make scenes`"
         )
+
+
+def test_stale_scene_files_are_told_apart(tmp_path):
+    """same_content fails a changed number, a changed word and a changed bitmap."""
+    cmd = [sys.executable, "-m", "nlos_render.scene_xml", str(tmp_path / "a"), "scene=paper"]
+    subprocess.run(cmd, check=True, capture_output=True)
+    common = tmp_path / "a" / "common.xml"
+    text = common.read_text()
+    assert same_content(common, common)
+    for old, new in (('value="0.8"', 'value="0.7"'), ('type="box"', 'type="gaussian"')):
+        other = tmp_path / "other.xml"
+        other.write_text(text.replace(old, new, 1))
+        assert not same_content(common, other), old
+    mi = mitsuba()
+    exr = tmp_path / "a" / "textures" / "spot_000.exr"
+    img = np.array(mi.Bitmap(str(exr)), dtype=np.float32)
+    mi.Bitmap(img * np.float32(1.001)).write(str(tmp_path / "b.exr"))
+    assert not same_content(exr, tmp_path / "b.exr")
