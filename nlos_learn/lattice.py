@@ -296,7 +296,7 @@ class LatticeSearch:
         from nlos_learn.posterior import PosteriorResult
 
         prior, T = post.prior, post.targets
-        lp = prior.log_prior(torch.arange(prior.cells + 1)).numpy()
+        lp = prior.count_table()
         G, h = post.G.numpy(), post.h.numpy()
 
         def one(t):

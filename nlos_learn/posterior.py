@@ -67,6 +67,10 @@ class UnitsPrior:
         inside = (n >= self.n_min) & (n <= self.n_max)
         return torch.where(inside, lp, torch.full_like(lp, -math.inf))
 
+    def count_table(self) -> np.ndarray:
+        """(J + 1,) float64: log p(f) of a target with n = 0..J lit cells (-inf outside)."""
+        return self.log_prior(torch.arange(self.cells + 1)).numpy()
+
     def draw(self, shape: tuple[int, ...], gen: torch.Generator) -> torch.Tensor:
         """(*shape, J) float64 in {0, 1}: independent prior draws (lit indicators)."""
         J, count = self.cells, int(np.prod(shape))

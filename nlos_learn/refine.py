@@ -100,7 +100,7 @@ class LatticeDecoder:
         self.likelihood = likelihood
         p = likelihood.prior
         self.prior = p if counts == "prior" else UnitsPrior(p.rows, p.cols, 0, p.cells, p.value)
-        self.log_prior = self.prior.log_prior(torch.arange(p.cells + 1)).numpy()
+        self.log_prior = self.prior.count_table()
         self.lam, self.max_nodes = float(lam), int(max_nodes)
         self.last = None
 

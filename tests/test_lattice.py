@@ -7,7 +7,6 @@ import math
 
 import numpy as np
 import pytest
-import torch
 
 from nlos_learn.lattice import _search, lattice_map, lll_reduce
 from nlos_learn.posterior import UnitsPrior
@@ -26,7 +25,7 @@ def ill_conditioned(J, rng, cond=1e6, scale=1e4):
 
 
 def log_prior_table(prior: UnitsPrior) -> np.ndarray:
-    return prior.log_prior(torch.arange(prior.cells + 1)).numpy()
+    return prior.count_table()
 
 
 def exhaustive(G, h, lp):
