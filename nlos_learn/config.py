@@ -14,6 +14,7 @@ from pathlib import Path
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf, open_dict
 
+from nlos_learn.models.front import FRONTS
 from nlos_learn.models.unet import HEADS, N_SCALES, NLOS_OT, SUBSPACE
 from nlos_render.config import ConfigError, plain
 from nlos_render.corpus_config import GenerateConfig, register_generate_configs
@@ -48,6 +49,10 @@ class ModelConfig:
     dropout_layers: int = 3
     resolution: list[int] | None = None  # noqa: UP007  (H, W) px of the stacks
     spots: int | None = None  # noqa: UP007  number of laser spots in the input
+    # UNet and NLOS-OT: none (the paper's input), or lmmse: the stack standardised per pixel
+    # plus the linear-MMSE estimate of f as one more channel (nlos_learn/models/front.py)
+    front: str = "none"
+    front_fit: int = 2048  # training items whose statistics the lmmse front uses
     # NLOS-OT only (the UNet ignores them):
     latent: int = 256  # channels of the latent map (a vector at H = W = 2^depth)
     ae_epochs: int = 0  # epochs of stage 1 (the target autoencoder); >= 1 for nlos_ot
@@ -304,6 +309,12 @@ def validate_train(cfg: DictConfig) -> None:
             )
     if m.spots is not None and m.spots <= 0:
         raise ConfigError("model.spots", m.spots, "must be > 0")
+    if m.front not in FRONTS:
+        raise ConfigError("model.front", m.front, f"choose one of {list(FRONTS)}")
+    if m.front != "none" and m.name == SUBSPACE:
+        raise ConfigError("model.front", m.front, "the SubspaceMLP has its own (use none)")
+    if m.front_fit < 2:
+        raise ConfigError("model.front_fit", m.front_fit, "needs >= 2 training items")
     _positive(cfg, "model.latent")
     _positive(cfg, "model.latent_weight", allow_zero=True)
     if m.name == NLOS_OT and m.ae_epochs < 1:

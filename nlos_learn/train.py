@@ -38,7 +38,8 @@ from torch.utils.data import DataLoader
 
 from nlos_learn.datasets import DataInfo, analytic_matrix, check_fits, split_datasets
 from nlos_learn.losses import MultiScaleLoss, fitting_sigma, ssim
-from nlos_learn.models.registry import build_model
+from nlos_learn.models.front import fit_items
+from nlos_learn.models.registry import build_model, fit_fronts
 from nlos_learn.models.unet import NLOS_OT, SUBSPACE, output_sizes, target_images
 from nlos_render import io
 from nlos_render.progress import Progress
@@ -177,9 +178,13 @@ def _train(cfg: DictConfig, run_dir: Path) -> dict:
 
     torch.manual_seed(int(cfg.seed))
     basis = None
-    if cfg.model.name == SUBSPACE:  # the physics-aware model holds the analytic basis's SVD
+    front = str(cfg.model.front) != "none"
+    if cfg.model.name == SUBSPACE or front:  # physics-aware models hold the analytic basis
         basis = analytic_matrix(info.corpus_config, cfg.data.spots, cfg.data.basis_cache)
     model = build_model(cfg.model, info.channels, info.size, info.cells, basis).to(device)
+    resuming = t.resume and (run_dir / CHECKPOINTS / "last.pt").is_file()
+    if front and not resuming:  # the front's statistics: the first training items
+        fit_fronts(model, *fit_items(parts["train"], int(cfg.model.front_fit)))
     g = cfg.optim
     opt = torch.optim.Adam(
         model.parameters(), lr=float(g.lr), betas=tuple(g.betas), weight_decay=float(g.weight_decay)

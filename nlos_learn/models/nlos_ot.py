@@ -80,6 +80,7 @@ class NLOSOT(nn.Module):
         base: int = 64,
         cap: int = 512,
         latent: int = 256,
+        front: nn.Module | None = None,
     ):
         super().__init__()
         H, W = check_shape(size, depth)
@@ -88,7 +89,11 @@ class NLOSOT(nn.Module):
         self.in_channels, self.size, self.depth = in_channels, (H, W), depth
         self.target_encoder = ConvEncoder(1, (H, W), depth, base, cap, latent)
         self.decoder = Decoder(depth, base, cap, latent)
-        self.stack_encoder = ConvEncoder(in_channels, (H, W), depth, base, cap, latent)
+        if front is None:
+            self.stack_encoder = ConvEncoder(in_channels, (H, W), depth, base, cap, latent)
+        else:  # the physics front (models/front.py) ahead of the stack encoder
+            encoder = ConvEncoder(int(front.out_channels), (H, W), depth, base, cap, latent)
+            self.stack_encoder = nn.Sequential(front, encoder)
 
     def _check(self, x: torch.Tensor, c: int) -> None:
         if x.shape[1:] != (c, *self.size):

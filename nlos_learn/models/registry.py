@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from torch import nn
 
+from nlos_learn.models.front import LMMSEFront
 from nlos_learn.models.nlos_ot import NLOSOT
 from nlos_learn.models.subspace import SubspaceMLP
 from nlos_learn.models.unet import NLOS_OT, SUBSPACE, UNet
@@ -26,6 +27,9 @@ def build_model(cfg, in_channels: int, size: tuple[int, int], cells=None, basis=
             prior_var=float(cfg.prior_var),
             head=str(cfg.head),
         )
+    front = None
+    if str(cfg.get("front", "none")) == "lmmse":
+        front = LMMSEFront(in_channels, size, tuple(cells), basis)
     if cfg.name == NLOS_OT:
         return NLOSOT(
             in_channels,
@@ -34,6 +38,7 @@ def build_model(cfg, in_channels: int, size: tuple[int, int], cells=None, basis=
             base=int(cfg.base),
             cap=int(cfg.cap),
             latent=int(cfg.latent),
+            front=front,
         )
     return UNet(
         in_channels,
@@ -44,4 +49,14 @@ def build_model(cfg, in_channels: int, size: tuple[int, int], cells=None, basis=
         head=str(cfg.head),
         dropout=float(cfg.dropout),
         dropout_layers=int(cfg.dropout_layers),
+        front=front,
     )
+
+
+def fit_fronts(model: nn.Module, x, f) -> int:
+    """Fit every :class:`LMMSEFront` in ``model`` to training items x (N, C, H, W), f (N, 1,
+    rows, cols); returns how many there were."""
+    fronts = [m for m in model.modules() if isinstance(m, LMMSEFront)]
+    for front in fronts:
+        front.fit(x, f)
+    return len(fronts)

@@ -10,6 +10,9 @@ Decoder layer i = depth..1: 4x4 transposed conv, stride 2 -> (c_{i-1}, H / 2^(i-
 base; InstanceNorm; ReLU; optional dropout on the innermost ``dropout_layers``; its output is
 concatenated with encoder layer i-1's (the skip) before decoder layer i-1.
 
+``front`` (optional, ``model.front: lmmse``): :class:`nlos_learn.models.front.LMMSEFront` maps
+x to the standardised stack plus the linear-MMSE estimate of f before the first layer.
+
 Heads: a 1x1 conv on each of the last three decoder layers' outputs, at H/4, H/2 and H, then
 ``sigmoid`` (paper; f in [0, 1]), ``tanh`` (Chen et al. 2019's tanh heads, rescaled to [0, 1] as
 (1 + tanh z) / 2, which is sigmoid(2z): the same function family, kept for fidelity) or
@@ -87,17 +90,20 @@ class UNet(nn.Module):
         head: str = "sigmoid",
         dropout: float = 0.0,
         dropout_layers: int = 3,
+        front: nn.Module | None = None,
     ):
         super().__init__()
         H, W = check_shape(size, depth)
         if head not in HEADS:
             raise ValueError(f"head={head!r}: choose one of {list(HEADS)}")
         self.in_channels, self.size, self.depth, self.head = in_channels, (H, W), depth, head
+        self.front = front  # x -> the first layer's input (models/front.py), or None: x itself
+        first = in_channels if front is None else int(front.out_channels)
         c = channels(depth, base, cap)
         self.down = nn.ModuleList()
         for i in range(1, depth + 1):
             norm = i > 1 and not (H // 2**i == 1 and W // 2**i == 1)
-            self.down.append(down_block(in_channels if i == 1 else c[i - 1], c[i], norm))
+            self.down.append(down_block(first if i == 1 else c[i - 1], c[i], norm))
         self.up = nn.ModuleList()  # up[i - 1] is decoder layer i
         for i in range(1, depth + 1):
             drop = dropout if i > depth - dropout_layers else 0.0
@@ -110,6 +116,8 @@ class UNet(nn.Module):
                 f"input {tuple(x.shape[1:])} does not match the model's "
                 f"({self.in_channels}, {self.size[0]}, {self.size[1]})"
             )
+        if self.front is not None:
+            x = self.front(x)
         skips = []
         for layer in self.down:
             x = layer(x)
