@@ -199,9 +199,11 @@ class EvalConfig:
     refine: str = "none"
     solver: SolverConfig = field(default_factory=SolverConfig)
     # method=posterior: the Bayes reference on the run's own prior and protocol; its image is
-    # the posterior mean ("mean") or the most probable state found ("map")
+    # the posterior mean ("mean") or the most probable state found ("map"). method=lattice:
+    # the decoder's MAP ("map"), or the weighted mean of its states within posterior.spread
+    # nats ("mean"). "auto": the posterior's mean, the decoder's MAP
     posterior: SamplerConfig = field(default_factory=SamplerConfig)
-    estimate: str = "mean"
+    estimate: str = "auto"
     progress: bool = True  # a bar on a terminal, a line per 10% otherwise
 
 
@@ -222,8 +224,8 @@ def validate_eval(cfg: DictConfig) -> None:
         raise ConfigError("checkpoint", cfg.checkpoint, "choose one of ['best', 'last']")
     if cfg.refine not in ("none", "search"):
         raise ConfigError("refine", cfg.refine, "choose one of ['none', 'search']")
-    if cfg.estimate not in ("mean", "map"):
-        raise ConfigError("estimate", cfg.estimate, "choose one of ['mean', 'map']")
+    if cfg.estimate not in ("auto", "mean", "map"):
+        raise ConfigError("estimate", cfg.estimate, "choose one of ['auto', 'mean', 'map']")
     validate_sampler(cfg, "posterior")
     ckpt = Path(cfg.run_dir) / "checkpoints" / f"{cfg.checkpoint}.pt"
     if cfg.method == "model" and not ckpt.is_file():

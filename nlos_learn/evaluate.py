@@ -317,18 +317,23 @@ def prepare(cfg: DictConfig):
         }
     elif cfg.method == "posterior":
         size = tuple(plain(cfg.metric_size)) or info.size
+        estimate = "mean" if cfg.estimate == "auto" else str(cfg.estimate)
         method = PosteriorMethod(
-            cfg.posterior, cfg.estimate, info.size, info.cells, size, bool(cfg.progress)
+            cfg.posterior, estimate, info.size, info.cells, size, bool(cfg.progress)
         )
-        provenance = {"posterior": OmegaConf.to_container(cfg.posterior), "estimate": cfg.estimate}
+        provenance = {"posterior": OmegaConf.to_container(cfg.posterior), "estimate": estimate}
     elif cfg.method == "lattice":
         from nlos_learn.refine import LatticeDecoder, LikelihoodSearch
 
         p = cfg.posterior
         likelihood = LikelihoodSearch(info.corpus_config, data_cfg.spots, data_cfg.basis_cache)
-        decoder = LatticeDecoder(likelihood, p.lam, p.max_nodes, p.counts)
+        estimate = "map" if cfg.estimate == "auto" else str(cfg.estimate)
+        decoder = LatticeDecoder(
+            likelihood, p.lam, p.max_nodes, p.counts, estimate, p.spread, p.max_states
+        )
         method = DecoderMethod(decoder, info.size, info.cells)
-        provenance = {"lattice": {k: p[k] for k in ("lam", "max_nodes", "counts")}}
+        keys = ("lam", "max_nodes", "counts") + (("spread", "max_states") * (estimate == "mean"))
+        provenance = {"lattice": {k: p[k] for k in keys}, "estimate": estimate}
     else:
         s = cfg.solver
         cls, kw = {

@@ -92,9 +92,23 @@ class LatticeDecoder:
     likelihood of :class:`LikelihoodSearch`) by lattice decoding
     (:func:`nlos_learn.lattice.lattice_map`). ``counts="any"`` replaces the corpus's count
     range by 0..J (uniform), for targets outside the training prior; ``last`` holds the
-    last search's :class:`~nlos_learn.lattice.LatticeResult`."""
+    last search's :class:`~nlos_learn.lattice.LatticeResult`. ``estimate="mean"`` returns
+    instead the exp(-dU)-weighted mean of every state within ``spread`` nats of the MAP (this
+    stack's own posterior mean, as far as the listed states carry it: the MSE-optimal image
+    where the MAP is the SSIM-sharp one)."""
 
-    def __init__(self, likelihood, lam=15.0, max_nodes=20_000_000, counts="prior"):
+    def __init__(
+        self,
+        likelihood,
+        lam=15.0,
+        max_nodes=20_000_000,
+        counts="prior",
+        estimate="map",
+        spread=12.0,
+        max_states=256,
+    ):
+        if estimate not in ("map", "mean"):
+            raise ValueError(f"estimate={estimate!r}: choose 'map' or 'mean'")
         from nlos_learn.posterior import UnitsPrior
 
         self.likelihood = likelihood
@@ -102,6 +116,8 @@ class LatticeDecoder:
         self.prior = p if counts == "prior" else UnitsPrior(p.rows, p.cols, 0, p.cells, p.value)
         self.log_prior = self.prior.count_table()
         self.lam, self.max_nodes = float(lam), int(max_nodes)
+        self.estimate, self.max_states = estimate, int(max_states)
+        self.spread = float(spread) if estimate == "mean" else 0.0
         self.last = None
 
     def __call__(self, y: np.ndarray) -> np.ndarray:
@@ -109,5 +125,8 @@ class LatticeDecoder:
 
         post = self.likelihood.posterior(y, self.prior)
         G, h = post.G[0].numpy(), post.h[0].numpy()
-        self.last = lattice_map(G, h, self.log_prior, self.lam, max_nodes=self.max_nodes)
-        return self.prior.value * self.last.map
+        self.last = lattice_map(
+            G, h, self.log_prior, self.lam, self.spread, self.max_states, self.max_nodes
+        )
+        est = self.last.mean if self.estimate == "mean" else self.last.map
+        return self.prior.value * est

@@ -290,6 +290,46 @@ def test_lattice_decoder_recovers_targets_beyond_the_training_prior(noisy_run, t
         compose([*common, "posterior.counts=some"], config_name="eval")
 
 
+def test_lattice_decoder_mean_is_its_posterior_mean(noisy_run, tmp_path):
+    """estimate=mean: the decoder returns the exp(-dU)-weighted mean of its states within
+    posterior.spread nats, which on a 4x4-cell stack (noise raised so that many states
+    compete) equals the mean over all 2^16 states of its own posterior within that spread."""
+    import itertools
+
+    from nlos_learn.evaluate import stack_of
+    from nlos_learn.refine import LatticeDecoder, LikelihoodSearch
+
+    run_dir, cfg = noisy_run
+    parts, info = split_datasets(cfg.data)
+    like = LikelihoodSearch(info.corpus_config, "all", cfg.data.basis_cache)
+    decoder = LatticeDecoder(like, estimate="mean", spread=12.0, max_states=70_000)
+    x, _ = parts["test"][0]
+    y = stack_of(x[None], x.shape[0] // 3)
+    y = y + np.random.default_rng(0).normal(scale=0.3 * y.std(), size=y.shape)
+    got = decoder(y)
+    post = like.posterior(y)
+    G, h = post.G[0].numpy(), post.h[0].numpy()
+    F = np.array(list(itertools.product([0.0, 1.0], repeat=16)))
+    lp = like.prior.count_table()[F.sum(1).astype(int)]
+    ok = np.isfinite(lp)
+    F, lp = F[ok], lp[ok]
+    U = 0.5 * np.einsum("si,ij,sj->s", F, G, F) - F @ h - lp
+    near = U <= U.min() + 12.0
+    w = np.exp(-(U[near] - U.min()))
+    assert near.sum() > 3 and decoder.last.complete  # a real spread, exactly listed
+    np.testing.assert_allclose(got, like.prior.value * (w @ F[near]) / w.sum(), atol=1e-8)
+    assert np.array_equal(decoder.last.map, F[np.argmin(U)])
+    s = evaluate(
+        compose(
+            [f"run_dir={run_dir}", "method=lattice", "estimate=mean", "figure=0", "fps_iters=2"],
+            config_name="eval",
+        )
+    )
+    assert s["estimate"] == "mean" and s["lattice"]["spread"] == 12.0 and s["n"] == 4
+    with pytest.raises(ValueError, match="estimate='median'"):
+        LatticeDecoder(like, estimate="median")
+
+
 def test_eval_on_hand_made_targets_and_a_fresh_seed(run, tmp_path):
     """targets=<json>: those targets under the run's protocol, named in metrics.csv (clean
     4x4-cell stacks: TSVD recovers them exactly); seed=<n>: a test set of other targets;
