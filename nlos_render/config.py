@@ -192,6 +192,12 @@ class NoiseConfig:
     # projected image (signal y, the variance of the subtracted value); "raw", one capture
     # before subtraction (signal y + b, its own shot and floor noise).
     snr_image: str = "subtracted"
+    # How captures are drawn (nlos_render/noise.py): "exact" Poisson and Gaussian terms, or
+    # "hybrid": exact below normal_above mean electrons (of a binned value), the normal with
+    # the same mean and variance above (~2x faster at the 32 px protocol; tested equal in
+    # distribution, tests/test_noise_sampler.py)
+    sampler: str = "exact"
+    normal_above: float = 1000.0
 
 
 # --------------------------------------------------------------------------------------------
@@ -502,6 +508,11 @@ def _validate_noise(cfg: DictConfig) -> None:
     _in_range(cfg, "noise.bits", 0, 24)
     _choice(cfg, "noise.background_subtraction", ("captured", "ideal", "none"))
     _choice(cfg, "noise.snr_image", ("subtracted", "raw"))
+    _choice(cfg, "noise.sampler", ("exact", "hybrid"))
+    if not OmegaConf.select(cfg, "noise.normal_above") >= 100:
+        raise ConfigError(
+            "noise.normal_above", cfg.noise.normal_above, "must be >= 100 e- (skewness <= 0.1)"
+        )
     if "export" in cfg:
         _choice(cfg, "export", ("none", "xml"))
 

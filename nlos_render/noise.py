@@ -24,6 +24,18 @@ independent Poisson and Gaussian variables); the n per-pixel rounding errors are
 sum's Gaussian limit N(0, n q^2 / 12) and the sum saturates at n full wells (per-pixel clipping
 is not modelled). The value returned is the per-sensor-pixel mean, so its variance is 1/n of a
 sensor pixel's, while ``snr_db`` and calibration refer to sensor pixels (k is per sensor pixel).
+
+Samplers (``noise.sampler``): ``exact`` draws the Poisson electrons and each Gaussian term as
+written. ``hybrid`` draws one standard normal z per value and, where the mean electron count
+lam = n (k L + dark) is at least ``normal_above``, returns lam + sqrt(lam + f) z, f = n read^2
+(+ n q^2 / 12 binned): the same mean and variance as the exact sum, its skewness
+gamma = lam / (lam + f)^1.5 dropped (Edgeworth: sup |F - Phi| ~ gamma / (6 sqrt(2 pi)), <= 0.0021
+at lam = 1000; quantiles within +-3 sd move by <= (9 - 1) / 6 gamma sd <= 1.33 e- of the sum,
+1.33 / n e- per sensor pixel: 0.008 quantisation steps at the protocol's binning 8). Below the
+threshold it is exact: Poisson(lam) + sqrt(f) z with the same z. Saturation and (unbinned)
+rounding follow as in ``exact``. tests/test_noise_sampler.py compares the two samplers' mean,
+variance, skewness and a KS test on pooled standardised values; benchmarks/bench_corpus.py
+times them.
 """
 
 from __future__ import annotations
@@ -65,6 +77,8 @@ class NoiseModel:
     background_subtraction: str = "captured"
     pixels: int = 1  # sensor pixels summed into one value (binning^2)
     snr_image: str = "subtracted"  # what snr_db and calibration read: "subtracted" or "raw"
+    sampler: str = "exact"  # "exact" or "hybrid" (normal above ``normal_above`` e-)
+    normal_above: float = 1000.0  # e- of a summed value: hybrid's switch to the normal limit
 
     @property
     def step(self) -> float:
@@ -105,6 +119,8 @@ class NoiseModel:
         the mean over the ``pixels`` sensor pixels of a value)."""
         n = self.pixels
         mean_e = n * (self.k * np.asarray(radiance, dtype=np.float64) + self.dark_current)
+        if self.sampler == "hybrid":
+            return self._hybrid(mean_e, rng)
         e = rng.poisson(mean_e).astype(np.float64)
         if self.read_noise > 0:
             e += rng.normal(0.0, self.read_noise * math.sqrt(n), size=e.shape)
@@ -115,6 +131,20 @@ class NoiseModel:
             e = np.round(e / self.step) * self.step
         elif self.bits:  # the sum of n independent rounding errors, uniform on +-q/2 each
             e += rng.normal(0.0, self.step * math.sqrt(n / 12.0), size=e.shape)
+        return (e / n - self.dark_current) / self.k
+
+    def _hybrid(self, mean_e: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """``capture`` by the hybrid sampler (module docstring), from the mean electrons."""
+        n = self.pixels
+        floor = n * self.read_noise**2 + (n * self.step**2 / 12.0 if n > 1 else 0.0)
+        z = rng.standard_normal(mean_e.shape)
+        e = mean_e + np.sqrt(mean_e + floor) * z
+        low = mean_e < self.normal_above
+        if np.any(low):
+            e[low] = rng.poisson(mean_e[low]) + math.sqrt(floor) * z[low]
+        e = np.minimum(e, n * self.full_well)
+        if self.bits and n == 1:
+            e = np.round(e / self.step) * self.step
         return (e / n - self.dark_current) / self.k
 
     def apply(self, y: np.ndarray, b: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -196,6 +226,8 @@ def model_kwargs(cfg: DictConfig) -> dict:
         background_subtraction=str(n.background_subtraction),
         pixels=int(cfg.scene.camera.binning) ** 2,
         snr_image=str(n.get("snr_image", "subtracted")),
+        sampler=str(n.get("sampler", "exact")),
+        normal_above=float(n.get("normal_above", 1000.0)),
     )
 
 
