@@ -49,8 +49,9 @@ class ModelConfig:
     dropout_layers: int = 3
     resolution: list[int] | None = None  # noqa: UP007  (H, W) px of the stacks
     spots: int | None = None  # noqa: UP007  number of laser spots in the input
-    # UNet and NLOS-OT: none (the paper's input), or lmmse: the stack standardised per pixel
-    # plus the linear-MMSE estimate of f as one more channel (nlos_learn/models/front.py)
+    # UNet and NLOS-OT: none (the paper's input); standardize: the stack standardised per
+    # pixel; lmmse: that plus the linear-MMSE estimate of f as one more channel
+    # (nlos_learn/models/front.py)
     front: str = "none"
     front_fit: int = 2048  # training items whose statistics the lmmse front uses
     # NLOS-OT only (the UNet ignores them):

@@ -179,7 +179,7 @@ def _train(cfg: DictConfig, run_dir: Path) -> dict:
     torch.manual_seed(int(cfg.seed))
     basis = None
     front = str(cfg.model.front) != "none"
-    if cfg.model.name == SUBSPACE or front:  # physics-aware models hold the analytic basis
+    if cfg.model.name == SUBSPACE or str(cfg.model.front) == "lmmse":  # hold the basis
         basis = analytic_matrix(info.corpus_config, cfg.data.spots, cfg.data.basis_cache)
     model = build_model(cfg.model, info.channels, info.size, info.cells, basis).to(device)
     resuming = t.resume and (run_dir / CHECKPOINTS / "last.pt").is_file()

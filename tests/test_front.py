@@ -1,5 +1,6 @@
-"""The lmmse physics front (nlos_learn/models/front.py): its estimate against the textbook
-closed form, its standardisation, and training / reloading a UNet and NLOS-OT that use it."""
+"""The physics front (nlos_learn/models/front.py): its linear-MMSE estimate against the
+textbook closed form, its standardisation, and training / reloading a UNet and NLOS-OT that
+use it."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import torch
 from test_train import OT, tiny
 
 from nlos_learn.config import compose
-from nlos_learn.models.front import LMMSEFront, fit_items
+from nlos_learn.models.front import StackFront, fit_items
 from nlos_learn.models.registry import fit_fronts
 from nlos_learn.train import load_model, train
 from nlos_render.config import ConfigError
@@ -38,7 +39,7 @@ def closed_form(A, mu, C, var, y) -> np.ndarray:
 
 def test_estimate_equals_the_closed_form():
     A, x, f = toy(400)
-    front = LMMSEFront(3 * IMAGES, SIZE, CELLS, A).fit(x, f)
+    front = StackFront(3 * IMAGES, SIZE, CELLS, A).fit(x, f)
     F = f.reshape(len(f), -1).double().numpy()
     mu, C = F.mean(0), np.cov(F.T) + 1e-6 * np.eye(F.shape[1])
     An = A.numpy()
@@ -55,7 +56,7 @@ def test_estimate_equals_the_closed_form():
 
 def test_noise_estimate_recovers_the_noise_level():
     A, x, f = toy(200, noise=0.05)
-    front = LMMSEFront(3 * IMAGES, SIZE, CELLS, A).fit(x, f)
+    front = StackFront(3 * IMAGES, SIZE, CELLS, A).fit(x, f)
     y = x[:, 0::3].reshape(len(x), -1).double()
     r = y - (y @ front.U) @ front.U.T
     var = (r * r).sum(1) / (A.shape[0] - A.shape[1])
@@ -64,7 +65,7 @@ def test_noise_estimate_recovers_the_noise_level():
 
 def test_standardises_the_images_and_keeps_the_planes():
     A, x, f = toy(300)
-    front = LMMSEFront(3 * IMAGES, SIZE, CELLS, A).fit(x, f)
+    front = StackFront(3 * IMAGES, SIZE, CELLS, A).fit(x, f)
     out = front(x)
     assert out.shape == (300, 3 * IMAGES + 1, *SIZE)
     z = out[:, 0 : 3 * IMAGES : 3]
@@ -73,6 +74,8 @@ def test_standardises_the_images_and_keeps_the_planes():
     # the extra channel is the estimate, each cell a 2x2 block
     est = front.lmmse(x).float().view(300, *CELLS)
     torch.testing.assert_close(out[:, -1, ::2, ::2], est)
+    only = StackFront(3 * IMAGES, SIZE, CELLS, lmmse=False).fit(x, f)  # front=standardize
+    assert torch.equal(only(x), out[:, :-1]) and only.out_channels == 3 * IMAGES
     with pytest.raises(ValueError, match="does not match the front"):
         front(x[:, :-1])
     with pytest.raises(ValueError, match="fit needs >= 2"):
@@ -85,14 +88,14 @@ def test_trains_and_reloads_with_the_front(tmp_path, extra):
     result = train(cfg, tmp_path / "run")
     assert result["epochs"] == 2
     model, state = load_model(tmp_path / "run/checkpoints/last.pt")
-    fronts = [m for m in model.modules() if isinstance(m, LMMSEFront)]
+    fronts = [m for m in model.modules() if isinstance(m, StackFront)]
     assert len(fronts) == 1 and float(fronts[0].y_std.min()) > 0
     assert float(fronts[0].A.abs().sum()) > 0  # the basis travelled in the checkpoint
     from nlos_learn.datasets import split_datasets
 
     parts, _ = split_datasets(cfg.data)
     x, f = fit_items(parts["train"], 8)
-    refit = LMMSEFront(x.shape[1], x.shape[2:], f.shape[2:], fronts[0].A.clone())
+    refit = StackFront(x.shape[1], x.shape[2:], f.shape[2:], fronts[0].A.clone())
     assert fit_fronts(torch.nn.Sequential(refit), x, f) == 1  # same items: same statistics
     for name in ("y_mean", "y_std", "mu"):
         torch.testing.assert_close(getattr(refit, name), getattr(fronts[0], name), msg=name)
@@ -103,10 +106,22 @@ def test_trains_and_reloads_with_the_front(tmp_path, extra):
     assert torch.equal(a, b) and a.shape == (2, 1, 16, 16)
 
 
+def test_trains_with_the_standardised_stack_only(tmp_path):
+    cfg = tiny(tmp_path, "model.front=standardize", "model.front_fit=8", "train.epochs=1")
+    train(cfg, tmp_path / "run")
+    model, state = load_model(tmp_path / "run/checkpoints/last.pt")
+    (front,) = [m for m in model.modules() if isinstance(m, StackFront)]
+    assert not front.lmmse_channel and front.A.numel() == 0 and float(front.y_std.min()) > 0
+    assert state["identity"]["in_channels"] == 75  # the data's channels: no extra one
+
+
 @pytest.mark.parametrize(
     "overrides, message",
     [
-        (["model.front=wiener"], "model.front='wiener': choose one of ['none', 'lmmse']"),
+        (
+            ["model.front=wiener"],
+            "model.front='wiener': choose one of ['none', 'standardize', 'lmmse']",
+        ),
         (["model=subspace_mlp", "model.front=lmmse"], "model.front='lmmse': the SubspaceMLP"),
         (["model.front=lmmse", "model.front_fit=1"], "model.front_fit=1: needs >= 2"),
     ],

@@ -1,5 +1,6 @@
-"""A physics front end for image-input networks (``model.front: lmmse``): the stack standardised
-pixel by pixel, plus the linear-MMSE estimate of f as one more channel.
+"""A physics front end for image-input networks: the stack standardised pixel by pixel
+(``model.front: standardize``), plus the linear-MMSE estimate of f as one more channel
+(``model.front: lmmse``).
 
 The paper's network sees radiance over the reference peak: in the attainable scene the stack's
 values are ~0.01 with a per-pixel spread across targets of ~0.005, and what tells targets apart
@@ -19,7 +20,7 @@ With C = L L^T and L^T A^T A L = Q diag(lam) Q^T, f_lmmse = mu + L Q diag(1 / (l
 Q^T L^T A^T (y - A mu): two (M, J) products per stack, in float64 (see models/subspace.py on
 float32 rounding of weak components).
 
-x (B, 3 L', H, W) -> (B, 3 L' + 1, H, W).
+x (B, 3 L', H, W) -> (B, 3 L' + 1, H, W) (lmmse), (B, 3 L', H, W) (standardize).
 """
 
 from __future__ import annotations
@@ -29,24 +30,36 @@ from torch import nn
 
 from nlos_learn.models.unet import target_images
 
-FRONTS = ("none", "lmmse")
+FRONTS = ("none", "standardize", "lmmse")
 STD_FLOOR = 1e-6  # relative to the mean per-pixel std: pixels that never change stay finite
 
 
-class LMMSEFront(nn.Module):
-    """Standardised stack plus the linear-MMSE channel; ``basis`` A (M, J) with M = L' H W,
-    or None for zero buffers that a state dict fills (:meth:`fit` sets the statistics)."""
+class StackFront(nn.Module):
+    """Standardised stack plus (``lmmse``) the linear-MMSE channel; ``basis`` A (M, J) with
+    M = L' H W, or None for zero buffers that a state dict fills (:meth:`fit` sets the
+    statistics)."""
 
-    def __init__(self, in_channels: int, size: tuple[int, int], cells: tuple[int, int], basis=None):
+    def __init__(
+        self,
+        in_channels: int,
+        size: tuple[int, int],
+        cells: tuple[int, int],
+        basis=None,
+        lmmse: bool = True,
+    ):
         super().__init__()
         H, W = (int(v) for v in size)
         rows, cols = (int(v) for v in cells)
         self.in_channels, self.size, self.cells = int(in_channels), (H, W), (rows, cols)
-        self.out_channels = self.in_channels + 1
+        self.lmmse_channel = bool(lmmse)
+        self.out_channels = self.in_channels + int(self.lmmse_channel)
         self.images = self.in_channels // 3
-        M, J = self.images * H * W, rows * cols
+        M, J = (self.images * H * W, rows * cols) if self.lmmse_channel else (0, 0)
         f64 = torch.float64
-        A = torch.zeros(M, J, dtype=f64) if basis is None else torch.as_tensor(basis, dtype=f64)
+        if basis is None or not self.lmmse_channel:
+            A = torch.zeros(M, J, dtype=f64)
+        else:
+            A = torch.as_tensor(basis, dtype=f64)
         if A.shape != (M, J):
             raise ValueError(f"basis {tuple(A.shape)}: expected (M, J) = ({M}, {J})")
         self.register_buffer("A", A.contiguous())
@@ -59,7 +72,7 @@ class LMMSEFront(nn.Module):
         self.register_buffer("y_std", torch.ones(self.images, H, W))
 
     @torch.no_grad()
-    def fit(self, x: torch.Tensor, f: torch.Tensor) -> LMMSEFront:
+    def fit(self, x: torch.Tensor, f: torch.Tensor) -> StackFront:
         """Set the statistics from training items: x (N, 3 L', H, W), f (N, 1, rows, cols)."""
         if len(x) < 2:
             raise ValueError(f"fit needs >= 2 training items, got {len(x)}")
@@ -67,6 +80,8 @@ class LMMSEFront(nn.Module):
         self.y_mean.copy_(y.mean(0))
         sd = y.double().std(0)
         self.y_std.copy_(torch.clamp(sd, min=STD_FLOOR * float(sd.mean())).float())
+        if not self.lmmse_channel:
+            return self
         F = f.reshape(len(f), -1).double()
         J = F.shape[1]
         self.mu.copy_(F.mean(0))
@@ -98,6 +113,8 @@ class LMMSEFront(nn.Module):
             )
         out = x.clone()
         out[:, 0 : 3 * self.images : 3] = (x[:, 0 : 3 * self.images : 3] - self.y_mean) / self.y_std
+        if not self.lmmse_channel:
+            return out
         f = self.lmmse(x).to(x.dtype).view(len(x), 1, *self.cells)
         return torch.cat([out, target_images(f, [self.size])[0]], dim=1)
 

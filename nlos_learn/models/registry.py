@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from torch import nn
 
-from nlos_learn.models.front import LMMSEFront
+from nlos_learn.models.front import StackFront
 from nlos_learn.models.nlos_ot import NLOSOT
 from nlos_learn.models.subspace import SubspaceMLP
 from nlos_learn.models.unet import NLOS_OT, SUBSPACE, UNet
@@ -28,8 +28,9 @@ def build_model(cfg, in_channels: int, size: tuple[int, int], cells=None, basis=
             head=str(cfg.head),
         )
     front = None
-    if str(cfg.get("front", "none")) == "lmmse":
-        front = LMMSEFront(in_channels, size, tuple(cells), basis)
+    kind = str(cfg.get("front", "none"))
+    if kind != "none":
+        front = StackFront(in_channels, size, tuple(cells), basis, lmmse=kind == "lmmse")
     if cfg.name == NLOS_OT:
         return NLOSOT(
             in_channels,
@@ -54,9 +55,9 @@ def build_model(cfg, in_channels: int, size: tuple[int, int], cells=None, basis=
 
 
 def fit_fronts(model: nn.Module, x, f) -> int:
-    """Fit every :class:`LMMSEFront` in ``model`` to training items x (N, C, H, W), f (N, 1,
+    """Fit every :class:`StackFront` in ``model`` to training items x (N, C, H, W), f (N, 1,
     rows, cols); returns how many there were."""
-    fronts = [m for m in model.modules() if isinstance(m, LMMSEFront)]
+    fronts = [m for m in model.modules() if isinstance(m, StackFront)]
     for front in fronts:
         front.fit(x, f)
     return len(fronts)

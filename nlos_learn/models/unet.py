@@ -10,8 +10,9 @@ Decoder layer i = depth..1: 4x4 transposed conv, stride 2 -> (c_{i-1}, H / 2^(i-
 base; InstanceNorm; ReLU; optional dropout on the innermost ``dropout_layers``; its output is
 concatenated with encoder layer i-1's (the skip) before decoder layer i-1.
 
-``front`` (optional, ``model.front: lmmse``): :class:`nlos_learn.models.front.LMMSEFront` maps
-x to the standardised stack plus the linear-MMSE estimate of f before the first layer.
+``front`` (optional, ``model.front: standardize | lmmse``): :class:`nlos_learn.models.front.
+StackFront` maps x to the standardised stack (plus the linear-MMSE estimate of f) before the
+first layer.
 
 Heads: a 1x1 conv on each of the last three decoder layers' outputs, at H/4, H/2 and H, then
 ``sigmoid`` (paper; f in [0, 1]), ``tanh`` (Chen et al. 2019's tanh heads, rescaled to [0, 1] as
