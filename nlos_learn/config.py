@@ -130,6 +130,15 @@ class TrainConfig:
 
 
 @dataclass
+class GeometryConfig:
+    """method=lattice: candidate values of one scene key; per stack the decoder takes the value
+    whose least-squares residual is smallest (nlos_learn/refine.py, GeometrySearch)."""
+
+    key: str = "scene.target.distance"  # a numeric key of the run's corpus config
+    candidates: list[float] = field(default_factory=list)  # []: the run's own value only
+
+
+@dataclass
 class SolverConfig:
     """Parameters of the numerical baselines (nlos_learn/solvers.py)."""
 
@@ -205,6 +214,7 @@ class EvalConfig:
     # nats ("mean"). "auto": the posterior's mean, the decoder's MAP
     posterior: SamplerConfig = field(default_factory=SamplerConfig)
     estimate: str = "auto"
+    geometry: GeometryConfig = field(default_factory=GeometryConfig)
     progress: bool = True  # a bar on a terminal, a line per 10% otherwise
 
 
@@ -228,6 +238,11 @@ def validate_eval(cfg: DictConfig) -> None:
     if cfg.estimate not in ("auto", "mean", "map"):
         raise ConfigError("estimate", cfg.estimate, "choose one of ['auto', 'mean', 'map']")
     validate_sampler(cfg, "posterior")
+    geo = plain(cfg.geometry.candidates)
+    if geo and cfg.method != "lattice":
+        raise ConfigError("geometry.candidates", geo, "only with method=lattice")
+    if geo and not all(math.isfinite(v) for v in geo):
+        raise ConfigError("geometry.candidates", geo, "must be finite numbers")
     ckpt = Path(cfg.run_dir) / "checkpoints" / f"{cfg.checkpoint}.pt"
     if cfg.method == "model" and not ckpt.is_file():
         raise ConfigError("checkpoint", cfg.checkpoint, f"{ckpt} does not exist")

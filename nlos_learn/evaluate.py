@@ -102,7 +102,12 @@ class DecoderMethod:
         """Over every decode so far (the split's and the FPS loop's): the share certified,
         and decodes per second (the search's time varies per stack: ``fps`` times one)."""
         n = max(self.calls, 1)
-        return {"certified_rate": self.certified / n, "decodes_per_second": n / self.seconds}
+        out = {"certified_rate": self.certified / n, "decodes_per_second": n / self.seconds}
+        chosen = getattr(self.decoder, "chosen", None)
+        if chosen:  # GeometrySearch: how often each candidate value was picked
+            values, counts = np.unique(chosen, return_counts=True)
+            out["geometry_chosen"] = {f"{v:g}": int(c) for v, c in zip(values, counts, strict=True)}
+        return out
 
 
 def stream_indices(data):
@@ -323,17 +328,40 @@ def prepare(cfg: DictConfig):
         )
         provenance = {"posterior": OmegaConf.to_container(cfg.posterior), "estimate": estimate}
     elif cfg.method == "lattice":
-        from nlos_learn.refine import LatticeDecoder, LikelihoodSearch
+        from nlos_learn.refine import GeometrySearch, LatticeDecoder, LikelihoodSearch
 
         p = cfg.posterior
-        likelihood = LikelihoodSearch(info.corpus_config, data_cfg.spots, data_cfg.basis_cache)
         estimate = "map" if cfg.estimate == "auto" else str(cfg.estimate)
-        decoder = LatticeDecoder(
-            likelihood, p.lam, p.max_nodes, p.counts, estimate, p.spread, p.max_states
+        kw = dict(
+            lam=p.lam,
+            max_nodes=p.max_nodes,
+            counts=p.counts,
+            estimate=estimate,
+            spread=p.spread,
+            max_states=p.max_states,
         )
+        geo = cfg.geometry
+        if geo.candidates and not isinstance(
+            OmegaConf.select(OmegaConf.create(info.corpus_config), geo.key), (int, float)
+        ):
+            raise ConfigError("geometry.key", geo.key, "is no number of the run's corpus config")
+        if geo.candidates:
+            decoder = GeometrySearch(
+                info.corpus_config,
+                geo.key,
+                plain(geo.candidates),
+                data_cfg.spots,
+                data_cfg.basis_cache,
+                **kw,
+            )
+        else:
+            likelihood = LikelihoodSearch(info.corpus_config, data_cfg.spots, data_cfg.basis_cache)
+            decoder = LatticeDecoder(likelihood, **kw)
         method = DecoderMethod(decoder, info.size, info.cells)
         keys = ("lam", "max_nodes", "counts") + (("spread", "max_states") * (estimate == "mean"))
         provenance = {"lattice": {k: p[k] for k in keys}, "estimate": estimate}
+        if geo.candidates:
+            provenance["geometry"] = {"key": geo.key, "values": plain(geo.candidates)}
     else:
         s = cfg.solver
         cls, kw = {

@@ -130,3 +130,45 @@ class LatticeDecoder:
         )
         est = self.last.mean if self.estimate == "mean" else self.last.map
         return self.prior.value * est
+
+
+class GeometrySearch:
+    """y (M,) -> f (J,) decoded under the most likely of several scene geometries: one
+    :class:`LatticeDecoder` per value of a config key (e.g. ``scene.target.distance``, the
+    board's distance from the wall), each with its own basis. Per stack the value whose
+    generalised least-squares residual |W^1/2 (y - A_d f)|^2 at the best unconstrained f is
+    smallest wins (one weighting W = diag(1 / p) for every candidate, the middle candidate's,
+    so the residuals compare; with f unconstrained the choice does not depend on the stack's
+    gain), then that value's decoder decodes. The decoder is told the gain (the stack in its
+    units): ~5% of gain error already breaks exact decoding, so the gain is a calibration, not
+    estimated here. ``chosen`` lists the values picked; ``last`` is the chosen decoder's last
+    search."""
+
+    def __init__(self, corpus_config: dict, key: str, values, spots="all", basis_cache=None, **kw):
+        if not len(values):
+            raise ValueError("values: needs at least one candidate")
+        self.key, self.values = str(key), [float(v) for v in values]
+        self.decoders = []
+        for v in self.values:
+            cfg = OmegaConf.create(corpus_config)
+            OmegaConf.update(cfg, self.key, v, merge=False)
+            like = LikelihoodSearch(OmegaConf.to_container(cfg), spots, basis_cache)
+            self.decoders.append(LatticeDecoder(like, **kw))
+        self.likelihood = self.decoders[0].likelihood
+        self.w = 1.0 / np.sqrt(self.decoders[len(self.values) // 2].likelihood.p)  # (M,)
+        # orthonormal bases of range(W^1/2 A_d): the residual is |yw|^2 - |Q_d^T yw|^2
+        self.Q = [np.linalg.qr(d.likelihood.A * self.w[:, None])[0] for d in self.decoders]
+        self.chosen: list[float] = []
+        self.last = None
+
+    def residuals(self, y: np.ndarray) -> np.ndarray:
+        """(len(values),) |W^1/2 (y - A_d f_ls)|^2 per candidate."""
+        yw = np.asarray(y, dtype=np.float64).reshape(-1) * self.w
+        return np.array([yw @ yw - np.sum((Q.T @ yw) ** 2) for Q in self.Q])
+
+    def __call__(self, y: np.ndarray) -> np.ndarray:
+        k = int(np.argmin(self.residuals(y)))
+        self.chosen.append(self.values[k])
+        out = self.decoders[k](y)
+        self.last = self.decoders[k].last
+        return out

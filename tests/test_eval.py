@@ -330,6 +330,63 @@ def test_lattice_decoder_mean_is_its_posterior_mean(noisy_run, tmp_path):
         LatticeDecoder(like, estimate="median")
 
 
+def test_geometry_search_finds_the_board_distance(noisy_run, tmp_path):
+    """geometry.candidates: stacks of a board 3 cm further than the run's are decoded under the
+    candidate whose least-squares residual is smallest: that distance, every time, and the
+    targets come back; the run's own distance alone does worse."""
+    from omegaconf import OmegaConf
+
+    from nlos_learn.data import BasisStream
+    from nlos_learn.evaluate import stack_of
+    from nlos_learn.refine import GeometrySearch, LatticeDecoder, LikelihoodSearch
+
+    run_dir, cfg = noisy_run
+    parts, info = split_datasets(cfg.data)
+    d0 = float(info.corpus_config["scene"]["target"]["distance"])
+    moved = OmegaConf.create(info.corpus_config)
+    moved.scene.target.distance = d0 + 0.03
+    stream = BasisStream(moved, basis_cache=cfg.data.basis_cache)
+    values = [d0, d0 + 0.015, d0 + 0.03, d0 + 0.045]
+    search = GeometrySearch(
+        OmegaConf.to_container(moved),
+        "scene.target.distance",
+        values,
+        "all",
+        cfg.data.basis_cache,
+    )
+    fixed = LatticeDecoder(LikelihoodSearch(info.corpus_config, "all", cfg.data.basis_cache))
+    found = wrong = 0
+    for i in range(8):
+        x, f = stream[i]
+        y = stack_of(x[None], x.shape[0] // 3)
+        truth = f[0].numpy().reshape(-1) > 0.5
+        found += np.array_equal(search(y) > 0.5 * search.likelihood.prior.value, truth)
+        # (the run's decoder sees the stack in the moved scene's units: geometry and gain off)
+        wrong += np.array_equal(fixed(y) > 0.5 * fixed.likelihood.prior.value, truth)
+    assert search.chosen == [values[2]] * 8
+    assert found == 8 and wrong < found
+    s = evaluate(
+        compose(
+            [
+                f"run_dir={run_dir}",
+                "method=lattice",
+                f"geometry.candidates=[{d0}]",
+                "figure=0",
+                "fps_iters=2",
+                f"out_dir={tmp_path / 'g'}",
+            ],
+            config_name="eval",
+        )
+    )
+    assert s["geometry_chosen"] == {f"{d0:g}": s["n"] + 2 + 5} and s["exact_rate"] == 1.0
+    for over, message in (
+        (["method=tikhonov", "geometry.candidates=[0.4]"], "geometry.candidates=[0.4]: only with"),
+        (["method=lattice", "geometry.key=scene.name", "geometry.candidates=[1]"], "geometry.key="),
+    ):
+        with pytest.raises(ConfigError, match=message.replace("[", r"\[")):
+            evaluate(compose([f"run_dir={run_dir}", *over, "figure=0"], config_name="eval"))
+
+
 def test_eval_on_hand_made_targets_and_a_fresh_seed(run, tmp_path):
     """targets=<json>: those targets under the run's protocol, named in metrics.csv (clean
     4x4-cell stacks: TSVD recovers them exactly); seed=<n>: a test set of other targets;
