@@ -20,9 +20,14 @@ Hand-made targets (the paper's F and T and four more, 16-32 lit cells: beyond th
 prior's 20 except the ring) with the decoder's prior over counts widened to 0..64
 (``posterior.counts=any``) and kept at the training prior (``counts=prior``).
 
+Also the lattice decoder's own posterior mean (``estimate=mean``: its states within 12 nats,
+weighted), the MSE-optimal image beside its SSIM-sharp MAP.
+
 Then, for the lattice decoder on the first ``--side-limit`` test targets of each scene: the
 spot ablation (1, 3x3, 5x5 spots) and stacks unlike the decoder's model (SNR 10, 25 and
-31.52 dB, the board 1 cm further than the decoder assumes).
+31.52 dB, the board 1 cm further than the decoder assumes); in the attainable scene also the
+decoder choosing the board distance per stack (``geometry.candidates``) and stacks whose gain
+is 2% and 5% off.
 
 Writes benchmarks/results/decoders.{md,json}, decoders_side.md (ablation, mismatch) and
 decoders_figure.png.
@@ -47,7 +52,7 @@ from nlos_learn.datasets import split_datasets
 from nlos_learn.evaluate import DecoderMethod, SolverMethod, figure, prepare
 from nlos_learn.metrics import cell_values
 from nlos_learn.posterior import GaussianPosterior
-from nlos_learn.refine import LatticeDecoder, LikelihoodSearch
+from nlos_learn.refine import GeometrySearch, LatticeDecoder, LikelihoodSearch
 from nlos_learn.solvers import Tikhonov
 from nlos_render import io
 from nlos_render.errors import ConfigError
@@ -134,6 +139,9 @@ def scene_rows(experiment: str, limit: int) -> tuple[list[dict], dict]:
     decoder = DecoderMethod(LatticeDecoder(likelihood), info.size, info.cells)
     row, _ = method_row("lattice decoder (stack only)", decoder, items, cells)
     rows.append(row | {"certified": f"{decoder.diagnostics['certified_rate']:.3f}"})
+    mean = DecoderMethod(LatticeDecoder(likelihood, estimate="mean"), info.size, info.cells)
+    row, _ = method_row("lattice decoder, its posterior mean (estimate=mean)", mean, items, cells)
+    rows.append(row | {"certified": f"{mean.diagnostics['certified_rate']:.3f}"})
     run = ROOT / "outputs" / "train" / experiment / "default"  # nlos-train experiment=...
     if (run / "checkpoints" / "best.pt").is_file():
         model = prepare(compose([f"run_dir={run}"], config_name="eval"))[2]
@@ -183,14 +191,42 @@ def stream_of(experiment: str, spots="all", extra=()):
     return stream, split_indices(gcfg, "test"), info, cfg
 
 
-def decoder_row(name, experiment, spots, limit, extra=()) -> dict:
+# the attainable scene only: the board 1 cm further again, the decoder choosing the distance
+# per stack among candidates (GeometrySearch, told the gain: the stack in its own scene's
+# units), and stacks whose gain is off by a few percent (the decoder not told)
+ROBUSTNESS = {
+    "board 1 cm further, decoder picks among 0.08-0.12 m": (
+        ["scene.target.distance={d}"],
+        {"candidates": [0.08, 0.085, 0.09, 0.095, 0.1, 0.105, 0.11, 0.115, 0.12]},
+    ),
+    "stack gain 2% low (decoder not told)": ([], {"gain": 0.98}),
+    "stack gain 5% low (decoder not told)": ([], {"gain": 0.95}),
+}
+
+
+def decoder_row(name, experiment, spots, limit, extra=(), gain=1.0, candidates=None) -> dict:
     """The lattice decoder built for ``experiment`` (spots subset) on stacks of its stream
-    (changed by ``extra``)."""
+    (changed by ``extra``; images times ``gain``); with ``candidates`` a GeometrySearch over
+    the board distance instead."""
     try:
         stream, idx, info, cfg = stream_of(experiment, spots, extra)
         items = [stream[int(i)] for i in idx[:limit]]
     except ConfigError as err:  # a protocol the physics refuses (e.g. an SNR beyond saturation)
         return {"method": name} | {c: "-" for c in COLUMNS[1:]} | {"ssim": err.reason}
+    if gain != 1.0:
+        for x, _ in items:
+            x[0::3] *= gain
+    if candidates:
+        nominal = compose([f"experiment={experiment}"])
+        ccfg = split_datasets(nominal.data)[1].corpus_config
+        search = GeometrySearch(
+            ccfg, "scene.target.distance", candidates, spots, cfg.data.basis_cache
+        )
+        dec = DecoderMethod(search, info.size, info.cells)
+        row, _ = method_row(name, dec, items, tuple(info.cells))
+        chosen = dec.diagnostics["geometry_chosen"]
+        print(f"{name}: chosen {chosen}", flush=True)
+        return row | {"certified": f"{dec.diagnostics['certified_rate']:.3f}"}
     likelihood = LikelihoodSearch(info.corpus_config, spots, cfg.data.basis_cache)
     dec = DecoderMethod(LatticeDecoder(likelihood), info.size, info.cells)
     row, _ = method_row(name, dec, items, tuple(info.cells))
@@ -222,6 +258,10 @@ def main() -> None:
         out[f"ablation, {label}"] = rows
         side += f"## Spot ablation, {label}\n\n" + table(rows, COLUMNS, FMT) + "\n"
         rows = [decoder_row(k, experiment, "all", n, v) for k, v in MISMATCH.items()]
+        if experiment == "best_cpu":
+            rows += [
+                decoder_row(k, experiment, "all", n, v, **kw) for k, (v, kw) in ROBUSTNESS.items()
+            ]
         out[f"mismatch, {label}"] = rows
         side += f"## Stacks unlike the decoder's model, {label}\n\n"
         side += table(rows, COLUMNS, FMT) + "\n"
