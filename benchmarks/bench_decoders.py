@@ -13,8 +13,9 @@ Rows per scene:
 - the lattice decoder (``nlos-eval method=lattice``): each stack alone, its noise scale
   estimated from the stack, no truth, batch 1; ``fps`` is decodes per second over all 400
   stacks (the search's time varies per stack), 2 threads;
-- the SubspaceMLP trained by ``nlos-train experiment=best_cpu`` / ``best_cpu_paper`` (~12 min
-  each; the row is left out when outputs/train/<experiment>/default holds no run);
+- the learned model trained by ``nlos-train experiment=best_cpu`` / ``best_cpu_paper`` (the
+  row is left out when outputs/train/<experiment>/default holds no run; labelled with the
+  run's model);
 - Tikhonov on the same stacks (rel_lambda 1e-6, Table 1's tuned value).
 Hand-made targets (the paper's F and T and four more, 16-32 lit cells: beyond the training
 prior's 20 except the ring) with the decoder's prior over counts widened to 0..64
@@ -145,11 +146,15 @@ def scene_rows(experiment: str, limit: int) -> tuple[list[dict], dict]:
     run = ROOT / "outputs" / "train" / experiment / "default"  # nlos-train experiment=...
     if (run / "checkpoints" / "best.pt").is_file():
         model = prepare(compose([f"run_dir={run}"], config_name="eval"))[2]
+        name = json.loads((run / "provenance.json").read_text())["config"]["model"]
+        label = name["name"] + (
+            f" + {name['front']} front" if name.get("front", "none") != "none" else ""
+        )
         rows.append(
-            method_row(f"SubspaceMLP (nlos-train experiment={experiment})", model, items, cells)[0]
+            method_row(f"{label} (nlos-train experiment={experiment})", model, items, cells)[0]
         )
     else:
-        print(f"bench_decoders: no trained run at {run}: the SubspaceMLP row is left out")
+        print(f"bench_decoders: no trained run at {run}: the learned row is left out")
     tik = SolverMethod(Tikhonov, ccfg, spots, info.size, info.cells, cache, rel_lambda=1e-6)
     rows.append(method_row("Tikhonov", tik, items, cells)[0])
     # hand-made targets: each with its own noise draw, as bench_table1 renders them

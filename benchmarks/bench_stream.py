@@ -1,0 +1,234 @@
+"""The noise samplers side by side, and the stream against the trainer's pace (issue: corpora at
+disk speed). Everything in one run, interleaved, so the ratios hold on a noisy machine.
+
+    .venv/bin/python benchmarks/bench_stream.py            # ~6 min on 2 cores
+    .venv/bin/python benchmarks/bench_stream.py --n 64     # generation on fewer samples
+
+Sections:
+1. one stream sample (``BasisStream[i]``, paper layout, noise on) per second on one process,
+   ``noise.sampler=exact`` vs ``hybrid``, at the 32 px protocol (binning 8) and at 256 px
+   (median of 5 interleaved rounds);
+2. the trainer's DataLoader over the stream (batch 32, 2 workers, the best_cpu settings) against
+   what the trainer consumes: samples/s of one Adam step of the CPU UNet (with and without the
+   lmmse front) on ready batches, 2 threads;
+3. ``nlos-generate corpus=units_paper corpus.n=<n> corpus.workers=2`` at 256 px, float16, per
+   sampler, against writing the same number of bytes with a plain ``write`` + ``fsync`` on the
+   same disk, timed in the same run: the ratio the issue's goal is stated in.
+
+Writes benchmarks/results/stream.{md,json}.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import statistics
+import time
+from pathlib import Path
+
+from _common import RESULTS, quiet, table
+from bench_corpus import _cli, _du
+
+from nlos_render import io
+
+PROTOCOL = [
+    "corpus=units_paper",
+    "scene=attainable",
+    "corpus.n=24000",
+    "corpus.split.test=400",
+    "corpus.split.train_val=[19,1]",
+]
+SMALL = ["scene.camera.resolution=[32,32]", "scene.camera.binning=8"]
+SAMPLERS = ("exact", "hybrid")
+
+
+def stream(extra: list[str]):
+    from nlos_learn.data import BasisStream
+    from nlos_render.corpus_config import compose
+
+    return BasisStream(compose([*PROTOCOL, *extra]))
+
+
+def per_sample(rounds: int = 5) -> list[dict]:
+    """Section 1: one process, samples/s per sampler and size (interleaved rounds)."""
+    import torch
+
+    torch.set_num_threads(1)
+    rows = []
+    for size, extra, count in (("32 px (binning 8)", SMALL, 400), ("256 px", [], 12)):
+        streams = {s: stream([*extra, f"noise.sampler={s}"]) for s in SAMPLERS}
+        for s in streams.values():
+            s[0]  # warm: the basis memory-mapped, caches filled
+        rates = {s: [] for s in SAMPLERS}
+        for r in range(rounds):
+            for name, s in streams.items():
+                t0 = time.perf_counter()
+                for i in range(r * count, (r + 1) * count):
+                    s[i]
+                rates[name].append(count / (time.perf_counter() - t0))
+        med = {k: statistics.median(v) for k, v in rates.items()}
+        for name in SAMPLERS:
+            rows.append(
+                {
+                    "case": f"stream sample, {size}, noise.sampler={name}, 1 process",
+                    "samples_per_s": round(med[name], 1),
+                    "vs_exact": round(med[name] / med["exact"], 2),
+                }
+            )
+            print(rows[-1], flush=True)
+    return rows
+
+
+def loader_vs_trainer(batches: int = 40) -> list[dict]:
+    """Section 2: the trainer's DataLoader over the stream, and the trainer's own pace."""
+    import torch
+    from torch.utils.data import DataLoader, Subset
+
+    from nlos_learn.config import compose
+    from nlos_learn.losses import MultiScaleLoss
+    from nlos_learn.models.registry import build_model, fit_fronts
+    from nlos_learn.models.unet import output_sizes, target_images
+
+    rows = []
+    for name in SAMPLERS:
+        s = stream([*SMALL, f"noise.sampler={name}"])
+        loader = DataLoader(Subset(s, range(32 * batches)), batch_size=32, num_workers=2)
+        t0 = time.perf_counter()
+        got = sum(len(x) for x, _ in loader)
+        rows.append(
+            {
+                "case": f"trainer's DataLoader over the stream (batch 32, 2 workers), {name}",
+                "samples_per_s": round(got / (time.perf_counter() - t0), 1),
+            }
+        )
+        print(rows[-1], flush=True)
+    torch.set_num_threads(2)
+    s = stream(SMALL)
+    items = [s[i] for i in range(256)]
+    x = torch.stack([a for a, _ in items])
+    f = torch.stack([b for _, b in items])
+    from nlos_learn.datasets import sampler_matrix
+
+    A = sampler_matrix(s._sampler)
+    for front in ("none", "lmmse"):
+        cfg = compose(["model=unet_cpu", f"model.front={front}"])
+        model = build_model(cfg.model, x.shape[1], tuple(x.shape[2:]), (8, 8), A)
+        if front != "none":
+            fit_fronts(model, x, f)
+        opt = torch.optim.Adam(model.parameters(), lr=1e-3)
+        loss_fn = MultiScaleLoss([0.6, 0.8, 1.0], [0.6, 0.8, 1.0], 0.05)
+        sizes = output_sizes(tuple(x.shape[2:]))
+        t0, seen = time.perf_counter(), 0
+        for _ in range(3):
+            for k in range(0, len(x), 32):
+                loss = loss_fn(model(x[k : k + 32]), target_images(f[k : k + 32], sizes))
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+                seen += len(x[k : k + 32])
+        rows.append(
+            {
+                "case": f"trainer's consumption: unet_cpu, front {front}, Adam steps "
+                "(batch 32, 2 threads)",
+                "samples_per_s": round(seen / (time.perf_counter() - t0), 1),
+            }
+        )
+        print(rows[-1], flush=True)
+    return rows
+
+
+def plain_write(nbytes: int, where: Path) -> float:
+    """Seconds to write ``nbytes`` (in 64 MiB blocks) to a new file and fsync it."""
+    block = os.urandom(1 << 20) * 64
+    path = where / "plain.bin"
+    t0 = time.perf_counter()
+    with open(path, "wb") as fh:
+        left = nbytes
+        while left > 0:
+            fh.write(block[: min(left, len(block))])
+            left -= len(block)
+        fh.flush()
+        os.fsync(fh.fileno())
+    seconds = time.perf_counter() - t0
+    path.unlink()
+    return seconds
+
+
+def generation(n: int, work: Path) -> list[dict]:
+    """Section 3: generation per sampler, each beside a plain write of its bytes."""
+    cache = work / "basis"
+    rows = []
+    common = [*PROTOCOL[:1], f"corpus.n={n}", f"corpus.split.test={max(1, n // 25)}"]
+    common += ["corpus.dtype=float16", "corpus.workers=2", f"corpus.basis_cache={cache}"]
+    warm = ["corpus.n=4", "corpus.split.test=1", f"corpus.basis_cache={cache}"]
+    _cli(PROTOCOL[0], *warm, f"hydra.run.dir={work / 'warm'}")  # the basis, cached, untimed
+    for name in SAMPLERS:
+        out = work / name
+        seconds = _cli(*common, f"noise.sampler={name}", f"hydra.run.dir={out}")
+        size = _du(out / "corpus")
+        disk = plain_write(size, work)
+        rows.append(
+            {
+                "case": f"nlos-generate 256 px float16, corpus.workers=2, noise.sampler={name}",
+                "n": n,
+                "seconds": round(seconds, 1),
+                "samples_per_s": round(n / seconds, 2),
+                "plain_write_s": round(disk, 2),
+                "ratio_to_disk": round(seconds / disk, 1),
+                "extrapolated_1e4_min": round(10_000 / (n / seconds) / 60, 1),
+            }
+        )
+        print(rows[-1], flush=True)
+        shutil.rmtree(out, ignore_errors=True)
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--n", type=int, default=128, help="samples generated at 256 px per sampler")
+    ap.add_argument("--work", default="/tmp/nlos-bench-stream", help="scratch directory")
+    args = ap.parse_args()
+    quiet()
+    work = Path(args.work)
+    shutil.rmtree(work, ignore_errors=True)
+    work.mkdir(parents=True)
+    t0 = time.perf_counter()
+    sections = {
+        "per_sample": per_sample(),
+        "loader_vs_trainer": loader_vs_trainer(),
+        "generation": generation(args.n, work),
+    }
+    cols = {
+        "per_sample": ["case", "samples_per_s", "vs_exact"],
+        "loader_vs_trainer": ["case", "samples_per_s"],
+        "generation": [
+            "case",
+            "n",
+            "seconds",
+            "samples_per_s",
+            "plain_write_s",
+            "ratio_to_disk",
+            "extrapolated_1e4_min",
+        ],
+    }
+    titles = {
+        "per_sample": "One stream sample, exact vs hybrid noise sampler (median of 5 rounds)",
+        "loader_vs_trainer": "The trainer's stream against the trainer's pace (32 px protocol)",
+        "generation": "Generation against a plain write of the same bytes, same disk, same run",
+    }
+    machine = f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at the end"
+    md = [f"# Stream and sampler speed ({machine}; `benchmarks/bench_stream.py`)"]
+    for key, rows in sections.items():
+        md += ["", f"## {titles[key]}", "", table(rows, cols[key], {})]
+    md += ["", f"Benchmark wall time {time.perf_counter() - t0:.0f} s."]
+    text = "\n".join(md) + "\n"
+    print(text)
+    with io.atomic_path(RESULTS / "stream.md") as tmp:
+        tmp.write_text(text)
+    io.write_json(RESULTS / "stream.json", sections | {"machine": machine, "n": args.n})
+    shutil.rmtree(work, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
