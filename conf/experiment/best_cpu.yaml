@@ -1,12 +1,14 @@
 # @package _global_
 # The attainable scene's protocol on 2 CPU cores (scene=attainable: the board 0.1 m from the
 # wall; 5-20 of 8x8 units, 25 spots, 32 px stacks binned from the 256 px sensor, SNR 15.76 dB),
-# streamed (fresh targets and noise every sample, 22 800 for training). The best decoder
-# measured there needs no training: `nlos-eval run_dir=<this run> method=lattice` (the exact
-# MAP of each stack, every test target recovered, ~38 FPS). What this preset trains is the best
-# learned one, the SubspaceMLP (~12 min), for comparison (benchmarks/bench_decoders.py).
+# streamed (fresh targets and noise every sample, 22 800 per epoch). What it trains is the best
+# learned model measured there (benchmarks/bench_rivals.py): the paper's UNet at CPU size with
+# the lmmse physics front (the stack standardised per pixel plus its linear-MMSE estimate of f
+# as one more channel), 2 epochs, ~10 min. The best decoder needs no training:
+# `nlos-eval run_dir=<this run> method=lattice` (the exact MAP of each stack, every test target
+# recovered, ~38 FPS). `model.hidden` / `layers` size the SubspaceMLP of `model=subspace_mlp`.
 defaults:
-  - override /model: subspace_mlp
+  - override /model: unet_lmmse_cpu
   - override /optim: cpu
   - override /data: units_small
 name: best_cpu
@@ -25,7 +27,7 @@ data:
   workers: 2
   limit_val: 400
 train:
-  epochs: 4
+  epochs: 2
   batch_size: 32
   patience: 0
   threads: 2

@@ -1,5 +1,5 @@
 # @package _global_
-# experiment=best_cpu in the default (paper) scene: the same decoder and budget, for the
+# experiment=best_cpu in the default (paper) scene: the same model and budget, for the
 # default-scene rows beside the Bayes reference.
 defaults:
   - best_cpu
