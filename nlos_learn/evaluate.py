@@ -341,11 +341,12 @@ def prepare(cfg: DictConfig):
             max_states=p.max_states,
         )
         geo = cfg.geometry
-        if geo.candidates and not isinstance(
-            OmegaConf.select(OmegaConf.create(info.corpus_config), geo.key), (int, float)
-        ):
-            raise ConfigError("geometry.key", geo.key, "is no number of the run's corpus config")
         if geo.candidates:
+            key_value = OmegaConf.select(OmegaConf.create(info.corpus_config), geo.key)
+            if not isinstance(key_value, (int, float)):
+                raise ConfigError(
+                    "geometry.key", geo.key, "is no number of the run's corpus config"
+                )
             decoder = GeometrySearch(
                 info.corpus_config,
                 geo.key,

@@ -178,12 +178,14 @@ def _train(cfg: DictConfig, run_dir: Path) -> dict:
 
     torch.manual_seed(int(cfg.seed))
     basis = None
-    front = str(cfg.model.front) != "none"
-    if cfg.model.name == SUBSPACE or str(cfg.model.front) == "lmmse":  # hold the basis
+    front = str(cfg.model.front)
+    if cfg.model.name == SUBSPACE or front == "lmmse":  # these models hold the analytic basis
         basis = analytic_matrix(info.corpus_config, cfg.data.spots, cfg.data.basis_cache)
     model = build_model(cfg.model, info.channels, info.size, info.cells, basis).to(device)
-    resuming = t.resume and (run_dir / CHECKPOINTS / "last.pt").is_file()
-    if front and not resuming:  # the front's statistics: the first training items
+    ckpt_dir = run_dir / CHECKPOINTS
+    last = ckpt_dir / "last.pt"
+    resuming = bool(t.resume) and last.is_file()
+    if front != "none" and not resuming:  # the front's statistics: the first training items
         fit_fronts(model, *fit_items(parts["train"], int(cfg.model.front_fit)))
     g = cfg.optim
     opt = torch.optim.Adam(
@@ -194,10 +196,8 @@ def _train(cfg: DictConfig, run_dir: Path) -> dict:
     )
     sizes = output_sizes(info.size)
 
-    ckpt_dir = run_dir / CHECKPOINTS
-    last = ckpt_dir / "last.pt"
     start, history, best, bad = 0, [], -np.inf, 0
-    if t.resume and last.is_file():
+    if resuming:
         state = torch.load(last, map_location=device, weights_only=False)
         if state["identity"] != ident:
             raise ValueError(

@@ -194,8 +194,9 @@ class NoiseConfig:
     snr_image: str = "subtracted"
     # How captures are drawn (nlos_render/noise.py): "exact" Poisson and Gaussian terms, or
     # "hybrid": exact below normal_above mean electrons (of a binned value), the normal with
-    # the same mean and variance above (~2x faster at the 32 px protocol; tested equal in
-    # distribution, tests/test_noise_sampler.py)
+    # the same mean and variance above (1.23x per stream sample at the 32 px protocol, no gain
+    # at 256 px unbinned: benchmarks/results/stream.md; tested equal in distribution,
+    # tests/test_noise_sampler.py)
     sampler: str = "exact"
     normal_above: float = 1000.0
 
