@@ -5,6 +5,7 @@ the ``experiment=best_cpu`` / ``best_cpu_paper`` streams), scored at 256 px like
     .venv/bin/python benchmarks/bench_decoders.py            # both scenes (~10 min, 2 cores)
     .venv/bin/python benchmarks/bench_decoders.py --limit 50  # smoke run
     .venv/bin/python benchmarks/bench_decoders.py --side-only # only the ablation / mismatch
+    .venv/bin/python benchmarks/bench_decoders.py --main-only # only the two main tables
 
 Rows per scene:
 - the Bayes reference (nlos_learn/bound.py, lattice engine): the posterior mean over every
@@ -13,16 +14,20 @@ Rows per scene:
 - the lattice decoder (``nlos-eval method=lattice``): each stack alone, its noise scale
   estimated from the stack, no truth, batch 1; ``fps`` is decodes per second over all 400
   stacks (the search's time varies per stack), 2 threads;
-- the learned model trained by ``nlos-train experiment=best_cpu`` / ``best_cpu_paper`` (the
-  row is left out when outputs/train/<experiment>/default holds no run; labelled with the
-  run's model);
+- the learned models: the run of ``nlos-train experiment=best_cpu`` / ``best_cpu_paper``
+  (outputs/train/<experiment>/default) and bench_rivals.py's UNet with the lmmse front on the
+  same stream, each labelled with its model and left out when its run is missing;
 - Tikhonov on the same stacks (rel_lambda 1e-6, Table 1's tuned value).
 Hand-made targets (the paper's F and T and four more, 16-32 lit cells: beyond the training
 prior's 20 except the ring) with the decoder's prior over counts widened to 0..64
 (``posterior.counts=any``) and kept at the training prior (``counts=prior``).
 
 Also the lattice decoder's own posterior mean (``estimate=mean``: its states within 12 nats,
-weighted), the MSE-optimal image beside its SSIM-sharp MAP.
+weighted), the MSE-optimal image beside its SSIM-sharp MAP, and for it and the Bayes
+reference the sharp mean (``estimate=sharp``: the mean with the cells lit with posterior
+probability below 0.5 dark). Under each table: which rows meet the default scene's goal
+(dataset PSNR within 0.5 dB of the Bayes mean's, SSIM at least the Bayes MAP's - 0.05) and
+the attainable scene's (SSIM > 0.9193, PSNR > 18.77 dB, >= 14 FPS).
 
 Then, for the lattice decoder on the first ``--side-limit`` test targets of each scene: the
 spot ablation (1, 3x3, 5x5 spots) and stacks unlike the decoder's model (SNR 10, 25 and
@@ -44,6 +49,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from _common import RESULTS, quiet, table
+from bench_rivals import SCENES as RIVAL_SCENES
 from bench_table1 import PAPER, hand_made
 from omegaconf import OmegaConf
 
@@ -52,7 +58,7 @@ from nlos_learn.config import SamplerConfig, compose
 from nlos_learn.datasets import split_datasets
 from nlos_learn.evaluate import DecoderMethod, SolverMethod, figure, prepare
 from nlos_learn.metrics import cell_values
-from nlos_learn.posterior import GaussianPosterior
+from nlos_learn.posterior import GaussianPosterior, sharp_mean
 from nlos_learn.refine import GeometrySearch, LatticeDecoder, LikelihoodSearch
 from nlos_learn.solvers import Tikhonov
 from nlos_render import io
@@ -83,7 +89,12 @@ def bayes_rows(stream, idx, cells) -> list[dict]:
     dt = (time.perf_counter() - t0) / len(idx)
     v = p["prior"].value
     rows = []
-    for name, est in (("Bayes posterior mean", res.mean), ("Bayes MAP", res.map)):
+    named = (
+        ("Bayes posterior mean", res.mean),
+        ("Bayes MAP", res.map),
+        ("Bayes sharp mean (cells of P(lit) < 0.5 dark)", sharp_mean(res.mean, v)),
+    )
+    for name, est in named:
         sc = score(est, v * p["truth"], cells, (256, 256))
         exact = np.all((est > 0.5 * v) == (p["truth"] > 0.5), axis=1)
         rows.append(
@@ -125,6 +136,17 @@ def method_row(name: str, method, items, cells, extra=None) -> tuple[dict, list]
     return row | (extra or {}), list(P)
 
 
+def learned_runs(experiment: str) -> list[tuple[Path, str]]:
+    """The learned rows' runs: the experiment's own (``nlos-train experiment=...``) and the
+    lmmse-front UNet of benchmarks/bench_rivals.py on the same stream."""
+    scene = {v: k for k, v in RIVAL_SCENES.items()}[experiment]
+    out = ROOT / "outputs"
+    return [
+        (out / "train" / experiment / "default", f"nlos-train experiment={experiment}"),
+        (out / "bench" / "rivals" / scene / "paper_unet___lmmse_front", "bench_rivals"),
+    ]
+
+
 def scene_rows(experiment: str, limit: int) -> tuple[list[dict], dict]:
     cfg = compose([f"experiment={experiment}"])
     parts, info = split_datasets(cfg.data)
@@ -141,20 +163,33 @@ def scene_rows(experiment: str, limit: int) -> tuple[list[dict], dict]:
     row, _ = method_row("lattice decoder (stack only)", decoder, items, cells)
     rows.append(row | {"certified": f"{decoder.diagnostics['certified_rate']:.3f}"})
     mean = DecoderMethod(LatticeDecoder(likelihood, estimate="mean"), info.size, info.cells)
-    row, _ = method_row("lattice decoder, its posterior mean (estimate=mean)", mean, items, cells)
+    row, P = method_row("lattice decoder, its posterior mean (estimate=mean)", mean, items, cells)
     rows.append(row | {"certified": f"{mean.diagnostics['certified_rate']:.3f}"})
-    run = ROOT / "outputs" / "train" / experiment / "default"  # nlos-train experiment=...
-    if (run / "checkpoints" / "best.pt").is_file():
+    # estimate=sharp thresholds that very mean (the same search; its time is the mean's)
+    T = np.stack([f.numpy().reshape(-1) for _, f in items])
+    S = sharp_mean(np.stack(P), likelihood.prior.value)
+    sc = score(S, T, cells, (256, 256))
+    rows.append(
+        row
+        | {
+            "method": "lattice decoder, sharp mean (estimate=sharp)",
+            "ssim": sc["ssim"],
+            "psnr": sc["psnr"],
+            "dataset_psnr": sc["dataset_psnr"],
+            "exact": float(np.mean(np.all((S > 0.5) == (T > 0.5), axis=1))),
+            "certified": f"{mean.diagnostics['certified_rate']:.3f}",
+        }
+    )
+    for run, where in learned_runs(experiment):
+        if not (run / "checkpoints" / "best.pt").is_file():
+            print(f"bench_decoders: no trained run at {run}: its learned row is left out")
+            continue
         model = prepare(compose([f"run_dir={run}"], config_name="eval"))[2]
         name = json.loads((run / "provenance.json").read_text())["config"]["model"]
         label = name["name"] + (
             f" + {name['front']} front" if name.get("front", "none") != "none" else ""
         )
-        rows.append(
-            method_row(f"{label} (nlos-train experiment={experiment})", model, items, cells)[0]
-        )
-    else:
-        print(f"bench_decoders: no trained run at {run}: the learned row is left out")
+        rows.append(method_row(f"{label} ({where})", model, items, cells)[0])
     tik = SolverMethod(Tikhonov, ccfg, spots, info.size, info.cells, cache, rel_lambda=1e-6)
     rows.append(method_row("Tikhonov", tik, items, cells)[0])
     # hand-made targets: each with its own noise draw, as bench_table1 renders them
@@ -238,11 +273,33 @@ def decoder_row(name, experiment, spots, limit, extra=(), gain=1.0, candidates=N
     return row | {"certified": f"{dec.diagnostics['certified_rate']:.3f}"}
 
 
+def goals(rows: list[dict], experiment: str) -> str:
+    """A line naming the test-target rows (not hand-made) that meet the scene's goal."""
+    rows = [r for r in rows if "hand-made" not in r["method"]]
+    if experiment == "best_cpu":
+        want = "SSIM > 0.9193, PSNR > 18.77 dB, >= 14 FPS"
+
+        def fps(r):  # the Bayes rows' rate is a batch's, not batch 1: they do not count
+            return float(r["fps"]) if r["fps"].replace(".", "", 1).isdigit() else 0.0
+
+        met = [r for r in rows if r["ssim"] > 0.9193 and r["psnr"] > 18.77 and fps(r) >= 14]
+    else:
+        ref = {r["method"]: r for r in rows}
+        floor_psnr = ref["Bayes posterior mean"]["dataset_psnr"] - 0.5
+        floor_ssim = ref["Bayes MAP"]["ssim"] - 0.05
+        want = f"dataset PSNR >= {floor_psnr:.2f} dB and SSIM >= {floor_ssim:.4f}"
+        met = [r for r in rows if r["dataset_psnr"] >= floor_psnr and r["ssim"] >= floor_ssim]
+        met = [r for r in met if not r["method"].startswith("Bayes")]
+    names = "; ".join(r["method"] for r in met) or "none"
+    return f"Goal ({want}) met by: {names}\n"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--limit", type=int, default=0, help="first n test targets (0: all 400)")
     ap.add_argument("--side-limit", type=int, default=100, help="targets per ablation row")
     ap.add_argument("--side-only", action="store_true", help="only decoders_side.md")
+    ap.add_argument("--main-only", action="store_true", help="only decoders.md")
     args = ap.parse_args()
     quiet()
     torch.set_num_threads(2)
@@ -253,12 +310,12 @@ def main() -> None:
         out[label] = rows
         figs[label] = shown
         md += f"## {label} (`experiment={experiment}` stream)\n\n" + table(rows, COLUMNS, FMT)
-        md += "\n"
+        md += "\n" + goals(rows, experiment) + "\n"
     paper = "; ".join(f"{k} {s} / {p} dB / {f} FPS" for k, (s, p, f) in PAPER.items())
     md += f"Paper (Table 1, simulated): {paper}\n"
     n = args.side_limit
     side = f"# The lattice decoder: spot ablation and mismatched stacks ({n} test targets)\n\n"
-    for label, experiment in SCENES.items():
+    for label, experiment in {} if args.main_only else SCENES.items():
         rows = [decoder_row(f"spots {s}", experiment, s, n) for s in ("1", "3x3", "all")]
         out[f"ablation, {label}"] = rows
         side += f"## Spot ablation, {label}\n\n" + table(rows, COLUMNS, FMT) + "\n"
@@ -270,11 +327,14 @@ def main() -> None:
         out[f"mismatch, {label}"] = rows
         side += f"## Stacks unlike the decoder's model, {label}\n\n"
         side += table(rows, COLUMNS, FMT) + "\n"
-    if args.side_only:  # keep the main tables, replace the side ones
+    if args.side_only or args.main_only:  # keep the other part's tables
         old = json.loads((RESULTS / "decoders.json").read_text())["scenes"]
-        out = {k: v for k, v in old.items() if not k.startswith(("ablation", "mismatch"))} | out
+        kept = [k for k in old if k.startswith(("ablation", "mismatch")) == args.main_only]
+        out = {k: old[k] for k in kept} | out
     io.write_json(RESULTS / "decoders.json", {"scenes": out, "versions": io.versions()})
-    texts = [("decoders_side.md", side)] + ([] if args.side_only else [("decoders.md", md)])
+    texts = ([] if args.main_only else [("decoders_side.md", side)]) + (
+        [] if args.side_only else [("decoders.md", md)]
+    )
     for name, text in texts:
         with io.atomic_path(RESULTS / name) as tmp:
             tmp.write_text(text)

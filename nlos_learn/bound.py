@@ -30,7 +30,13 @@ import numpy as np
 import torch
 from omegaconf import DictConfig
 
-from nlos_learn.posterior import GaussianPosterior, ParallelTempering, UnitsPrior, prior_moments
+from nlos_learn.posterior import (
+    GaussianPosterior,
+    ParallelTempering,
+    UnitsPrior,
+    prior_moments,
+    sharp_mean,
+)
 from nlos_render.config import ConfigError, plain
 from nlos_render.progress import Progress
 
@@ -174,6 +180,7 @@ def measure(cfg: DictConfig) -> dict:
     pm = score(res.mean, v * truth, cells, size)
     mp = score(res.map, v * truth, cells, size)
     marginal = score(v * (res.mean / v > 0.5), v * truth, cells, size)
+    sharp = score(sharp_mean(res.mean, v), v * truth, cells, size)
     exact = np.all((res.map > 0.5 * v) == (truth > 0.5), axis=1)
     out |= {
         "posterior_ssim": pm["ssim"],
@@ -182,6 +189,8 @@ def measure(cfg: DictConfig) -> dict:
         "map_ssim": mp["ssim"],
         "map_psnr": mp["psnr"],
         "marginal_map_ssim": marginal["ssim"],
+        "sharp_ssim": sharp["ssim"],  # the mean with cells of P(lit) < 0.5 dark
+        "sharp_dataset_psnr": sharp["dataset_psnr"],
         "exact_rate": float(np.mean(exact)),
         "cell_accuracy": float(np.mean((res.mean > 0.5 * v) == (truth > 0.5))),
         "engine": str(b.engine),

@@ -211,13 +211,17 @@ class EvalConfig:
     # method=posterior: the Bayes reference on the run's own prior and protocol; its image is
     # the posterior mean ("mean") or the most probable state found ("map"). method=lattice:
     # the decoder's MAP ("map"), or the weighted mean of its states within posterior.spread
-    # nats ("mean"). "auto": the posterior's mean, the decoder's MAP
+    # nats ("mean"). "sharp" (either): that mean with the cells lit with posterior
+    # probability below sharp_threshold set dark. "auto": the posterior's mean, the
+    # decoder's MAP
     posterior: SamplerConfig = field(default_factory=SamplerConfig)
     estimate: str = "auto"
+    sharp_threshold: float = 0.5  # estimate=sharp, in (0, 1): 0.5 keeps the marginal MAP's cells
     geometry: GeometryConfig = field(default_factory=GeometryConfig)
     progress: bool = True  # a bar on a terminal, a line per 10% otherwise
 
 
+ESTIMATES = ("auto", "mean", "map", "sharp")
 METHODS = ("model", "tikhonov", "tsvd", "fista", "fista_tv", "jvc", "posterior", "lattice")
 
 
@@ -235,8 +239,10 @@ def validate_eval(cfg: DictConfig) -> None:
         raise ConfigError("checkpoint", cfg.checkpoint, "choose one of ['best', 'last']")
     if cfg.refine not in ("none", "search"):
         raise ConfigError("refine", cfg.refine, "choose one of ['none', 'search']")
-    if cfg.estimate not in ("auto", "mean", "map"):
-        raise ConfigError("estimate", cfg.estimate, "choose one of ['auto', 'mean', 'map']")
+    if cfg.estimate not in ESTIMATES:
+        raise ConfigError("estimate", cfg.estimate, f"choose one of {list(ESTIMATES)}")
+    if not 0.0 < cfg.sharp_threshold < 1.0:
+        raise ConfigError("sharp_threshold", cfg.sharp_threshold, "must lie in (0, 1)")
     validate_sampler(cfg, "posterior")
     geo = plain(cfg.geometry.candidates)
     if geo and cfg.method != "lattice":

@@ -132,8 +132,17 @@ class PosteriorMethod:
     split: every sample's posterior at once (``batch``), its mean or most probable state
     found as the image; ``diagnostics`` holds R-hat, swap acceptance, better-than-truth."""
 
-    def __init__(self, sampler_cfg, estimate: str, size, cells, metric_size=None, progress=True):
-        self.sampler_cfg, self.estimate = sampler_cfg, estimate
+    def __init__(
+        self,
+        sampler_cfg,
+        estimate: str,
+        size,
+        cells,
+        metric_size=None,
+        progress=True,
+        threshold: float = 0.5,
+    ):
+        self.sampler_cfg, self.estimate, self.threshold = sampler_cfg, estimate, float(threshold)
         self.size, self.cells = tuple(size), tuple(cells)
         self.metric_size = tuple(metric_size or size)
         self.progress = bool(progress)
@@ -141,7 +150,7 @@ class PosteriorMethod:
 
     def batch(self, data) -> list[np.ndarray]:
         from nlos_learn.bound import problem, run_engine, score
-        from nlos_learn.posterior import GaussianPosterior
+        from nlos_learn.posterior import GaussianPosterior, sharp_mean
 
         stream, idx = stream_indices(data)
         if stream.spots != "all":
@@ -149,10 +158,15 @@ class PosteriorMethod:
         p = problem(stream.cfg, idx, basis_cache=stream.basis_cache)
         post = GaussianPosterior.from_stacks(p["A"], p["y"], p["var"], p["prior"])
         res = run_engine(self.sampler_cfg, post, p["truth"], "nlos-eval: posterior", self.progress)
-        est = res.mean if self.estimate == "mean" else res.map
-        self.diagnostics = res.diagnostics() | {"engine": str(self.sampler_cfg.engine)}
         v = p["prior"].value
-        for name, e in (("mean", res.mean), ("map", res.map)):  # both estimates, scored alike
+        estimates = {
+            "mean": res.mean,
+            "map": res.map,
+            "sharp": sharp_mean(res.mean, v, self.threshold),
+        }
+        est = estimates[self.estimate]
+        self.diagnostics = res.diagnostics() | {"engine": str(self.sampler_cfg.engine)}
+        for name, e in estimates.items():  # every estimate, scored alike
             sc = score(e, v * p["truth"], self.cells, self.metric_size)
             self.diagnostics |= {f"{name}_ssim": sc["ssim"], f"{name}_psnr": sc["psnr"]}
             self.diagnostics[f"{name}_dataset_psnr"] = sc["dataset_psnr"]
@@ -324,9 +338,17 @@ def prepare(cfg: DictConfig):
         size = tuple(plain(cfg.metric_size)) or info.size
         estimate = "mean" if cfg.estimate == "auto" else str(cfg.estimate)
         method = PosteriorMethod(
-            cfg.posterior, estimate, info.size, info.cells, size, bool(cfg.progress)
+            cfg.posterior,
+            estimate,
+            info.size,
+            info.cells,
+            size,
+            bool(cfg.progress),
+            cfg.sharp_threshold,
         )
         provenance = {"posterior": OmegaConf.to_container(cfg.posterior), "estimate": estimate}
+        if estimate == "sharp":
+            provenance["sharp_threshold"] = float(cfg.sharp_threshold)
     elif cfg.method == "lattice":
         from nlos_learn.refine import GeometrySearch, LatticeDecoder, LikelihoodSearch
 
@@ -339,6 +361,7 @@ def prepare(cfg: DictConfig):
             estimate=estimate,
             spread=p.spread,
             max_states=p.max_states,
+            threshold=cfg.sharp_threshold,
         )
         geo = cfg.geometry
         if geo.candidates:
@@ -359,8 +382,10 @@ def prepare(cfg: DictConfig):
             likelihood = LikelihoodSearch(info.corpus_config, data_cfg.spots, data_cfg.basis_cache)
             decoder = LatticeDecoder(likelihood, **kw)
         method = DecoderMethod(decoder, info.size, info.cells)
-        keys = ("lam", "max_nodes", "counts") + (("spread", "max_states") * (estimate == "mean"))
+        keys = ("lam", "max_nodes", "counts") + (("spread", "max_states") * (estimate != "map"))
         provenance = {"lattice": {k: p[k] for k in keys}, "estimate": estimate}
+        if estimate == "sharp":
+            provenance["sharp_threshold"] = float(cfg.sharp_threshold)
         if geo.candidates:
             provenance["geometry"] = {"key": geo.key, "values": plain(geo.candidates)}
     else:

@@ -21,7 +21,13 @@ import torch
 from omegaconf import OmegaConf
 
 from nlos_learn.bound import units_prior
-from nlos_learn.posterior import DTYPE, GaussianPosterior, iterated_local_search, prior_moments
+from nlos_learn.posterior import (
+    DTYPE,
+    GaussianPosterior,
+    iterated_local_search,
+    prior_moments,
+    sharp_mean,
+)
 
 
 class LikelihoodSearch:
@@ -95,7 +101,8 @@ class LatticeDecoder:
     last search's :class:`~nlos_learn.lattice.LatticeResult`. ``estimate="mean"`` returns
     instead the exp(-dU)-weighted mean of every state within ``spread`` nats of the MAP (this
     stack's own posterior mean, as far as the listed states carry it: the MSE-optimal image
-    where the MAP is the SSIM-sharp one)."""
+    where the MAP is the SSIM-sharp one); ``estimate="sharp"`` that mean with the cells lit
+    with probability below ``threshold`` set dark (:func:`nlos_learn.posterior.sharp_mean`)."""
 
     def __init__(
         self,
@@ -106,9 +113,10 @@ class LatticeDecoder:
         estimate="map",
         spread=12.0,
         max_states=256,
+        threshold=0.5,
     ):
-        if estimate not in ("map", "mean"):
-            raise ValueError(f"estimate={estimate!r}: choose 'map' or 'mean'")
+        if estimate not in ("map", "mean", "sharp"):
+            raise ValueError(f"estimate={estimate!r}: choose 'map', 'mean' or 'sharp'")
         from nlos_learn.posterior import UnitsPrior
 
         self.likelihood = likelihood
@@ -117,7 +125,8 @@ class LatticeDecoder:
         self.log_prior = self.prior.count_table()
         self.lam, self.max_nodes = float(lam), int(max_nodes)
         self.estimate, self.max_states = estimate, int(max_states)
-        self.spread = float(spread) if estimate == "mean" else 0.0
+        self.spread = float(spread) if estimate != "map" else 0.0
+        self.threshold = float(threshold)
         self.last = None
 
     def __call__(self, y: np.ndarray) -> np.ndarray:
@@ -128,6 +137,8 @@ class LatticeDecoder:
         self.last = lattice_map(
             G, h, self.log_prior, self.lam, self.spread, self.max_states, self.max_nodes
         )
+        if self.estimate == "sharp":
+            return self.prior.value * sharp_mean(self.last.mean, 1.0, self.threshold)
         est = self.last.mean if self.estimate == "mean" else self.last.map
         return self.prior.value * est
 

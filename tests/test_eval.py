@@ -243,6 +243,7 @@ def test_posterior_method_matches_the_bound_on_the_same_targets(noisy_run, tmp_p
     s = evaluate(compose([*common, *small, "posterior.block=2"], config_name="eval"))
     assert s["n"] == 4 and s["fps_setup"]["batch"] == 4
     assert {"rhat_max", "better_than_truth_rate", "exact_rate", "dataset_psnr"} <= set(s)
+    assert {"mean_ssim", "map_ssim", "sharp_ssim", "sharp_dataset_psnr"} <= set(s)
     m = evaluate(
         compose(
             [*common, *small, "estimate=map", "out_dir=" + str(tmp_path / "m")], config_name="eval"
@@ -326,8 +327,36 @@ def test_lattice_decoder_mean_is_its_posterior_mean(noisy_run, tmp_path):
         )
     )
     assert s["estimate"] == "mean" and s["lattice"]["spread"] == 12.0 and s["n"] == 4
+    # estimate=sharp: the same mean, the cells lit with probability < threshold dark
+    p_lit = (w @ F[near]) / w.sum()
+    for threshold in (0.5, 0.2):
+        dimmed = (p_lit > 1e-6) & (p_lit < threshold)
+        sharp = LatticeDecoder(
+            like, estimate="sharp", spread=12.0, max_states=70_000, threshold=threshold
+        )(y)
+        want = like.prior.value * np.where(p_lit >= threshold, p_lit, 0.0)
+        np.testing.assert_allclose(sharp, want, atol=1e-8)
+        if threshold == 0.5:  # the test is not vacuous: some cells dimmed, some kept
+            assert dimmed.any() and ((p_lit >= 0.5) & (p_lit < 1 - 1e-6)).any()
+    s = evaluate(
+        compose(
+            [
+                f"run_dir={run_dir}",
+                "method=lattice",
+                "estimate=sharp",
+                "sharp_threshold=0.3",
+                "figure=0",
+                "fps_iters=2",
+                f"out_dir={tmp_path / 'sharp'}",
+            ],
+            config_name="eval",
+        )
+    )
+    assert s["estimate"] == "sharp" and s["sharp_threshold"] == 0.3
     with pytest.raises(ValueError, match="estimate='median'"):
         LatticeDecoder(like, estimate="median")
+    with pytest.raises(ConfigError, match="sharp_threshold=1.5: must lie in"):
+        compose([f"run_dir={run_dir}", "sharp_threshold=1.5"], config_name="eval")
 
 
 def test_geometry_search_finds_the_board_distance(noisy_run, tmp_path):
