@@ -4,6 +4,8 @@ harness; then the spot ablation and the generalisation experiments.
     .venv/bin/python benchmarks/bench_table1.py                       # all (~1.5 h on 2 cores)
     .venv/bin/python benchmarks/bench_table1.py --sections table      # table only
     .venv/bin/python benchmarks/bench_table1.py --quick               # smoke run (~15 min)
+    .venv/bin/python benchmarks/bench_table1.py --sections physics    # + Bayes / decoder rows
+    .venv/bin/python benchmarks/bench_table1.py --scene attainable --sections table,physics
 
 Protocol (the paper's): 8x8 units, 5-20 lit per target, 25 spots, average SNR 15.76 dB on the
 sensor's 256x256 pixels, 10^4 targets (7680 train / 1920 val / 400 test), plus hand-made
@@ -16,8 +18,16 @@ parameters are picked on the val split (best PSNR on ``--tune`` samples; ``--tun
 picks saturated, mostly black outputs, see the all-zeros reference), then scored on test.
 FPS: batch 1, 2 threads, after warm-up. Training time: wall clock of the epochs, 2 threads.
 
+``--scene attainable`` runs the same harness with the board 0.1 m from the wall
+(``scene=attainable``, everything else the protocol's). The ``physics`` section adds, on the
+same 400 test targets (the corpus config's stream: the same samples, noise included), the Bayes
+reference (lattice engine: posterior mean, MAP, sharp mean) and the lattice decoder
+(``nlos-eval method=lattice``, MAP and ``estimate=sharp``; hand-made targets with
+``posterior.counts=any``).
+
 Writes benchmarks/results/table1.{md,json} and table1_figure.png (Fig. 5 style: hand-made
-targets, spots 1 and 25, each method); work files under outputs/bench/table1/ (reused: the
+targets, spots 1 and 25, each method), ``--scene attainable``: table1_attainable.*; work
+files under outputs/bench/table1/ (attainable: outputs/bench/table1/attainable/; reused: the
 corpus and finished runs are not redone).
 """
 
@@ -31,6 +41,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from _common import RESULTS, quiet, table
+from omegaconf import OmegaConf
 
 from nlos_learn.config import compose
 from nlos_learn.evaluate import evaluate, figure, image_metrics, prepare, upsample
@@ -74,6 +85,8 @@ SOLVERS = [
     ),
     ("JVC", "jvc", {"solver.iterations": [10, 100, 1000]}, []),
 ]
+# --scene: overrides of the protocol's corpus config
+SCENES = {"default": [], "attainable": ["scene=attainable"]}
 # the paper's F and T and four more, 8x8, row 0 at the top (nlos-eval targets=<json> format)
 HAND_MADE = ROOT / "conf" / "handmade_targets.json"
 
@@ -163,15 +176,20 @@ def method_for(run: Path, *params: str):
     return prepare(compose([f"run_dir={run}", *params], config_name="eval"))[2]
 
 
+def table_corpus(args) -> list[str]:
+    """The Table 1 corpus's overrides: the protocol at ``args``' size, in ``args.scene``."""
+    n = 2000 if args.quick else 10_000
+    test = 40 if args.quick else 400
+    return [*PROTOCOL, f"corpus.n={n}", f"corpus.split.test={test}", *SCENES[args.scene]]
+
+
 def section_table(args) -> dict:
     limit = [
         f"data.limit_train={args.train_limit}",
         f"train.epochs={args.epochs}",
         "train.patience=3",
     ]
-    n = 2000 if args.quick else 10_000
-    test = 40 if args.quick else 400
-    cdir = corpus("units_paper", [*PROTOCOL, f"corpus.n={n}", f"corpus.split.test={test}"])
+    cdir = corpus("units_paper", table_corpus(args))
     data = ["data.source=corpus", f"data.corpus_dir={cdir}"]
     rows, methods, runs = [], {}, {}
     for label, overrides, limited in LEARNED:
@@ -218,13 +236,46 @@ def section_table(args) -> dict:
         shown["recon"],
         "hand-made targets, SNR 15.76 dB, 32 px stacks (8x8-binned 256 px sensor)",
     )
-    io.write_png(args.out / "table1_figure.png", fig)
+    stem = "table1" if args.scene == "default" else f"table1_{args.scene}"
+    io.write_png(args.out / f"{stem}_figure.png", fig)
     return {
         "rows": rows,
         "tuning": tuning,
         "corpus": str(cdir),
         "runs": {k: str(v) for k, v in runs.items()},
     }
+
+
+PHYSICS_COLUMNS = ["method", "ssim", "psnr", "dataset_psnr", "exact", "hm_ssim", "hm_psnr", "fps"]
+
+
+def section_physics(args) -> list[dict]:
+    """The Bayes reference and the lattice decoder on the table's test targets."""
+    from bench_decoders import bayes_rows, method_row  # here: bench_decoders imports this module
+
+    from nlos_learn.bound import test_indices
+    from nlos_learn.data import BasisStream
+    from nlos_learn.evaluate import DecoderMethod
+    from nlos_learn.refine import LatticeDecoder, LikelihoodSearch
+
+    cache = str(WORK / "basis")
+    cfg = compose_corpus([*table_corpus(args), f"corpus.basis_cache={cache}"])
+    stream = BasisStream(cfg, basis_cache=cache)
+    idx = test_indices(cfg, int(cfg.corpus.split.test))
+    cells = tuple(int(v) for v in cfg.scene.target.cells)
+    size = tuple(int(v) for v in cfg.scene.camera.resolution)
+    rows = [r | {"hm_ssim": "-", "hm_psnr": "-"} for r in bayes_rows(stream, idx, cells)]
+    items = [stream[int(i)] for i in idx]
+    like = LikelihoodSearch(OmegaConf.to_container(cfg, resolve=True), "all", cache)
+    for estimate in ("map", "sharp"):
+        label = f"lattice decoder (nlos-eval method=lattice estimate={estimate})"
+        method = DecoderMethod(LatticeDecoder(like, estimate=estimate), size, cells)
+        row, _ = method_row(label, method, items, cells)
+        wide = DecoderMethod(LatticeDecoder(like, estimate=estimate, counts="any"), size, cells)
+        hm = hand_made_scores({label: wide}, stream)[0][label]
+        rows.append(row | {"hm_ssim": hm[0], "hm_psnr": hm[1]})
+        print(rows[-1], flush=True)
+    return rows
 
 
 def trivial_rows(corpus_dir: Path) -> list[dict]:
@@ -343,7 +394,11 @@ def main() -> None:
         "saturated, mostly black outputs: all zeros scores 0.72)",
     )
     ap.add_argument("--quick", action="store_true", help="2000-sample corpus, 1 epoch, smoke run")
+    ap.add_argument("--scene", default="default", choices=list(SCENES))
     args = ap.parse_args()
+    global WORK
+    if args.scene != "default":  # its own corpora, runs and results
+        WORK = WORK / args.scene
     if args.quick:
         args.train_limit, args.epochs, args.mlp_epochs, args.tune = 200, 1, 3, 10
         args.ablation_limit, args.ablation_epochs = 200, 3
@@ -352,7 +407,8 @@ def main() -> None:
     quiet()
     torch.set_num_threads(2)
     sections = args.sections.split(",")
-    path = args.out / "table1.json"
+    stem = "table1" if args.scene == "default" else f"table1_{args.scene}"
+    path = args.out / f"{stem}.json"
     results = json.loads(path.read_text()) if path.is_file() else {}
     results["setup"] = {k: str(v) for k, v in vars(args).items()} | {
         "versions": io.versions(),
@@ -361,7 +417,10 @@ def main() -> None:
     if "table" in sections:
         results["table"] = section_table(args)
         io.write_json(path, results)  # kept should a later section fail
-    runs = results["table"]["runs"]
+    if "physics" in sections:
+        results["physics"] = section_physics(args)
+        io.write_json(path, results)
+    runs = results.get("table", {}).get("runs", {})
     if "trivial" in sections or "table" in sections:
         results["trivial"] = trivial_rows(Path(results["table"]["corpus"]))
         io.write_json(path, results)
@@ -371,8 +430,9 @@ def main() -> None:
     if "generalisation" in sections:
         results["generalisation"] = section_generalisation(args, runs)
         io.write_json(path, results)
-    md = ["# Table 1 under the paper's protocol (CPU preset)\n"]
-    rows = results["table"]["rows"]
+    scene = "" if args.scene == "default" else f", {args.scene} scene ({SCENES[args.scene][0]})"
+    md = [f"# Table 1 under the paper's protocol (CPU preset{scene})\n"]
+    rows = results.get("table", {}).get("rows", [])
     md.append(
         table(
             rows,
@@ -400,6 +460,22 @@ def main() -> None:
             )
             + "\n"
         )
+    if "physics" in results:
+        md.append(
+            "\n## The Bayes reference and the lattice decoder on the same test targets\n\n"
+            + table(
+                results["physics"],
+                PHYSICS_COLUMNS,
+                {
+                    "ssim": "{:.4f}",
+                    "psnr": "{:.2f}",
+                    "dataset_psnr": "{:.2f}",
+                    "exact": "{:.3f}",
+                    "hm_ssim": "{:.4f}",
+                    "hm_psnr": "{:.2f}",
+                },
+            )
+        )
     if "ablation" in results:
         md.append(
             "\n## Spot ablation (SubspaceMLP)\n\n"
@@ -416,7 +492,7 @@ def main() -> None:
             "\n## Generalisation (trained on the protocol corpus)\n\n"
             + table(g, cols, {c: "{:.4f}" if "SSIM" in c else "{:.2f}" for c in cols[1:]})
         )
-    with io.atomic_path(args.out / "table1.md") as tmp:
+    with io.atomic_path(args.out / f"{stem}.md") as tmp:
         Path(tmp).write_text("\n".join(md))
     print("\n".join(md))
 

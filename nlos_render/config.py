@@ -199,6 +199,14 @@ class NoiseConfig:
     # tests/test_noise_sampler.py)
     sampler: str = "exact"
     normal_above: float = 1000.0
+    # The background capture of a corpus (or stream) with background_subtraction=captured:
+    # "per_sample", a fresh one per sample, each sample with its own gain k (its stack
+    # calibrated to snr_db); "once" (paper, Sec. 3.2.2), one exposure for the corpus, k
+    # calibrated so that the first calibration_stacks samples' clean stacks average snr_db,
+    # and one background capture at it, drawn from the corpus seed, subtracted from every
+    # stack (docs/corpora.md measures the difference in the noise)
+    background_capture: str = "per_sample"
+    calibration_stacks: int = 256  # sd of the corpus mean SNR ~2.4 dB / sqrt(256) = 0.15 dB
 
 
 # --------------------------------------------------------------------------------------------
@@ -514,6 +522,14 @@ def _validate_noise(cfg: DictConfig) -> None:
         raise ConfigError(
             "noise.normal_above", cfg.noise.normal_above, "must be >= 100 e- (skewness <= 0.1)"
         )
+    _choice(cfg, "noise.background_capture", ("per_sample", "once"))
+    if n.background_capture == "once" and n.background_subtraction != "captured":
+        raise ConfigError(
+            "noise.background_capture",
+            "once",
+            f"needs noise.background_subtraction=captured (got {n.background_subtraction!r})",
+        )
+    _in_range(cfg, "noise.calibration_stacks", 1, 100_000)
     if "export" in cfg:
         _choice(cfg, "export", ("none", "xml"))
 

@@ -53,7 +53,7 @@ from nlos_render.manifest import (  # noqa: F401  (re-exported)
     check_matches,
     read_manifest,
 )
-from nlos_render.noise import background, model_kwargs, noise_from_config
+from nlos_render.noise import NoiseModel, background, model_kwargs, noise_from_config
 from nlos_render.pipeline import STREAM_NOISE, STREAM_TARGET, make_transport, rng_for
 from nlos_render.progress import Progress
 from nlos_render.scene import Scene
@@ -63,6 +63,7 @@ from nlos_render.targets import make_target, place_glyph, rasterize
 log = logging.getLogger(__name__)
 
 STREAM_SAMPLE, STREAM_SPLIT = 2, 3  # beside pipeline's STREAM_TARGET = 0, STREAM_NOISE = 1
+STREAM_BACKGROUND = 4  # default_rng([seed, 4]): the corpus's one background capture
 SPLITS = ("train", "val", "test")
 FLOAT16_PEAK = 1024.0  # the all-cells-on stack's peak maps below this after scaling
 
@@ -201,6 +202,36 @@ class Sampler:
         )
         self._fov = self.scene.fov_rectangle().center
         self._noise_kw = model_kwargs(cfg) if cfg.noise.enabled else None
+        # noise.background_capture=once: the corpus's one exposure (NoiseModel) and its one
+        # background capture (L, H, W) float64 radiance, subtracted from every stack
+        self.once: tuple[NoiseModel, np.ndarray] | None = None
+        if cfg.noise.enabled and cfg.noise.get("background_capture", "per_sample") == "once":
+            self.once = self._corpus_capture()
+
+    def _corpus_capture(self) -> tuple[NoiseModel, np.ndarray]:
+        """One exposure for the corpus: k calibrated so that the clean stacks of its first
+        ``noise.calibration_stacks`` samples have an average SNR of ``noise.snr_db`` (or the
+        camera's physical k), and the background captured once at it, from the corpus seed."""
+        n, b = self.cfg.noise, self.background
+        if n.snr_db is None:
+            model = noise_from_config(self.cfg, b, b, self.scene.pixel_area, self._fov)
+        else:
+            count = int(n.calibration_stacks)
+            stacks = (self._calibration_stack(i) for i in range(count))
+            model = NoiseModel.calibrated_over(float(n.snr_db), stacks, b, **self._noise_kw)
+        return model, model.capture(b, rng_for(self.cfg.seed, STREAM_BACKGROUND))
+
+    def _calibration_stack(self, index: int) -> np.ndarray:
+        """Sample ``index``'s clean stack (L, H, W) for the corpus's calibration: A f by the
+        basis, else by the closed form (a path-traced corpus agrees with it within MC noise;
+        a glyph mesh's pose is represented by its rasterised cells)."""
+        f, _ = self.target(sample_seed(self.cfg.seed, index), index % len(GLYPHS))
+        if self.compose == "basis":
+            return self.stack(f)
+        from nlos_render.transport import AnalyticTransport
+
+        closed = AnalyticTransport(self.scene, self.spot).render(f.reshape(-1))
+        return np.asarray(closed, dtype=np.float64).reshape(self.stack_shape)
 
     @property
     def uses_mesh(self) -> bool:
@@ -259,10 +290,15 @@ class Sampler:
         noise (y_clean, 0)."""
         if self.background is None:
             return y_clean, 0.0
+        rng = rng_for(seed, STREAM_NOISE)
+        if self.once is not None:  # the corpus's exposure and background capture
+            model, captured = self.once
+            y = model.apply(y_clean, self.background, rng, background=captured)
+            return y.astype(np.float32), float(model.k)
         model = noise_from_config(
             self.cfg, y_clean, self.background, self.scene.pixel_area, self._fov, self._noise_kw
         )
-        y = model.apply(y_clean, self.background, rng_for(seed, STREAM_NOISE))
+        y = model.apply(y_clean, self.background, rng)
         return y.astype(np.float32), float(model.k)
 
     def stack(self, f: np.ndarray, seed: int = 0, params: dict | None = None) -> np.ndarray:
@@ -447,6 +483,19 @@ def manifest_base(
         "versions": io.versions() | _more_versions(),
         "git": io.git_state(),
     }
+    if sampler.once is not None:
+        model, captured = sampler.once
+        m["background_capture"] = {
+            "mode": "once",
+            "noise_k": float(model.k),
+            "calibration": f"k gives the clean stacks of the first "
+            f"{cfg.noise.calibration_stacks} samples an average SNR of noise.snr_db "
+            "(null: the camera's physical k)",
+            "noise": f"numpy.random.default_rng([seed, {STREAM_BACKGROUND}])",
+            "sha256": hashlib.sha256(np.ascontiguousarray(captured).tobytes()).hexdigest(),
+            "sha256_of": "the capture's float64 radiance (L, H, W), C order",
+            "mean": float(np.mean(captured)),
+        }
     if cfg.transport.kind == "mitsuba":
         meta = sampler.transport.to_meta()
         m["mitsuba"] = {

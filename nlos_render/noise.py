@@ -147,12 +147,21 @@ class NoiseModel:
             e = np.round(e / self.step) * self.step
         return (e / n - self.dark_current) / self.k
 
-    def apply(self, y: np.ndarray, b: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Noisy, background-subtracted stack (same shape as y), float64 radiance."""
+    def apply(
+        self,
+        y: np.ndarray,
+        b: np.ndarray,
+        rng: np.random.Generator,
+        background: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Noisy, background-subtracted stack (same shape as y), float64 radiance.
+        ``background``: a background capture already taken (radiance, y's shape: the
+        corpus's one capture, ``noise.background_capture=once``), subtracted instead of a
+        fresh one."""
         b = np.broadcast_to(np.asarray(b, dtype=np.float64), np.shape(y))
         measured = self.capture(np.asarray(y, dtype=np.float64) + b, rng)
         if self.background_subtraction == "captured":
-            return measured - self.capture(b, rng)
+            return measured - (self.capture(b, rng) if background is None else background)
         if self.background_subtraction == "ideal":
             return measured - b
         return measured
@@ -168,11 +177,26 @@ class NoiseModel:
 
         Raises ConfigError when the SNR cannot be reached before the brightest pixel saturates.
         """
+        return cls.calibrated_over(snr_db, [y], b, **kw)
+
+    @classmethod
+    def calibrated_over(cls, snr_db: float, stacks, b: np.ndarray, **kw) -> NoiseModel:
+        """The model whose one k gives an average SNR of ``snr_db`` over the images of every
+        stack in ``stacks`` (an iterable of (L, H, W), each with background b): the mean of
+        each stack's average SNR, the stacks being equally long. Saturation: the brightest
+        pixel of any stack."""
         probe = cls(k=1.0, **kw)
-        sums = probe._sums(y, b)
+        parts, k_hi = [], math.inf
+        for y in stacks:
+            parts.append(probe._sums(y, b))
+            k_hi = min(k_hi, probe.saturation_k(y, b))
+        sums = (
+            np.concatenate([np.atleast_1d(p[0]) for p in parts]),
+            np.concatenate([np.atleast_1d(p[1]) for p in parts]),
+            parts[0][2],
+        )
         if not np.any(sums[0] > 0):
             raise ConfigError("noise.snr_db", snr_db, "the stack is zero: no SNR is reachable")
-        k_hi = probe.saturation_k(y, b)
         best = float(np.mean(_snr_db(k_hi, *sums, probe))) if math.isfinite(k_hi) else math.inf
         if best < snr_db:
             raise ConfigError(
