@@ -4,11 +4,14 @@ or solver's output (``nlos-eval refine=search``).
 
 The decoder knows what a deployed one would: the analytic basis A, the background b, the
 target prior and the noise model's *shape*, not the capture's gain. Its likelihood is
-Gaussian with per-pixel variance s^2 p_i, p = A E[f] + c b (c = 2 with a captured
-background, 1 otherwise: the shot noise of the captures, which dominates at the paper's
-exposure; the read-out floor is neglected), and s^2 estimated from this stack alone: the
-whitened residual outside range(W^1/2 A), |r|^2 / (M - J) (M - J ~ 25 000 degrees of
-freedom at the protocol: ~1% error). Starts: the output's cell values ranked, its top n lit
+Gaussian with per-pixel variance s^2 p_i + t, p = A E[f] + c b (c = 2 with a captured
+background, 1 otherwise: the captures' shot noise) and t >= 0 the read-out floor (dark shot,
+read and quantisation noise: ~20% of a pixel's variance at the paper's exposure), s^2 and t
+estimated from this stack alone: r, the residual of y / sqrt(p) outside range(W^1/2 A), has
+E[r_i^2] ~ s^2 + t / p_i (the leverage J / M ~ 0.25% neglected), fitted by least squares over
+its M - J ~ 25 000 degrees of freedom at the protocol. (With t neglected, as before, the
+decoder's posterior mean in the default scene was 0.1 dB below the Bayes reference's; with
+it, level with it.) Starts: the output's cell values ranked, its top n lit
 for n = n_hat - 3 .. n_hat + 3 (n_hat its rounded sum, clipped to the prior); iterated local
 search from them (random kicks of the best state, searched again); the state of lowest U
 wins. Units as the network input (radiance / reference peak).
@@ -54,27 +57,33 @@ class LikelihoodSearch:
         self.p = np.maximum(p, 1e-6 * p.max())
         Aw = self.A / np.sqrt(self.p)[:, None]
         self.U = np.linalg.svd(Aw, full_matrices=False)[0]  # (M, J)
-        self.G0 = Aw.T @ Aw
         self.spread, self.kicks = int(spread), kicks  # iterated_local_search's rounds etc.
 
-    def noise_scale(self, y: np.ndarray) -> float:
-        """s^2: the whitened residual's variance outside range(W^1/2 A)."""
+    def noise_variance(self, y: np.ndarray) -> np.ndarray:
+        """(M,) s^2 p + t, s^2 and t >= 0 fitted to this stack's residual (module docstring)."""
         yw = y / np.sqrt(self.p)
         r = yw - self.U @ (self.U.T @ yw)
-        M, J = self.A.shape
-        # floored at a relative 1e-6 of the stack's rms (clean stacks: the residual is float32
-        # rounding, and energies of ~1e18 would leave float64 no digits for their differences)
-        return float(max(r @ r / (M - J), 1e-12 * (yw @ yw) / M, 1e-300))
+        X = np.stack([np.ones_like(self.p), 1.0 / self.p], axis=1)
+        (s2, t), *_ = np.linalg.lstsq(X, r * r, rcond=None)
+        if t < 0:  # no floor to speak of: the scale alone
+            s2, t = float(np.mean(r * r)) * len(r) / (len(r) - self.A.shape[1]), 0.0
+        # s^2 floored at a relative 1e-12 of the stack's power (clean stacks: the residual is
+        # float32 rounding, and energies of ~1e18 would leave float64 no digits for their
+        # differences)
+        s2 = max(float(s2), 1e-12 * float(yw @ yw) / len(yw), 1e-300)
+        return s2 * self.p + t
 
     def posterior(self, y: np.ndarray, prior=None) -> GaussianPosterior:
-        """The posterior of one stack y (M,) under the estimated noise scale (``prior``:
+        """The posterior of one stack y (M,) under its estimated noise variance (``prior``:
         another units prior than the corpus's, e.g. any count)."""
         y = np.asarray(y, dtype=np.float64).reshape(-1)
-        s2 = self.noise_scale(y)
+        w = 1.0 / self.noise_variance(y)
         prior = prior or self.prior
         v = prior.value
-        G = torch.as_tensor(v * v * self.G0 / s2, dtype=DTYPE)[None]
-        h = torch.as_tensor(v * (self.A.T @ (y / self.p)) / s2, dtype=DTYPE)[None]
+        Awt = (self.A * w[:, None]).T  # (J, M)
+        G = v * v * (Awt @ self.A)
+        G = torch.as_tensor(0.5 * (G + G.T), dtype=DTYPE)[None]
+        h = torch.as_tensor(v * (Awt @ y), dtype=DTYPE)[None]
         return GaussianPosterior(G, h, prior)
 
     def __call__(self, y: np.ndarray, proposal: np.ndarray) -> np.ndarray:
