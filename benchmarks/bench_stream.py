@@ -6,8 +6,10 @@ disk speed). Everything in one run, interleaved, so the ratios hold on a noisy m
 
 Sections:
 1. one stream sample (``BasisStream[i]``, paper layout, noise on) per second on one process,
-   ``noise.sampler=exact`` vs ``hybrid``, at the 32 px protocol (binning 8) and at 256 px
-   (median of 5 interleaved rounds);
+   ``noise.sampler=exact`` vs ``hybrid``, each with a background capture per sample (the
+   default) and once per corpus (``noise.background_capture=once``: one capture per sample, no
+   per-sample calibration), at the 32 px protocol (binning 8) and at 256 px (median of 5
+   interleaved rounds);
 2. the trainer's DataLoader over the stream (batch 32, 2 workers, the best_cpu settings) against
    what the trainer consumes: samples/s of one Adam step of the CPU UNet (with and without the
    lmmse front) on ready batches, 2 threads;
@@ -40,7 +42,13 @@ PROTOCOL = [
     "corpus.split.train_val=[19,1]",
 ]
 SMALL = ["scene.camera.resolution=[32,32]", "scene.camera.binning=8"]
-SAMPLERS = ("exact", "hybrid")
+# noise variants: label -> overrides (the first is the reference of vs_exact)
+VARIANTS = {
+    "exact": ["noise.sampler=exact"],
+    "hybrid": ["noise.sampler=hybrid"],
+    "exact, background once": ["noise.sampler=exact", "noise.background_capture=once"],
+    "hybrid, background once": ["noise.sampler=hybrid", "noise.background_capture=once"],
+}
 
 
 def stream(extra: list[str]):
@@ -57,10 +65,10 @@ def per_sample(rounds: int = 5) -> list[dict]:
     torch.set_num_threads(1)
     rows = []
     for size, extra, count in (("32 px (binning 8)", SMALL, 400), ("256 px", [], 12)):
-        streams = {s: stream([*extra, f"noise.sampler={s}"]) for s in SAMPLERS}
+        streams = {k: stream([*extra, *v]) for k, v in VARIANTS.items()}
         for s in streams.values():
             s[0]  # warm: the basis memory-mapped, caches filled
-        rates = {s: [] for s in SAMPLERS}
+        rates = {k: [] for k in VARIANTS}
         for r in range(rounds):
             for name, s in streams.items():
                 t0 = time.perf_counter()
@@ -68,10 +76,10 @@ def per_sample(rounds: int = 5) -> list[dict]:
                     s[i]
                 rates[name].append(count / (time.perf_counter() - t0))
         med = {k: statistics.median(v) for k, v in rates.items()}
-        for name in SAMPLERS:
+        for name in VARIANTS:
             rows.append(
                 {
-                    "case": f"stream sample, {size}, noise.sampler={name}, 1 process",
+                    "case": f"stream sample, {size}, {name}, 1 process",
                     "samples_per_s": round(med[name], 1),
                     "vs_exact": round(med[name] / med["exact"], 2),
                 }
@@ -91,8 +99,8 @@ def loader_vs_trainer(batches: int = 40) -> list[dict]:
     from nlos_learn.models.unet import output_sizes, target_images
 
     rows = []
-    for name in SAMPLERS:
-        s = stream([*SMALL, f"noise.sampler={name}"])
+    for name, over in VARIANTS.items():
+        s = stream([*SMALL, *over])
         loader = DataLoader(Subset(s, range(32 * batches)), batch_size=32, num_workers=2)
         t0 = time.perf_counter()
         got = sum(len(x) for x, _ in loader)
@@ -163,14 +171,14 @@ def generation(n: int, work: Path) -> list[dict]:
     common += ["corpus.dtype=float16", "corpus.workers=2", f"corpus.basis_cache={cache}"]
     warm = ["corpus.n=4", "corpus.split.test=1", f"corpus.basis_cache={cache}"]
     _cli(PROTOCOL[0], *warm, f"hydra.run.dir={work / 'warm'}")  # the basis, cached, untimed
-    for name in SAMPLERS:
-        out = work / name
-        seconds = _cli(*common, f"noise.sampler={name}", f"hydra.run.dir={out}")
+    for name, over in VARIANTS.items():
+        out = work / "".join(c if c.isalnum() else "_" for c in name)
+        seconds = _cli(*common, *over, f"hydra.run.dir={out}")
         size = _du(out / "corpus")
         disk = plain_write(size, work)
         rows.append(
             {
-                "case": f"nlos-generate 256 px float16, corpus.workers=2, noise.sampler={name}",
+                "case": f"nlos-generate 256 px float16, corpus.workers=2, {name}",
                 "n": n,
                 "seconds": round(seconds, 1),
                 "samples_per_s": round(n / seconds, 2),
@@ -213,7 +221,8 @@ def main() -> None:
         ],
     }
     titles = {
-        "per_sample": "One stream sample, exact vs hybrid noise sampler (median of 5 rounds)",
+        "per_sample": "One stream sample, by noise sampler and background capture (median of 5 "
+        "rounds)",
         "loader_vs_trainer": "The trainer's stream against the trainer's pace (32 px protocol)",
         "generation": "Generation against a plain write of the same bytes, same disk, same run",
     }

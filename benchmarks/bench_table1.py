@@ -45,6 +45,7 @@ from omegaconf import OmegaConf
 
 from nlos_learn.config import compose
 from nlos_learn.evaluate import evaluate, figure, image_metrics, prepare, upsample
+from nlos_learn.metrics import floored_psnr
 from nlos_learn.models.unet import target_images
 from nlos_learn.train import train
 from nlos_render import io
@@ -163,7 +164,7 @@ def hand_made_scores(methods: dict, stream) -> tuple[dict, dict]:
             scored = (upsample(v, (256, 256)) for v in (pred, tgt.astype(np.float64)))
             m = image_metrics(*scored)
             ss.append(m["ssim"])
-            ps.append(m["psnr"])
+            ps.append(floored_psnr(m["mse"]))  # as nlos-eval: an exact one counts 60 dB
             preds.append(pred)
         scores[label] = (float(np.mean(ss)), float(np.mean(ps)))
         recon[label] = preds
@@ -433,19 +434,25 @@ def main() -> None:
     scene = "" if args.scene == "default" else f", {args.scene} scene ({SCENES[args.scene][0]})"
     md = [f"# Table 1 under the paper's protocol (CPU preset{scene})\n"]
     rows = results.get("table", {}).get("rows", [])
-    md.append(
-        table(
-            rows,
-            ["method", "ssim", "psnr", "hm_ssim", "hm_psnr", "fps", "train", "params"],
-            {
-                "ssim": "{:.4f}",
-                "psnr": "{:.2f}",
-                "hm_ssim": "{:.4f}",
-                "hm_psnr": "{:.2f}",
-                "fps": "{:.0f}",
-            },
+    if rows:
+        md.append(
+            table(
+                rows,
+                ["method", "ssim", "psnr", "hm_ssim", "hm_psnr", "fps", "train", "params"],
+                {
+                    "ssim": "{:.4f}",
+                    "psnr": "{:.2f}",
+                    "hm_ssim": "{:.4f}",
+                    "hm_psnr": "{:.2f}",
+                    "fps": "{:.0f}",
+                },
+            )
         )
-    )
+    else:  # a physics-only run (the attainable scene): the learned rows are elsewhere
+        md.append(
+            "The learned methods were not trained on this corpus: in this scene they are "
+            "measured on the unlimited stream (rivals.md, budget.md).\n"
+        )
     md.append(
         "\nPaper (Table 1, simulated): "
         + "; ".join(f"{k} {v[0]} / {v[1]} dB / {v[2]} FPS" for k, v in PAPER.items())

@@ -194,8 +194,8 @@ def sharp_mean(mean: np.ndarray, value: float, threshold: float = 0.5) -> np.nda
     """The posterior mean (..., J) (f units: value x P(lit)) with every cell whose posterior
     probability of being lit is below ``threshold`` set dark. At 0.5 its support is the
     marginal MAP's (the Bayes estimate under Hamming loss) and its values the mean's: sharper
-    than the mean where SSIM looks (a dark background), its MSE raised only by the dimmed
-    cells' p^2 - p (1 - p) each (benchmarks/results/decoders.md measures both)."""
+    than the mean where SSIM looks (a dark background), its expected squared error raised
+    only by the dimmed cells' v^2 p^2 each (benchmarks/results/decoders.md measures both)."""
     mean = np.asarray(mean, dtype=np.float64)
     return np.where(mean >= threshold * value, mean, 0.0)
 

@@ -4,7 +4,8 @@
 # streamed (fresh targets and noise every sample, 22 800 per epoch). What it trains is the best
 # learned model measured there (benchmarks/bench_rivals.py): the paper's UNet at CPU size with
 # the lmmse physics front (the stack standardised per pixel plus its linear-MMSE estimate of f
-# as one more channel), 2 epochs, ~10 min. The best decoder needs no training:
+# as one more channel), 8 epochs (182 400 samples, ~40 min alone: test SSIM 0.630, against
+# 0.525 after 2 epochs; benchmarks/results/budget.md). The best decoder needs no training:
 # `nlos-eval run_dir=<this run> method=lattice` (the exact MAP of each stack, every test target
 # recovered, ~38 FPS). `model.hidden` / `layers` size the SubspaceMLP of `model=subspace_mlp`.
 defaults:
@@ -27,7 +28,7 @@ data:
   workers: 2
   limit_val: 400
 train:
-  epochs: 2
+  epochs: 8
   batch_size: 32
   patience: 0
   threads: 2
