@@ -20,6 +20,17 @@ def table(rows: list[dict], cols: list[str], fmt: dict) -> str:
     return head + body
 
 
+def write_results(stem: str, md: str, data: dict) -> None:
+    """results/<stem>.json (``data`` plus the package versions) and results/<stem>.md (written
+    to a temporary name, then renamed), then the markdown printed."""
+    from nlos_render import io
+
+    io.write_json(RESULTS / f"{stem}.json", data | {"versions": io.versions()})
+    with io.atomic_path(RESULTS / f"{stem}.md") as tmp:
+        tmp.write_text(md)
+    print(md)
+
+
 def quiet() -> None:
     """Scene warnings (e.g. a target visible from the camera) are expected in benchmarks."""
     logging.getLogger("nlos_render").setLevel(logging.ERROR)

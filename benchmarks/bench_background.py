@@ -25,12 +25,11 @@ import argparse
 import time
 
 import numpy as np
-from _common import RESULTS, quiet, table
+from _common import quiet, table, write_results
 from omegaconf import OmegaConf
 
 from nlos_learn.config import compose
 from nlos_learn.datasets import generate_config, split_indices
-from nlos_render import io
 from nlos_render.corpus import Sampler
 from nlos_render.noise import NoiseModel, model_kwargs
 
@@ -101,10 +100,7 @@ def main() -> None:
         md += table(rows, [*COLUMNS, "samples_per_s"], FMT | {"samples_per_s": "{:.0f}"})
         md += "\n"
     md += f"Benchmark wall time {time.perf_counter() - t0:.0f} s (2 cores).\n"
-    io.write_json(RESULTS / "background.json", {"scenes": out, "versions": io.versions()})
-    with io.atomic_path(RESULTS / "background.md") as tmp:
-        tmp.write_text(md)
-    print(md)
+    write_results("background", md, {"scenes": out})
 
 
 if __name__ == "__main__":

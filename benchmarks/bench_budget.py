@@ -24,14 +24,13 @@ import shutil
 import time
 from pathlib import Path
 
-from _common import RESULTS, quiet, table
+from _common import quiet, table, write_results
 from bench_rivals import RIVALS, SCENES, slug
 from bench_rivals import WORK as RIVALS_WORK
 
 from nlos_learn.config import compose
 from nlos_learn.evaluate import evaluate
 from nlos_learn.train import train
-from nlos_render import io
 
 ROOT = Path(__file__).resolve().parents[1]
 RUN = ROOT / "outputs" / "bench" / "budget" / "attainable_unet_lmmse"
@@ -118,10 +117,7 @@ def main() -> None:
         "exact there (SSIM 1.0).\n\n" + table(rows, COLUMNS, FMT)
     )
     md += f"\nBenchmark wall time {time.perf_counter() - t0:.0f} s (2 cores).\n"
-    io.write_json(RESULTS / "budget.json", {"rows": rows, "versions": io.versions()})
-    with io.atomic_path(RESULTS / "budget.md") as tmp:
-        tmp.write_text(md)
-    print(md)
+    write_results("budget", md, {"rows": rows})
 
 
 if __name__ == "__main__":

@@ -21,9 +21,8 @@ Prints a markdown table; writes benchmarks/results/information.{md,json}.
 from __future__ import annotations
 
 import numpy as np
-from _common import RESULTS, quiet, table
+from _common import quiet, table, write_results
 
-from nlos_render import io
 from nlos_render.corpus import Sampler
 from nlos_render.corpus_config import compose
 from nlos_render.targets import make_target
@@ -100,10 +99,7 @@ def main() -> None:
         ["scene", "cond", "above_1", "above_3", "prior_psnr", "lmmse_psnr"],
         {"cond": "{:.1e}", "prior_psnr": "{:.2f}", "lmmse_psnr": "{:.2f}"},
     )
-    io.write_json(RESULTS / "information.json", {"rows": rows, "versions": io.versions()})
-    with io.atomic_path(RESULTS / "information.md") as tmp:
-        tmp.write_text(md)
-    print(md)
+    write_results("information", md, {"rows": rows})
 
 
 if __name__ == "__main__":
