@@ -347,8 +347,6 @@ def prepare(cfg: DictConfig):
             cfg.sharp_threshold,
         )
         provenance = {"posterior": OmegaConf.to_container(cfg.posterior), "estimate": estimate}
-        if estimate == "sharp":
-            provenance["sharp_threshold"] = float(cfg.sharp_threshold)
     elif cfg.method == "lattice":
         from nlos_learn.refine import GeometrySearch, LatticeDecoder, LikelihoodSearch
 
@@ -384,8 +382,6 @@ def prepare(cfg: DictConfig):
         method = DecoderMethod(decoder, info.size, info.cells)
         keys = ("lam", "max_nodes", "counts") + (("spread", "max_states") * (estimate != "map"))
         provenance = {"lattice": {k: p[k] for k in keys}, "estimate": estimate}
-        if estimate == "sharp":
-            provenance["sharp_threshold"] = float(cfg.sharp_threshold)
         if geo.candidates:
             provenance["geometry"] = {"key": geo.key, "values": plain(geo.candidates)}
     else:
@@ -410,6 +406,8 @@ def prepare(cfg: DictConfig):
             **kw,
         )
         provenance = {"solver": OmegaConf.to_container(s)}
+    if provenance.get("estimate") == "sharp":  # method=posterior or lattice
+        provenance["sharp_threshold"] = float(cfg.sharp_threshold)
     if cfg.refine == "search":
         from nlos_learn.refine import LikelihoodSearch
 

@@ -11,10 +11,10 @@ estimated from this stack alone: r, the residual of y / sqrt(p) outside range(W^
 E[r_i^2] ~ s^2 + t / p_i (the leverage J / M ~ 0.25% neglected), fitted by least squares over
 its M - J ~ 25 000 degrees of freedom at the protocol. (With t neglected, as before, the
 decoder's posterior mean in the default scene was 0.11 dB below the Bayes reference's dataset
-PSNR on the 400 test targets; with t fitted, 0.05 dB below.) Starts: the output's cell values ranked, its top n lit
-for n = n_hat - 3 .. n_hat + 3 (n_hat its rounded sum, clipped to the prior); iterated local
-search from them (random kicks of the best state, searched again); the state of lowest U
-wins. Units as the network input (radiance / reference peak).
+PSNR on the 400 test targets; with t fitted, 0.05 dB below.) Starts: the output's cell
+values ranked, its top n lit for n = n_hat - 3 .. n_hat + 3 (n_hat its rounded sum,
+clipped to the prior); iterated local search from them (random kicks of the best state,
+searched again); the state of lowest U wins. Units as the network input (radiance / reference peak).
 """
 
 from __future__ import annotations

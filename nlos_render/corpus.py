@@ -217,21 +217,23 @@ class Sampler:
             model = noise_from_config(self.cfg, b, b, self.scene.pixel_area, self._fov)
         else:
             count = int(n.calibration_stacks)
-            stacks = (self._calibration_stack(i) for i in range(count))
+            closed = None
+            if self.compose != "basis":  # one closed form for every calibration stack
+                from nlos_render.transport import AnalyticTransport
+
+                closed = AnalyticTransport(self.scene, self.spot)
+            stacks = (self._calibration_stack(i, closed) for i in range(count))
             model = NoiseModel.calibrated_over(float(n.snr_db), stacks, b, **self._noise_kw)
         return model, model.capture(b, rng_for(self.cfg.seed, STREAM_BACKGROUND))
 
-    def _calibration_stack(self, index: int) -> np.ndarray:
+    def _calibration_stack(self, index: int, closed=None) -> np.ndarray:
         """Sample ``index``'s clean stack (L, H, W) for the corpus's calibration: A f by the
-        basis, else by the closed form (a path-traced corpus agrees with it within MC noise;
-        a glyph mesh's pose is represented by its rasterised cells)."""
+        basis, else by the closed form ``closed`` (a path-traced corpus agrees with it within
+        MC noise; a glyph mesh's pose is represented by its rasterised cells)."""
         f, _ = self.target(sample_seed(self.cfg.seed, index), index % len(GLYPHS))
-        if self.compose == "basis":
+        if closed is None:
             return self.stack(f)
-        from nlos_render.transport import AnalyticTransport
-
-        closed = AnalyticTransport(self.scene, self.spot).render(f.reshape(-1))
-        return np.asarray(closed, dtype=np.float64).reshape(self.stack_shape)
+        return np.asarray(closed.render(f.reshape(-1)), dtype=np.float64).reshape(self.stack_shape)
 
     @property
     def uses_mesh(self) -> bool:
