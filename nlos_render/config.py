@@ -197,8 +197,12 @@ class NoiseConfig:
     # the same mean and variance above (1.23x per stream sample at the 32 px protocol, no gain
     # at 256 px unbinned: benchmarks/results/stream.md; tested equal in distribution,
     # tests/test_noise_sampler.py)
+    # "fast": exact below exact_below mean electrons, the second-order Cornish-Fisher
+    # quantile (the sum's mean, variance, skewness and kurtosis) above, in one compiled pass
+    # (nlos_render/fast_capture.py; needs read_noise >= 1 e-)
     sampler: str = "exact"
     normal_above: float = 1000.0
+    exact_below: float = 3.0
     # The background capture of a corpus (or stream) with background_subtraction=captured:
     # "per_sample", a fresh one per sample, each sample with its own gain k (its stack
     # calibrated to snr_db); "once" (paper, Sec. 3.2.2), one exposure for the corpus, k
@@ -517,7 +521,15 @@ def _validate_noise(cfg: DictConfig) -> None:
     _in_range(cfg, "noise.bits", 0, 24)
     _choice(cfg, "noise.background_subtraction", ("captured", "ideal", "none"))
     _choice(cfg, "noise.snr_image", ("subtracted", "raw"))
-    _choice(cfg, "noise.sampler", ("exact", "hybrid"))
+    _choice(cfg, "noise.sampler", ("exact", "hybrid", "fast"))
+    if n.sampler == "fast" and n.read_noise < 1.0:
+        raise ConfigError(
+            "noise.read_noise",
+            n.read_noise,
+            "noise.sampler=fast needs >= 1 e- (it hides the Poisson lattice the Cornish-Fisher "
+            "branch does not draw); use noise.sampler=exact",
+        )
+    _in_range(cfg, "noise.exact_below", 1.0, 200.0)
     if not OmegaConf.select(cfg, "noise.normal_above") >= 100:
         raise ConfigError(
             "noise.normal_above", cfg.noise.normal_above, "must be >= 100 e- (skewness <= 0.1)"

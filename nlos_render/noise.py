@@ -77,8 +77,9 @@ class NoiseModel:
     background_subtraction: str = "captured"
     pixels: int = 1  # sensor pixels summed into one value (binning^2)
     snr_image: str = "subtracted"  # what snr_db and calibration read: "subtracted" or "raw"
-    sampler: str = "exact"  # "exact" or "hybrid" (normal above ``normal_above`` e-)
+    sampler: str = "exact"  # "exact", "hybrid" or "fast" (nlos_render/fast_capture.py)
     normal_above: float = 1000.0  # e- of a summed value: hybrid's switch to the normal limit
+    exact_below: float = 3.0  # e- of a summed value: fast's switch to Cornish-Fisher
 
     @property
     def step(self) -> float:
@@ -117,6 +118,10 @@ class NoiseModel:
     def capture(self, radiance: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """One noisy capture of ``radiance`` (any shape), returned in radiance units (binned:
         the mean over the ``pixels`` sensor pixels of a value)."""
+        if self.sampler == "fast":
+            from nlos_render.fast_capture import fast_capture
+
+            return fast_capture(self, radiance, 0.0, rng)
         n = self.pixels
         mean_e = n * (self.k * np.asarray(radiance, dtype=np.float64) + self.dark_current)
         if self.sampler == "hybrid":
@@ -153,18 +158,34 @@ class NoiseModel:
         b: np.ndarray,
         rng: np.random.Generator,
         background: np.ndarray | None = None,
+        dtype=np.float64,
     ) -> np.ndarray:
-        """Noisy, background-subtracted stack (same shape as y), float64 radiance.
-        ``background``: a background capture already taken (radiance, y's shape: the
-        corpus's one capture, ``noise.background_capture=once``), subtracted instead of a
-        fresh one."""
+        """Noisy, background-subtracted stack (same shape as y), radiance in ``dtype``
+        (computed in float64). ``background``: a background capture already taken
+        (radiance, y's shape: the corpus's one capture, ``noise.background_capture=once``),
+        subtracted instead of a fresh one."""
+        if self.sampler == "fast":
+            return self._fast_apply(y, b, rng, background, dtype)
         b = np.broadcast_to(np.asarray(b, dtype=np.float64), np.shape(y))
         measured = self.capture(np.asarray(y, dtype=np.float64) + b, rng)
         if self.background_subtraction == "captured":
-            return measured - (self.capture(b, rng) if background is None else background)
-        if self.background_subtraction == "ideal":
-            return measured - b
-        return measured
+            out = measured - (self.capture(b, rng) if background is None else background)
+        elif self.background_subtraction == "ideal":
+            out = measured - b
+        else:
+            out = measured
+        return out.astype(dtype, copy=False)
+
+    def _fast_apply(self, y, b, rng, background, dtype) -> np.ndarray:
+        """``apply`` in one compiled pass (the measured capture and the background's,
+        interleaved per pixel)."""
+        from nlos_render import fast_capture as fc
+
+        if self.background_subtraction == "captured":
+            mode = fc.SUBTRACT_CAPTURE if background is None else fc.SUBTRACT_GIVEN
+        else:
+            mode = fc.SUBTRACT_EXPECTED if self.background_subtraction == "ideal" else 0
+        return fc.fast_capture(self, y, b, rng, mode, background, dtype)
 
     def saturation_k(self, y: np.ndarray, b: np.ndarray) -> float:
         """The largest k at which no expected pixel exceeds the full well."""
@@ -252,6 +273,7 @@ def model_kwargs(cfg: DictConfig) -> dict:
         snr_image=str(n.get("snr_image", "subtracted")),
         sampler=str(n.get("sampler", "exact")),
         normal_above=float(n.get("normal_above", 1000.0)),
+        exact_below=float(n.get("exact_below", 3.0)),
     )
 
 

@@ -78,7 +78,10 @@ def test_hybrid_is_deterministic_and_differs_from_exact():
 @pytest.mark.parametrize(
     "override, message",
     [
-        ("noise.sampler=fast", "noise.sampler='fast': choose one of ['exact', 'hybrid']"),
+        (
+            "noise.sampler=normal",
+            "noise.sampler='normal': choose one of ['exact', 'hybrid', 'fast']",
+        ),
         ("noise.normal_above=10", "noise.normal_above=10.0: must be >= 100 e-"),
     ],
 )

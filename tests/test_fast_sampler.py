@@ -1,0 +1,179 @@
+"""noise.sampler=fast (nlos_render/fast_capture.py): exact below ``exact_below`` electrons, the
+second-order Cornish-Fisher quantile above. Checked against the exact sampler (per-pixel mean,
+variance and skewness, a two-sample KS test on pooled standardised values) and against the law
+itself, the Poisson pmf convolved with the Gaussian floor, by quadrature (one-sample KS tests
+of the kernel's draws, and the formula's CDF error bound that docs/corpora.md quotes); then the
+stream's image-by-image path (the same bytes as the corpus), determinism and config errors."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from nlos_render.config import ConfigError
+from nlos_render.corpus_config import compose
+from nlos_render.noise import NoiseModel
+
+N = 40_000  # draws per pixel value and sampler
+# summed mean electrons: below and above the switch at 3, up to near 8 full wells
+LAMBDAS = np.array([0.5, 2.9, 3.1, 10.0, 40.0, 400.0, 2000.0, 8000.0])
+
+
+def draws(sampler: str, lam_e, pixels: int, seed: int, n: int = N, **kw) -> np.ndarray:
+    """(n, P) captures of P values of summed mean electrons ``lam_e``, in e- of the sum."""
+    model = NoiseModel(k=1.0, dark_current=0.0, pixels=pixels, sampler=sampler, **kw)
+    radiance = np.broadcast_to(np.asarray(lam_e, dtype=np.float64) / pixels, (n, len(lam_e)))
+    return model.capture(radiance, np.random.default_rng(seed)) * pixels
+
+
+@pytest.mark.parametrize("pixels", [1, 64], ids=["unbinned", "binning 8"])
+def test_fast_matches_exact_in_distribution(pixels):
+    exact, fast = draws("exact", LAMBDAS, pixels, 1), draws("fast", LAMBDAS, pixels, 2)
+    model = NoiseModel(k=1.0, dark_current=0.0, pixels=pixels)
+    floor = pixels * model.read_noise**2 + pixels * model.step**2 / 12.0  # rounding as noise
+    var = LAMBDAS + floor
+    gamma = LAMBDAS / var**1.5  # the sum's skewness: a Poisson's third cumulant is lam
+    for a in (exact, fast):
+        z_mean = (a.mean(0) - LAMBDAS) / np.sqrt(var / N)
+        assert np.all(np.abs(z_mean) < 4.5), z_mean
+        z_var = (a.var(0, ddof=1) - var) / (var * math.sqrt(2.0 / (N - 1)))
+        assert np.all(np.abs(z_var) < 5.0), z_var
+        # unlike hybrid's normal, the Cornish-Fisher branch keeps the skewness
+        assert np.all(np.abs(stats.skew(a, axis=0) - gamma) < 5 * math.sqrt(6 / N))
+    za = ((exact - LAMBDAS) / np.sqrt(var)).ravel()
+    zb = ((fast - LAMBDAS) / np.sqrt(var)).ravel()
+    assert stats.ks_2samp(za, zb).pvalue > 1e-4
+    if pixels > 1:
+        return  # binned, the floor (291 e-^2) leaves too little skewness to see at N
+    # the test has the power to see what the Cornish-Fisher terms add: a normal of the same
+    # mean and variance (no skewness) fails it
+    rng = np.random.default_rng(3)
+    normal = LAMBDAS + np.sqrt(var) * rng.standard_normal((N, len(LAMBDAS)))
+    zn = ((normal - LAMBDAS) / np.sqrt(var))[:, LAMBDAS < 100].ravel()
+    assert stats.ks_2samp(za.reshape(N, -1)[:, LAMBDAS < 100].ravel(), zn).pvalue < 1e-6
+
+
+def exact_cdf(x, lam: float, floor: float) -> np.ndarray:
+    """CDF of Poisson(lam) + N(0, floor) at x (the pmf convolved with the Gaussian)."""
+    k = np.arange(0, int(lam + 40 * math.sqrt(lam) + 60))
+    pmf = stats.poisson.pmf(k, lam)
+    x = np.atleast_1d(np.asarray(x, dtype=np.float64))
+    out = np.empty_like(x)
+    for i in range(0, x.size, 4096):  # bounded memory
+        part = x[i : i + 4096]
+        out[i : i + 4096] = stats.norm.cdf((part[:, None] - k) / math.sqrt(floor)) @ pmf
+    return out
+
+
+@pytest.mark.parametrize("lam", [1.5, 3.5, 12.0, 150.0])
+def test_fast_draws_follow_the_law(lam):
+    """One-sample KS tests of the kernel's draws (no rounding: bits=0) against the exact CDF,
+    on either side of the switch (3 e-); at 1.5 e- the draws are the exact branch's."""
+    e = draws("fast", [lam], 1, 11, n=60_000, bits=0)[:, 0]
+    assert stats.kstest(e, lambda x: exact_cdf(x, lam, 4.0)).pvalue > 1e-4
+    # and the KS test sees the skewness a plain normal would miss, here
+    z = np.random.default_rng(12).standard_normal(60_000)
+    if lam < 20:
+        normal = lam + math.sqrt(lam + 4.0) * z
+        assert stats.kstest(normal, lambda x: exact_cdf(x, lam, 4.0)).pvalue < 1e-4
+
+
+@pytest.mark.parametrize("floor, bound", [(1.0, 3.5e-4), (4.0, 6e-5)])
+def test_cornish_fisher_error_bound(floor, bound):
+    """sup |F_CF - F| over z in [-5, 5] at lam >= 3 (the default switch), f = read^2: the
+    bounds docs/corpora.md quotes (read noise 1 e- and the camera's 2 e-)."""
+    z = np.linspace(-5, 5, 801)
+    worst = 0.0
+    for lam in (3.0, 5.0, 10.0, 30.0, 100.0, 1000.0):
+        var = lam + floor
+        s = math.sqrt(var)
+        c = lam / var**2
+        g = c * s
+        w = z + g / 6 * (z**2 - 1) + c / 24 * (z**3 - 3 * z) - g * g / 36 * (2 * z**3 - 5 * z)
+        worst = max(
+            worst, float(np.abs(exact_cdf(lam + s * w, lam, floor) - stats.norm.cdf(z)).max())
+        )
+    assert worst < bound
+    assert worst > bound / 10  # the bound is the measured error, not a loose one
+
+
+def test_fast_is_deterministic_and_per_image_calls_give_the_whole_stack():
+    """The same seed gives the same bytes, and capturing a stack image by image from one
+    Generator gives the bytes of one call over the stack (what the stream's by-image path
+    relies on)."""
+    rng = np.random.default_rng(0)
+    y = rng.uniform(0, 50, size=(4, 8, 8))
+    b = rng.uniform(0, 2, size=(4, 8, 8))
+    model = NoiseModel(k=1.0, sampler="fast")
+    whole = model.apply(y, b, np.random.default_rng(5))
+    assert np.array_equal(whole, model.apply(y, b, np.random.default_rng(5)))
+    g = np.random.default_rng(5)
+    parts = np.stack([model.apply(y[l], b[l], g) for l in range(4)])
+    assert np.array_equal(parts, whole)
+    assert not np.array_equal(whole, model.apply(y, b, np.random.default_rng(6)))
+    given = rng.uniform(0, 2, size=(4, 8, 8))
+    g = np.random.default_rng(5)
+    once = np.stack([model.apply(y[l], b[l], g, background=given[l]) for l in range(4)])
+    assert np.array_equal(once, model.apply(y, b, np.random.default_rng(5), background=given))
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        (
+            ["noise.sampler=fast", "noise.read_noise=0.5"],
+            "noise.read_noise=0.5: noise.sampler=fast needs >= 1 e-",
+        ),
+        (["noise.exact_below=0.5"], "noise.exact_below=0.5: must lie in [1.0, 200.0]"),
+    ],
+)
+def test_fast_config_errors(override, message):
+    with pytest.raises(ConfigError) as err:
+        compose(["corpus=units_small", *override])
+    assert str(err.value).startswith(message) and "\n" not in str(err.value)
+
+
+SMALL = [
+    "corpus=units_small",
+    "scene.camera.resolution=[16,16]",
+    "scene.scan.grid=[3,3]",
+    "corpus.n=12",
+    "corpus.shard_size=4",
+    "corpus.split.test=4",
+    "noise.snr_db=20",
+    "noise.sampler=fast",
+    "noise.background_capture=once",
+    "noise.calibration_stacks=16",
+]
+
+
+@pytest.mark.parametrize("dtype", ["float16", "float32"])
+def test_stream_by_image_is_the_corpus(tmp_path, dtype):
+    """With fast + once the stream composes, captures and stores each image in cache
+    (BasisStream's by-image path): the items are the corpus's bytes, for every layout and a
+    spot subset, in DataLoader workers too (which take the parent's exposure)."""
+    import torch
+    from torch.utils.data import DataLoader
+
+    from nlos_learn.data import BasisStream, CorpusDataset
+    from nlos_render.corpus import Sampler, generate
+
+    cfg = compose([*SMALL, f"corpus.dtype={dtype}", f"corpus.basis_cache={tmp_path / 'b'}"])
+    assert Sampler(cfg).by_image
+    out = tmp_path / "c" / "corpus"
+    generate(cfg, out)
+    for kw in ({}, {"layout": "stack"}, {"spots": "1"}):
+        corpus, stream = CorpusDataset(out, split=None, **kw), BasisStream(cfg, **kw)
+        for i in (0, 7, 11):
+            (xc, fc), (xs, fs) = corpus[i], stream[i]
+            assert torch.equal(xc, xs) and torch.equal(fc, fs)
+    stream = BasisStream(cfg)
+    loader = DataLoader(stream, batch_size=4, num_workers=2)
+    got = torch.cat([x for x, _ in loader])
+    assert torch.equal(got, torch.stack([CorpusDataset(out, split=None)[i][0] for i in range(12)]))
+    # and the regular path (per-sample background) is not taken by image
+    per_sample = compose([*SMALL[:-2], f"corpus.basis_cache={tmp_path / 'b'}"])
+    assert not Sampler(per_sample).by_image
