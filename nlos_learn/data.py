@@ -23,7 +23,8 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from torch.utils.data import Dataset
 
-from nlos_render.corpus import Corpus, Sampler, encode, storage_scale
+from nlos_render.corpus import Corpus, CorpusError, Sampler, encode, storage_scale
+from nlos_render.half import round_trip_into
 
 LAYOUTS = ("paper", "stack")
 
@@ -67,13 +68,27 @@ class _Layout:
     def __call__(self, stored: np.ndarray) -> torch.Tensor:
         """x = stored x 1 / (scale x reference_peak) in one float32 pass, plus the planes."""
         images = stored if self.all else stored[self.idx]
-        Lp, H, W = images.shape
+        out = self.empty(images.shape[1:])
+        np.multiply(images, self.factor, out=self.images(out), dtype=np.float32)
+        return self.finish(out)
+
+    def empty(self, size) -> np.ndarray:
+        """An item's array, its images unset: (L', 3, H, W) float32 with the coordinate
+        planes (paper) or (L', H, W) (stack); ``size`` = (H, W)."""
         if self.layout == "stack":
-            return torch.from_numpy(np.multiply(images, self.factor, dtype=np.float32))
-        out = np.empty((Lp, 3, H, W), dtype=np.float32)
-        np.multiply(images, self.factor, out=out[:, 0], dtype=np.float32)
+            return np.empty((len(self.idx), *size), dtype=np.float32)
+        out = np.empty((len(self.idx), 3, *size), dtype=np.float32)
         out[:, 1:] = self.coords[:, :, None, None]
-        return torch.from_numpy(out.reshape(3 * Lp, H, W))
+        return out
+
+    def images(self, out: np.ndarray) -> np.ndarray:
+        """The (L', H, W) view of ``out`` (from :meth:`empty`) that holds the images."""
+        return out if self.layout == "stack" else out[:, 0]
+
+    @staticmethod
+    def finish(out: np.ndarray) -> torch.Tensor:
+        """x (3 L', H, W) or (L', H, W) of an array from :meth:`empty`, filled."""
+        return torch.from_numpy(out.reshape(-1, *out.shape[-2:]))
 
 
 class CorpusDataset(Dataset):
@@ -132,7 +147,7 @@ class BasisStream(Dataset):
     ):
         self.cfg, self.n = cfg, int(cfg.corpus.n if n is None else n)
         self.spots, self.layout, self.clean, self.basis_cache = spots, layout, clean, basis_cache
-        self._sampler = None
+        self._sampler, self._once = None, None
         self._build()
 
     @classmethod
@@ -143,7 +158,10 @@ class BasisStream(Dataset):
         return cls(OmegaConf.create(read_manifest(corpus_dir)["config"]), **kw)
 
     def _build(self) -> None:
-        self._sampler = Sampler(self.cfg, self.basis_cache)
+        # a DataLoader worker gets the corpus exposure (noise.background_capture=once) from
+        # the parent instead of calibrating it again
+        self._sampler = Sampler(self.cfg, self.basis_cache, once=self._once)
+        self._once = self._sampler.once
         sc = self._sampler.scene
         self.reference_peak = self._sampler.reference_peak()
         self.dtype = str(self.cfg.corpus.dtype)
@@ -161,8 +179,35 @@ class BasisStream(Dataset):
     def __getitem__(self, i: int) -> tuple[torch.Tensor, torch.Tensor]:
         if self._sampler is None:  # in a DataLoader worker: memory-map the cached basis
             self._build()
+        if self._sampler.by_image and not self.clean:
+            return self._item_by_image(int(i))
         s = self._sampler.sample(int(i))
         return self._item(s.y_clean if self.clean else s.y, s.f)
+
+    def _item_by_image(self, i: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """``self[i]`` made image by image (:meth:`Sampler.noisy_images`): the same bytes,
+        each image composed, captured, stored and laid out while it is in cache."""
+        f, images = self._sampler.noisy_images(i)
+        t = self.transform
+        slot = {int(l): k for k, l in enumerate(t.idx)}
+        out = t.empty(self._sampler.stack_shape[1:])
+        dst = t.images(out)
+        scaled = np.empty(self._sampler.stack_shape[1:], dtype=np.float32)
+        for l, y in enumerate(images):
+            if l in slot:
+                np.multiply(y, np.float32(self.scale), out=scaled)
+                self._stored_into(scaled, dst[slot[l]])
+        return t.finish(out), torch.from_numpy(f)[None]
+
+    def _stored_into(self, scaled: np.ndarray, dst: np.ndarray) -> None:
+        """dst = the stored value of ``scaled`` (radiance x scale, float32) x the layout's
+        factor, as :meth:`_item` gets it through :func:`encode` (float16: compiled)."""
+        if self.dtype != "float16":
+            np.multiply(encode(scaled, self.dtype, 1.0), self.transform.factor, out=dst)
+        elif round_trip_into(scaled.reshape(-1), self.transform.factor, dst.reshape(-1)):
+            raise CorpusError(
+                f"a stack overflows float16 at scale {self.scale:g}; use corpus.dtype=float32"
+            )
 
     def _item(self, y: np.ndarray, f: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
         stored = encode(y, self.dtype, self.scale)

@@ -178,9 +178,16 @@ class Sampler:
 
     ``compose``: "basis" (the cached basis, y = sum over lit cells j, in index order, of
     f_j A_j: bitwise the same for any batching or thread count) or "render" (the transport
-    per sample). Build it once per process; sampling is read-only."""
+    per sample). Build it once per process; sampling is read-only. ``once``: the
+    :attr:`once` of a sampler of the same config, passed to workers so that each does not
+    calibrate the corpus exposure again."""
 
-    def __init__(self, cfg: DictConfig, basis_cache: str | Path | None = None):
+    def __init__(
+        self,
+        cfg: DictConfig,
+        basis_cache: str | Path | None = None,
+        once: tuple[NoiseModel, np.ndarray] | None = None,
+    ):
         self.cfg = cfg
         self.scene = Scene.from_config(cfg, log_warnings=False)
         self.spot = SpotProfile.from_config(cfg.scene.laser)
@@ -206,7 +213,7 @@ class Sampler:
         # background capture (L, H, W) float64 radiance, subtracted from every stack
         self.once: tuple[NoiseModel, np.ndarray] | None = None
         if cfg.noise.enabled and cfg.noise.get("background_capture", "per_sample") == "once":
-            self.once = self._corpus_capture()
+            self.once = self._corpus_capture() if once is None else once
 
     def _corpus_capture(self) -> tuple[NoiseModel, np.ndarray]:
         """One exposure for the corpus: k calibrated so that the clean stacks of its first
@@ -295,13 +302,12 @@ class Sampler:
         rng = rng_for(seed, STREAM_NOISE)
         if self.once is not None:  # the corpus's exposure and background capture
             model, captured = self.once
-            y = model.apply(y_clean, self.background, rng, background=captured)
-            return y.astype(np.float32), float(model.k)
+            y = model.apply(y_clean, self.background, rng, background=captured, dtype=np.float32)
+            return y, float(model.k)
         model = noise_from_config(
             self.cfg, y_clean, self.background, self.scene.pixel_area, self._fov, self._noise_kw
         )
-        y = model.apply(y_clean, self.background, rng)
-        return y.astype(np.float32), float(model.k)
+        return model.apply(y_clean, self.background, rng, dtype=np.float32), float(model.k)
 
     def stack(self, f: np.ndarray, seed: int = 0, params: dict | None = None) -> np.ndarray:
         """y_clean (L, H, W) float32 = A f; a path-traced glyph corpus (``target.mesh``)
@@ -319,16 +325,47 @@ class Sampler:
             return np.asarray(y, dtype=np.float32).reshape(self.stack_shape)
         flat = np.asarray(f, dtype=np.float64).reshape(-1)
         if self.compose == "basis":
-            y = np.zeros(self._cols.shape[1], dtype=np.float32)
-            for j in np.flatnonzero(flat):
-                v = np.float32(flat[j])
-                y += self._cols[j] if v == 1 else v * self._cols[j]
-            return y.reshape(self.stack_shape)
+            return self._compose(flat, slice(None)).reshape(self.stack_shape)
         if self.cfg.transport.kind == "mitsuba":
             y = self.transport.render(flat, seed=seed % (2**32 - 2**16))
         else:
             y = self.transport.render(flat)
         return np.asarray(y, dtype=np.float32).reshape(self.stack_shape)
+
+    def _compose(self, flat: np.ndarray, part: slice) -> np.ndarray:
+        """The basis sum over the lit cells of ``flat`` (J,), in index order and float32, of
+        the flat stack's values ``part``: elementwise the same for any ``part``."""
+        y = np.zeros(len(range(*part.indices(self._cols.shape[1]))), dtype=np.float32)
+        for j in np.flatnonzero(flat):
+            v = np.float32(flat[j])
+            y += self._cols[j, part] if v == 1 else v * self._cols[j, part]
+        return y
+
+    @property
+    def by_image(self) -> bool:
+        """Whether :meth:`noisy_images` makes this config's samples: the basis, one exposure
+        (``noise.background_capture=once``) and ``noise.sampler=fast``, whose kernel draws
+        pixel by pixel, so image-by-image calls give the whole stack's bytes."""
+        return self.compose == "basis" and self.once is not None and self.once[0].sampler == "fast"
+
+    def noisy_images(self, index: int):
+        """(f, images) of sample ``index`` (:attr:`by_image` configs): its target (rows, cols)
+        float32 and an iterator over its noisy images (H, W) float32, in stack order, each
+        equal to ``sample(index).y[l]``; one image's work stays in cache."""
+        seed = sample_seed(self.cfg.seed, index)
+        f, _ = self.target(seed, index % len(GLYPHS))
+        model, captured = self.once
+        rng, flat = rng_for(seed, STREAM_NOISE), f.reshape(-1)
+        (L, H, W), n = self.stack_shape, self.stack_shape[1] * self.stack_shape[2]
+
+        def images():
+            for l in range(L):
+                y = self._compose(flat, slice(l * n, (l + 1) * n)).reshape(H, W)
+                yield model.apply(
+                    y, self.background[l], rng, background=captured[l], dtype=np.float32
+                )
+
+        return f.astype(np.float32), images()
 
     def reference_peak(self) -> float:
         """max of the all-cells-on clean stack (W m^-2 sr^-1): the corpus's normalisation.
@@ -709,7 +746,7 @@ def generate(
                 _write_shard(group, corpus_dir, cfg, layout, sampler, s, scale)
                 done(s)
         else:
-            _write_shards_in_pool(cfg, corpus_dir, scale, pending, workers, done)
+            _write_shards_in_pool(cfg, corpus_dir, scale, pending, workers, done, sampler.once)
         report.written.sort()
     report.complete = finalize(corpus_dir, cfg, layout)
     report.seconds = time.perf_counter() - t0
@@ -719,9 +756,10 @@ def generate(
 _WORKER: dict = {}  # a pool worker's own sampler and open zarr group (_worker_init)
 
 
-def _worker_init(cfg: dict, corpus_dir: str, scale: float, parent: int) -> None:
+def _worker_init(cfg: dict, corpus_dir: str, scale: float, parent: int, once=None) -> None:
     """A shard worker: one torch thread (the workers share the cores), its own Sampler (the
-    basis memory-mapped from the cache the parent filled) and zarr group."""
+    basis memory-mapped from the cache the parent filled; ``once``: the parent's corpus
+    exposure) and zarr group."""
     import torch
     import zarr
 
@@ -732,7 +770,7 @@ def _worker_init(cfg: dict, corpus_dir: str, scale: float, parent: int) -> None:
         cfg=c,
         corpus_dir=Path(corpus_dir),
         layout=layout_for(c),
-        sampler=Sampler(c),
+        sampler=Sampler(c, once=once),
         group=zarr.open_group(Path(corpus_dir) / DATA, mode="r+"),
         scale=scale,
     )
@@ -760,7 +798,9 @@ def _worker_shard(s: int) -> int:
     return s
 
 
-def _write_shards_in_pool(cfg, corpus_dir: Path, scale: float, shards, workers: int, done) -> None:
+def _write_shards_in_pool(
+    cfg, corpus_dir: Path, scale: float, shards, workers: int, done, once=None
+) -> None:
     """``shards`` written by ``workers`` spawned processes; ``done(s)`` in the parent as each
     finishes (any order). Every sample's bytes depend only on the config and its index, and
     each shard has its own files, so the corpus is the single process's, byte for byte. An
@@ -768,7 +808,7 @@ def _write_shards_in_pool(cfg, corpus_dir: Path, scale: float, shards, workers: 
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    args = (OmegaConf.to_container(cfg, resolve=True), str(corpus_dir), scale, os.getpid())
+    args = (OmegaConf.to_container(cfg, resolve=True), str(corpus_dir), scale, os.getpid(), once)
     pool = ProcessPoolExecutor(
         workers, multiprocessing.get_context("spawn"), initializer=_worker_init, initargs=args
     )
@@ -795,23 +835,25 @@ def _write_shard(group, corpus_dir, cfg, layout: Layout, sampler: Sampler, s: in
     # per-sample transport (a Mitsuba render each): a shard takes minutes, so its samples get
     # their own progress (basis-composed samples take milliseconds: the shard bar suffices)
     per_sample = sampler.compose != "basis" and bool(cfg.get("progress", True))
-    samples = []
-    with Progress(len(idx), f"nlos-generate: shard {s}", per_sample, "sample") as bar:
-        for i in idx:
-            samples.append(sampler.sample(i))
-            bar.update(1)
     dtype = str(cfg.corpus.dtype)
-    data = {
-        "f": np.stack([x.f for x in samples]),
-        "y": np.stack([encode(x.y, dtype, scale) for x in samples]),
-        "noise_k": np.array([x.noise_k for x in samples]),
-    }
-    if cfg.corpus.store_clean:
-        data["y_clean"] = np.stack([encode(x.y_clean, dtype, scale) for x in samples])
-    for name in layout.arrays(cfg):
-        if name.startswith("params/"):
-            key = name.split("/", 1)[1]
-            data[name] = np.array([x.params[key] for x in samples])
+    # each stored stack encoded into the shard's array as its sample is made (a shard holds
+    # no float32 stacks: 64 x 25 x 256 x 256 of them would be 420 MB per array)
+    stacks = ["y", "y_clean"] if cfg.corpus.store_clean else ["y"]
+    data = {name: np.empty((len(idx), *layout.stack), dtype=dtype) for name in stacks}
+    data |= {"f": np.empty((len(idx), *layout.cells), dtype=np.float32), "noise_k": []}
+    params = [name for name in layout.arrays(cfg) if name.startswith("params/")]
+    data |= {name: [] for name in params}
+    with Progress(len(idx), f"nlos-generate: shard {s}", per_sample, "sample") as bar:
+        for k, i in enumerate(idx):
+            x = sampler.sample(i)
+            for name in stacks:
+                data[name][k] = encode(getattr(x, name), dtype, scale)
+            data["f"][k] = x.f
+            data["noise_k"].append(x.noise_k)
+            for name in params:
+                data[name].append(x.params[name.split("/", 1)[1]])
+            bar.update(1)
+    data |= {name: np.array(data[name]) for name in ["noise_k", *params]}
     import zarr
 
     # Every shard file is written, even one of all fill values (e.g. noise_k without noise),
@@ -819,7 +861,7 @@ def _write_shard(group, corpus_dir, cfg, layout: Layout, sampler: Sampler, s: in
     with zarr.config.set({"array.write_empty_chunks": True}):
         for name, values in data.items():
             arr = group[name]
-            arr[idx.start : idx.stop] = values.astype(arr.dtype)
+            arr[idx.start : idx.stop] = np.asarray(values, dtype=arr.dtype)
     files = {}
     for rel in _shard_files(group, layout, cfg, s):
         path = corpus_dir / rel
