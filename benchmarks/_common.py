@@ -16,7 +16,7 @@ def table(rows: list[dict], cols: list[str], fmt: dict) -> str:
     def cell(c, v):  # text (a reason, "-") as it is, numbers by the column's format
         return v if isinstance(v, str) else fmt.get(c, "{}").format(v)
 
-    body = "".join("| " + " | ".join(cell(c, r[c]) for c in cols) + " |\n" for r in rows)
+    body = "".join("| " + " | ".join(cell(c, r.get(c, "")) for c in cols) + " |\n" for r in rows)
     return head + body
 
 

@@ -1,21 +1,24 @@
 """The noise samplers side by side, and the stream against the trainer's pace (issue: corpora at
 disk speed). Everything in one run, interleaved, so the ratios hold on a noisy machine.
 
-    .venv/bin/python benchmarks/bench_stream.py            # ~6 min on 2 cores
+    .venv/bin/python benchmarks/bench_stream.py            # ~15 min on 2 cores
     .venv/bin/python benchmarks/bench_stream.py --n 64     # generation on fewer samples
 
 Sections:
 1. one stream sample (``BasisStream[i]``, paper layout, noise on) per second on one process,
-   ``noise.sampler=exact`` vs ``hybrid``, each with a background capture per sample (the
-   default) and once per corpus (``noise.background_capture=once``: one capture per sample, no
-   per-sample calibration), at the 32 px protocol (binning 8) and at 256 px (median of 5
-   interleaved rounds);
+   ``noise.sampler=exact`` vs ``hybrid`` vs ``fast``, each with a background capture per
+   sample (the default) and once per corpus (``noise.background_capture=once``: one capture
+   per sample, no per-sample calibration; with ``fast`` the stream goes image by image), at
+   the 32 px protocol (binning 8) and at 256 px (median of 5 interleaved rounds);
 2. the trainer's DataLoader over the stream (batch 32, 2 workers, the best_cpu settings) against
    what the trainer consumes: samples/s of one Adam step of the CPU UNet (with and without the
-   lmmse front) on ready batches, 2 threads;
+   lmmse front) on ready batches, 2 threads; then at 256 px units_paper's DataLoader (batch 4,
+   2 workers) beside the same DataLoader over ready items (its own cost) and the paper UNet's
+   Adam step;
 3. ``nlos-generate corpus=units_paper corpus.n=<n> corpus.workers=2`` at 256 px, float16, per
    sampler, against writing the same number of bytes with a plain ``write`` + ``fsync`` on the
-   same disk, timed in the same run: the ratio the issue's goal is stated in.
+   same disk, timed in the same run: the ratio the issue's goal is stated in;
+4. ``nlos-generate`` of 10^4 samples at the 32 px protocol, the defaults against fast + once.
 
 Writes benchmarks/results/stream.{md,json}.
 """
@@ -29,8 +32,11 @@ import statistics
 import time
 from pathlib import Path
 
+import numpy as np
+import torch
 from _common import RESULTS, quiet, table
 from bench_corpus import _cli, _du
+from torch.utils.data import Dataset
 
 from nlos_render import io
 
@@ -46,9 +52,15 @@ SMALL = ["scene.camera.resolution=[32,32]", "scene.camera.binning=8"]
 VARIANTS = {
     "exact": ["noise.sampler=exact"],
     "hybrid": ["noise.sampler=hybrid"],
+    "fast": ["noise.sampler=fast"],
     "exact, background once": ["noise.sampler=exact", "noise.background_capture=once"],
     "hybrid, background once": ["noise.sampler=hybrid", "noise.background_capture=once"],
+    "fast, background once": ["noise.sampler=fast", "noise.background_capture=once"],
 }
+# the 256 px DataLoader rows: the defaults, and the two samplers with one exposure
+PAPER_VARIANTS = ("exact", "exact, background once", "fast, background once")
+# 256 px generation (hybrid: no gain at 256 px, section 1)
+GENERATION_VARIANTS = ("exact", "fast", "fast, background once")
 
 
 def stream(extra: list[str]):
@@ -111,6 +123,7 @@ def loader_vs_trainer(batches: int = 40) -> list[dict]:
             }
         )
         print(rows[-1], flush=True)
+    rows += loader_256()
     torch.set_num_threads(2)
     s = stream(SMALL)
     items = [s[i] for i in range(256)]
@@ -146,6 +159,95 @@ def loader_vs_trainer(batches: int = 40) -> list[dict]:
     return rows
 
 
+def steady_rate(loader, skip: int = 4) -> tuple[float, float]:
+    """(samples/s after the first ``skip`` batches, samples/s including the workers' start)
+    of one pass over ``loader``. The first rate may count the batches the workers had
+    prefetched by then (2 x workers): a long pass keeps that bias small (<= 4% over 100)."""
+    t0 = time.perf_counter()
+    seen = total = 0
+    for j, (x, _) in enumerate(loader):
+        if j == skip:
+            t1, seen = time.perf_counter(), 0
+        seen += len(x)
+        total += len(x)
+    t2 = time.perf_counter()
+    return seen / (t2 - t1), total / (t2 - t0)
+
+
+class _Ready(Dataset):
+    """Items of the stream's shape made without work: what the DataLoader itself costs."""
+
+    def __init__(self, n: int, shape):
+        self.n, self.shape = n, shape
+
+    def __len__(self) -> int:
+        return self.n
+
+    def __getitem__(self, i):
+        return torch.from_numpy(np.empty(self.shape, np.float32)), torch.zeros(1, 8, 8)
+
+
+def loader_256(n: int = 400) -> list[dict]:
+    """The 256 px stream through units_paper's DataLoader (batch 4, 2 workers), beside the
+    same DataLoader over ready items (its own transport) and one Adam step of the paper's
+    UNet at batch 4 on 2 threads (the trainer's pace on this machine)."""
+    import torch
+    from torch.utils.data import DataLoader, Subset
+
+    rows = []
+    for name in PAPER_VARIANTS:
+        s = stream(VARIANTS[name])
+        steady, whole = steady_rate(DataLoader(Subset(s, range(n)), batch_size=4, num_workers=2))
+        rows.append(
+            {
+                "case": f"256 px: trainer's DataLoader over the stream (batch 4, 2 workers), "
+                f"{name}",
+                "samples_per_s": round(steady, 1),
+                "with_worker_start": round(whole, 1),
+            }
+        )
+        print(rows[-1], flush=True)
+    steady, whole = steady_rate(DataLoader(_Ready(n, (75, 256, 256)), batch_size=4, num_workers=2))
+    rows.append(
+        {
+            "case": "256 px: the same DataLoader over ready (75, 256, 256) items (its transport)",
+            "samples_per_s": round(steady, 1),
+            "with_worker_start": round(whole, 1),
+        }
+    )
+    print(rows[-1], flush=True)
+    from nlos_learn.config import compose
+    from nlos_learn.losses import MultiScaleLoss
+    from nlos_learn.models.registry import build_model
+    from nlos_learn.models.unet import output_sizes, target_images
+
+    torch.set_num_threads(2)
+    cfg = compose(["model=unet_paper"])
+    model = build_model(cfg.model, 75, (256, 256), (8, 8), None)
+    opt = torch.optim.Adam(model.parameters(), lr=5e-5)
+    loss_fn = MultiScaleLoss([0.6, 0.8, 1.0], [0.6, 0.8, 1.0], 0.05)
+    x, f = torch.rand(4, 75, 256, 256), torch.rand(4, 1, 8, 8)
+    sizes = output_sizes((256, 256))
+    times = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        loss = loss_fn(model(x), target_images(f, sizes))
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        times.append(time.perf_counter() - t0)
+    rows.append(
+        {
+            "case": "256 px: trainer's consumption, unet_paper Adam steps (batch 4, 2 threads)",
+            "samples_per_s": round(4 / statistics.median(times), 2),
+            "with_worker_start": "",
+        }
+    )
+    print(rows[-1], flush=True)
+    torch.set_num_threads(1)
+    return rows
+
+
 def plain_write(nbytes: int, where: Path) -> float:
     """Seconds to write ``nbytes`` (in 64 MiB blocks) to a new file and fsync it."""
     block = os.urandom(1 << 20) * 64
@@ -163,6 +265,17 @@ def plain_write(nbytes: int, where: Path) -> float:
     return seconds
 
 
+def shard_rate(corpus_dir: Path, workers: int) -> float:
+    """Samples/s of a corpus's generation once its workers run: the samples of the shards
+    done after the first ``workers`` (from the done-markers' times) over the time between."""
+    from nlos_render.corpus import read_manifest
+    from nlos_render.manifest import MARKERS, SHARDS
+
+    times = sorted(p.stat().st_mtime for p in (corpus_dir / SHARDS).glob(MARKERS))
+    size = int(read_manifest(corpus_dir)["config"]["corpus"]["shard_size"])
+    return (len(times) - workers) * size / (times[-1] - times[workers - 1])
+
+
 def generation(n: int, work: Path) -> list[dict]:
     """Section 3: generation per sampler, each beside a plain write of its bytes."""
     cache = work / "basis"
@@ -171,20 +284,56 @@ def generation(n: int, work: Path) -> list[dict]:
     common += ["corpus.dtype=float16", "corpus.workers=2", f"corpus.basis_cache={cache}"]
     warm = ["corpus.n=4", "corpus.split.test=1", f"corpus.basis_cache={cache}"]
     _cli(PROTOCOL[0], *warm, f"hydra.run.dir={work / 'warm'}")  # the basis, cached, untimed
-    for name, over in VARIANTS.items():
+    for name in GENERATION_VARIANTS:
         out = work / "".join(c if c.isalnum() else "_" for c in name)
-        seconds = _cli(*common, *over, f"hydra.run.dir={out}")
+        seconds = _cli(*common, *VARIANTS[name], f"hydra.run.dir={out}")
         size = _du(out / "corpus")
+        steady = shard_rate(out / "corpus", workers=2)
         disk = plain_write(size, work)
+        start = seconds - n / steady  # start-up: imports, basis, calibration, workers
         rows.append(
             {
                 "case": f"nlos-generate 256 px float16, corpus.workers=2, {name}",
                 "n": n,
                 "seconds": round(seconds, 1),
                 "samples_per_s": round(n / seconds, 2),
+                "steady_per_s": round(steady, 2),
                 "plain_write_s": round(disk, 2),
                 "ratio_to_disk": round(seconds / disk, 1),
-                "extrapolated_1e4_min": round(10_000 / (n / seconds) / 60, 1),
+                "steady_ratio_to_disk": round(n / steady / disk, 1),
+                "extrapolated_1e4_min": round((start + 10_000 / steady) / 60, 1),
+            }
+        )
+        print(rows[-1], flush=True)
+        shutil.rmtree(out, ignore_errors=True)
+    return rows
+
+
+def generation_32(n: int, work: Path) -> list[dict]:
+    """Section 4: ``nlos-generate`` of the 32 px protocol's corpus (n samples, 2 workers),
+    the defaults against fast + once, the basis cached beforehand."""
+    cache = work / "basis32"
+    args = [*PROTOCOL, *SMALL, f"corpus.n={n}", f"corpus.split.test={min(400, n // 25)}"]
+    args += ["corpus.workers=2", f"corpus.basis_cache={cache}"]
+    _cli(
+        *args[:1],
+        *SMALL,
+        "corpus.n=4",
+        "corpus.split.test=1",
+        f"corpus.basis_cache={cache}",
+        f"hydra.run.dir={work / 'warm32'}",
+    )
+    rows = []
+    for name in ("exact", "fast, background once"):
+        out = work / "g32"
+        seconds = _cli(*args, *VARIANTS[name], f"hydra.run.dir={out}")
+        rows.append(
+            {
+                "case": f"nlos-generate 32 px protocol, corpus.workers=2, {name}",
+                "n": n,
+                "seconds": round(seconds, 1),
+                "samples_per_s": round(n / seconds, 1),
+                "disk_mb": round(_du(out / "corpus") / 2**20, 1),
             }
         )
         print(rows[-1], flush=True)
@@ -194,7 +343,7 @@ def generation(n: int, work: Path) -> list[dict]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--n", type=int, default=128, help="samples generated at 256 px per sampler")
+    ap.add_argument("--n", type=int, default=512, help="samples generated at 256 px per sampler")
     ap.add_argument("--work", default="/tmp/nlos-bench-stream", help="scratch directory")
     args = ap.parse_args()
     quiet()
@@ -206,25 +355,31 @@ def main() -> None:
         "per_sample": per_sample(),
         "loader_vs_trainer": loader_vs_trainer(),
         "generation": generation(args.n, work),
+        "generation_32": generation_32(10_000, work),
     }
     cols = {
         "per_sample": ["case", "samples_per_s", "vs_exact"],
-        "loader_vs_trainer": ["case", "samples_per_s"],
+        "loader_vs_trainer": ["case", "samples_per_s", "with_worker_start"],
+        "generation_32": ["case", "n", "seconds", "samples_per_s", "disk_mb"],
         "generation": [
             "case",
             "n",
             "seconds",
             "samples_per_s",
+            "steady_per_s",
             "plain_write_s",
             "ratio_to_disk",
+            "steady_ratio_to_disk",
             "extrapolated_1e4_min",
         ],
     }
     titles = {
         "per_sample": "One stream sample, by noise sampler and background capture (median of 5 "
         "rounds)",
-        "loader_vs_trainer": "The trainer's stream against the trainer's pace (32 px protocol)",
+        "loader_vs_trainer": "The trainer's stream against the trainer's pace (32 px protocol, "
+        "then 256 px; samples/s after the first 4 batches, and with the workers' start)",
         "generation": "Generation against a plain write of the same bytes, same disk, same run",
+        "generation_32": "A 10^4-sample corpus at the 32 px protocol (the basis cached)",
     }
     machine = f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at the end"
     md = [f"# Stream and sampler speed ({machine}; `benchmarks/bench_stream.py`)"]

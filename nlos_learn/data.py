@@ -187,7 +187,7 @@ class BasisStream(Dataset):
     def _item_by_image(self, i: int) -> tuple[torch.Tensor, torch.Tensor]:
         """``self[i]`` made image by image (:meth:`Sampler.noisy_images`): the same bytes,
         each image composed, captured, stored and laid out while it is in cache."""
-        f, images = self._sampler.noisy_images(i)
+        f, _, images = self._sampler.noisy_images(i)
         t = self.transform
         slot = {int(l): k for k, l in enumerate(t.idx)}
         out = t.empty(self._sampler.stack_shape[1:])

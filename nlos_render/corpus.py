@@ -24,6 +24,7 @@ how shards are spread over jobs.
 from __future__ import annotations
 
 import copy
+import functools
 import hashlib
 import json
 import logging
@@ -58,10 +59,11 @@ from nlos_render.pipeline import STREAM_NOISE, STREAM_TARGET, make_transport, rn
 from nlos_render.progress import Progress
 from nlos_render.scene import Scene
 from nlos_render.spot import SpotProfile
-from nlos_render.targets import make_target, place_glyph, rasterize
+from nlos_render.targets import place_glyph, rasterize, units_target
 
 log = logging.getLogger(__name__)
 
+BY_IMAGE_VALUES = 2**19  # stack values (2 MB of float32) above which samples go by image
 STREAM_SAMPLE, STREAM_SPLIT = 2, 3  # beside pipeline's STREAM_TARGET = 0, STREAM_NOISE = 1
 STREAM_BACKGROUND = 4  # default_rng([seed, 4]): the corpus's one background capture
 SPLITS = ("train", "val", "test")
@@ -194,12 +196,19 @@ class Sampler:
         L, (H, W), J = self.scene.n_spots, self.scene.shape, self.scene.n_cells
         self.stack_shape = (L, H, W)
         self.cells = tuple(int(v) for v in cfg.scene.target.cells)
+        # config values a sample reads, read once (an OmegaConf lookup costs microseconds)
+        self._seed = int(cfg.seed)
+        t = cfg.target
+        self._units = (
+            (int(t.min_units), int(t.max_units), float(t.value)) if t.kind == "units" else None
+        )
         self.compose = self._compose_mode(L * H * W * J * 4)
         self.basis_info: dict = {}
         self._cols = None
         self._transport = None
         if self.compose == "basis":
-            self._cols, self.basis_info = basis_columns(cfg, basis_cache)
+            cols, self.basis_info = basis_columns(cfg, basis_cache)
+            self._cols = np.asarray(cols)  # the memory map as a plain array: no per-row hooks
         else:
             self._transport = make_transport(cfg, self.scene)
         self.background = (
@@ -231,18 +240,18 @@ class Sampler:
                 closed = AnalyticTransport(self.scene, self.spot)
             stacks = (self._calibration_stack(i, closed) for i in range(count))
             model = NoiseModel.calibrated_over(float(n.snr_db), stacks, b, **self._noise_kw)
-        return model, model.capture(b, rng_for(self.cfg.seed, STREAM_BACKGROUND))
+        return model, model.capture(b, rng_for(self._seed, STREAM_BACKGROUND))
 
     def _calibration_stack(self, index: int, closed=None) -> np.ndarray:
         """Sample ``index``'s clean stack (L, H, W) for the corpus's calibration: A f by the
         basis, else by the closed form ``closed`` (a path-traced corpus agrees with it within
         MC noise; a glyph mesh's pose is represented by its rasterised cells)."""
-        f, _ = self.target(sample_seed(self.cfg.seed, index), index % len(GLYPHS))
+        f, _ = self.target(sample_seed(self._seed, index), index % len(GLYPHS))
         if closed is None:
             return self.stack(f)
         return np.asarray(closed.render(f.reshape(-1)), dtype=np.float64).reshape(self.stack_shape)
 
-    @property
+    @functools.cached_property
     def uses_mesh(self) -> bool:
         """A path-traced glyph corpus renders each pose's foam-board mesh (not linear in f)."""
         from nlos_render.meshes import renders_glyph_mesh
@@ -269,10 +278,11 @@ class Sampler:
     def target(self, seed: int, glyph: int = 0) -> tuple[np.ndarray, dict]:
         """f (rows, cols) float64 and its parameters for a sample seed (glyph corpora: of
         glyph ``GLYPHS[glyph]``, pose drawn from the seed)."""
-        t, rng = self.cfg.target, rng_for(seed, STREAM_TARGET)
-        if t.kind == "units":
-            f = make_target(self.cfg, rng)
+        rng = rng_for(seed, STREAM_TARGET)
+        if self._units is not None:  # make_target's units, from the values read at init
+            f = units_target(self.cells, rng, *self._units)
             return f, {"n_units": int(np.count_nonzero(f))}
+        t = self.cfg.target
         aug = self.cfg.corpus.augment
         rotation = float(rng.uniform(*aug.rotation))
         shift = rng.uniform(aug.shift[0], aug.shift[1], size=2)
@@ -287,7 +297,7 @@ class Sampler:
     # ---------------------------------------------------------------- sample
     def sample(self, index: int) -> Sample:
         """Sample ``index`` (glyph corpora cycle through the glyphs: glyph = index mod 18)."""
-        seed = sample_seed(self.cfg.seed, index)
+        seed = sample_seed(self._seed, index)
         f, params = self.target(seed, index % len(GLYPHS))
         y_clean = self.stack(f, seed, params)
         y, k = self.capture(y_clean, seed)
@@ -343,17 +353,22 @@ class Sampler:
 
     @property
     def by_image(self) -> bool:
-        """Whether :meth:`noisy_images` makes this config's samples: the basis, one exposure
-        (``noise.background_capture=once``) and ``noise.sampler=fast``, whose kernel draws
-        pixel by pixel, so image-by-image calls give the whole stack's bytes."""
-        return self.compose == "basis" and self.once is not None and self.once[0].sampler == "fast"
+        """Whether samples are best made by :meth:`noisy_images`: stacks too big for the
+        cache (> BY_IMAGE_VALUES values; at the 32 px protocol the per-image calls cost more
+        than they save), from the basis, with one exposure (``noise.background_capture=once``)
+        and ``noise.sampler=fast``, whose kernel draws pixel by pixel, so image-by-image calls
+        give the whole stack's bytes."""
+        fast_once = self.once is not None and self.once[0].sampler == "fast"
+        big = math.prod(self.stack_shape) > BY_IMAGE_VALUES
+        return self.compose == "basis" and fast_once and big
 
     def noisy_images(self, index: int):
-        """(f, images) of sample ``index`` (:attr:`by_image` configs): its target (rows, cols)
-        float32 and an iterator over its noisy images (H, W) float32, in stack order, each
-        equal to ``sample(index).y[l]``; one image's work stays in cache."""
-        seed = sample_seed(self.cfg.seed, index)
-        f, _ = self.target(seed, index % len(GLYPHS))
+        """(f, params, images) of sample ``index`` (:attr:`by_image` configs): its target
+        (rows, cols) float32, its parameters, and an iterator over its noisy images (H, W)
+        float32 in stack order, each equal to ``sample(index).y[l]``; one image's work stays
+        in cache."""
+        seed = sample_seed(self._seed, index)
+        f, params = self.target(seed, index % len(GLYPHS))
         model, captured = self.once
         rng, flat = rng_for(seed, STREAM_NOISE), f.reshape(-1)
         (L, H, W), n = self.stack_shape, self.stack_shape[1] * self.stack_shape[2]
@@ -365,7 +380,7 @@ class Sampler:
                     y, self.background[l], rng, background=captured[l], dtype=np.float32
                 )
 
-        return f.astype(np.float32), images()
+        return f.astype(np.float32), params, images()
 
     def reference_peak(self) -> float:
         """max of the all-cells-on clean stack (W m^-2 sr^-1): the corpus's normalisation.
@@ -843,15 +858,23 @@ def _write_shard(group, corpus_dir, cfg, layout: Layout, sampler: Sampler, s: in
     data |= {"f": np.empty((len(idx), *layout.cells), dtype=np.float32), "noise_k": []}
     params = [name for name in layout.arrays(cfg) if name.startswith("params/")]
     data |= {name: [] for name in params}
+    by_image = sampler.by_image and stacks == ["y"]
     with Progress(len(idx), f"nlos-generate: shard {s}", per_sample, "sample") as bar:
         for k, i in enumerate(idx):
-            x = sampler.sample(i)
-            for name in stacks:
-                data[name][k] = encode(getattr(x, name), dtype, scale)
-            data["f"][k] = x.f
-            data["noise_k"].append(x.noise_k)
+            if by_image:  # the same bytes, each image encoded while in cache
+                f, p, images = sampler.noisy_images(i)
+                for l, y in enumerate(images):
+                    data["y"][k, l] = encode(y, dtype, scale)
+                noise_k = sampler.once[0].k
+            else:
+                x = sampler.sample(i)
+                for name in stacks:
+                    data[name][k] = encode(getattr(x, name), dtype, scale)
+                f, p, noise_k = x.f, x.params, x.noise_k
+            data["f"][k] = f
+            data["noise_k"].append(float(noise_k))
             for name in params:
-                data[name].append(x.params[name.split("/", 1)[1]])
+                data[name].append(p[name.split("/", 1)[1]])
             bar.update(1)
     data |= {name: np.array(data[name]) for name in ["noise_k", *params]}
     import zarr

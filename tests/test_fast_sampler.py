@@ -151,20 +151,31 @@ SMALL = [
 
 
 @pytest.mark.parametrize("dtype", ["float16", "float32"])
-def test_stream_by_image_is_the_corpus(tmp_path, dtype):
-    """With fast + once the stream composes, captures and stores each image in cache
-    (BasisStream's by-image path): the items are the corpus's bytes, for every layout and a
-    spot subset, in DataLoader workers too (which take the parent's exposure)."""
+def test_stream_by_image_is_the_corpus(tmp_path, dtype, monkeypatch):
+    """With fast + once (and big stacks: here any size) the stream composes, captures and
+    stores each image in cache (BasisStream's by-image path): the items are the corpus's
+    bytes, for every layout and a spot subset, in DataLoader workers too (which take the
+    parent's exposure)."""
     import torch
     from torch.utils.data import DataLoader
 
     from nlos_learn.data import BasisStream, CorpusDataset
-    from nlos_render.corpus import Sampler, generate
+    from nlos_render import corpus as corpus_module
+    from nlos_render.corpus import Corpus, Sampler, encode, generate
 
+    assert not Sampler(compose([*SMALL, f"corpus.basis_cache={tmp_path / 'b'}"])).by_image
+    monkeypatch.setattr(corpus_module, "BY_IMAGE_VALUES", 0)
     cfg = compose([*SMALL, f"corpus.dtype={dtype}", f"corpus.basis_cache={tmp_path / 'b'}"])
-    assert Sampler(cfg).by_image
+    sampler = Sampler(cfg)
+    assert sampler.by_image
     out = tmp_path / "c" / "corpus"
-    generate(cfg, out)
+    generate(cfg, out)  # written image by image too
+    stored = Corpus(out)
+    for i in (0, 7, 11):  # against the whole-stack path
+        whole = sampler.sample(i)
+        assert np.array_equal(stored.read_array("y", i), encode(whole.y, dtype, stored.scale))
+        assert stored.read_array("noise_k", i) == whole.noise_k
+        assert stored.read_array("params/n_units", i) == whole.params["n_units"]
     for kw in ({}, {"layout": "stack"}, {"spots": "1"}):
         corpus, stream = CorpusDataset(out, split=None, **kw), BasisStream(cfg, **kw)
         for i in (0, 7, 11):
