@@ -192,14 +192,15 @@ class NoiseConfig:
     # projected image (signal y, the variance of the subtracted value); "raw", one capture
     # before subtraction (signal y + b, its own shot and floor noise).
     snr_image: str = "subtracted"
-    # How captures are drawn (nlos_render/noise.py): "exact" Poisson and Gaussian terms, or
+    # How captures are drawn (nlos_render/noise.py): "exact" Poisson and Gaussian terms;
     # "hybrid": exact below normal_above mean electrons (of a binned value), the normal with
-    # the same mean and variance above (1.23x per stream sample at the 32 px protocol, no gain
-    # at 256 px unbinned: benchmarks/results/stream.md; tested equal in distribution,
-    # tests/test_noise_sampler.py)
-    # "fast": exact below exact_below mean electrons, the second-order Cornish-Fisher
-    # quantile (the sum's mean, variance, skewness and kurtosis) above, in one compiled pass
-    # (nlos_render/fast_capture.py; needs read_noise >= 1 e-)
+    # the same mean and variance above (1.2x per stream sample at the 32 px protocol, no gain
+    # at 256 px unbinned; tested equal in distribution, tests/test_noise_sampler.py); "fast":
+    # exact below exact_below mean electrons, the second-order Cornish-Fisher quantile (the
+    # sum's mean, variance, skewness and kurtosis) above, in one compiled pass (CDF within
+    # 3.2e-4 of the exact law; 2.8-2.9x per stream sample, 5.5-6.1x with
+    # background_capture=once: benchmarks/results/stream.md; needs read_noise >= 1 e-;
+    # nlos_render/fast_capture.py, tests/test_fast_sampler.py)
     sampler: str = "exact"
     normal_above: float = 1000.0
     exact_below: float = 3.0

@@ -34,8 +34,10 @@ at lam = 1000; quantiles within +-3 sd move by <= (9 - 1) / 6 gamma sd <= 1.33 e
 1.33 / n e- per sensor pixel: 0.008 quantisation steps at the protocol's binning 8). Below the
 threshold it is exact: Poisson(lam) + sqrt(f) z with the same z. Saturation and (unbinned)
 rounding follow as in ``exact``. tests/test_noise_sampler.py compares the two samplers' mean,
-variance, skewness and a KS test on pooled standardised values; benchmarks/bench_corpus.py
-times them.
+variance, skewness and a KS test on pooled standardised values. ``fast`` is exact below
+``exact_below`` and the second-order Cornish-Fisher quantile of the exact law above, in one
+compiled pass (nlos_render/fast_capture.py, tests/test_fast_sampler.py);
+benchmarks/bench_stream.py times the three.
 """
 
 from __future__ import annotations
@@ -184,7 +186,8 @@ class NoiseModel:
         if self.background_subtraction == "captured":
             mode = fc.SUBTRACT_CAPTURE if background is None else fc.SUBTRACT_GIVEN
         else:
-            mode = fc.SUBTRACT_EXPECTED if self.background_subtraction == "ideal" else 0
+            ideal = self.background_subtraction == "ideal"
+            mode = fc.SUBTRACT_EXPECTED if ideal else fc.SUBTRACT_NONE
         return fc.fast_capture(self, y, b, rng, mode, background, dtype)
 
     def saturation_k(self, y: np.ndarray, b: np.ndarray) -> float:
