@@ -188,3 +188,20 @@ def test_stream_by_image_is_the_corpus(tmp_path, dtype, monkeypatch):
     # and the regular path (per-sample background) is not taken by image
     per_sample = compose([*SMALL[:-2], f"corpus.basis_cache={tmp_path / 'b'}"])
     assert not Sampler(per_sample).by_image
+
+
+def test_worker_pool_takes_the_parent_exposure(tmp_path):
+    """fast + once with corpus.workers=2: the workers receive the parent's calibrated gain and
+    background capture, and the corpus is the single process's, byte for byte."""
+    import json
+
+    from nlos_render.corpus import generate
+
+    cache = f"corpus.basis_cache={tmp_path / 'b'}"
+    digests = []
+    for workers in (1, 2):
+        out = tmp_path / f"w{workers}" / "corpus"
+        generate(compose([*SMALL, cache, f"corpus.workers={workers}"]), out)
+        m = json.loads((out / "manifest.json").read_text())
+        digests.append({r: f["sha256"] for sh in m["shards"] for r, f in sh["files"].items()})
+    assert digests[0] == digests[1] and len(digests[0]) > 0
