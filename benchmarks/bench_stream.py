@@ -276,7 +276,7 @@ def shard_rate(corpus_dir: Path, workers: int) -> float:
     return (len(times) - workers) * size / (times[-1] - times[workers - 1])
 
 
-def generation(n: int, work: Path) -> list[dict]:
+def generation(n: int, work: Path, variants=GENERATION_VARIANTS) -> list[dict]:
     """Section 3: generation per sampler, each beside a plain write of its bytes."""
     cache = work / "basis"
     rows = []
@@ -284,7 +284,7 @@ def generation(n: int, work: Path) -> list[dict]:
     common += ["corpus.dtype=float16", "corpus.workers=2", f"corpus.basis_cache={cache}"]
     warm = ["corpus.n=4", "corpus.split.test=1", f"corpus.basis_cache={cache}"]
     _cli(PROTOCOL[0], *warm, f"hydra.run.dir={work / 'warm'}")  # the basis, cached, untimed
-    for name in GENERATION_VARIANTS:
+    for name in variants:
         out = work / "".join(c if c.isalnum() else "_" for c in name)
         seconds = _cli(*common, *VARIANTS[name], f"hydra.run.dir={out}")
         size = _du(out / "corpus")
@@ -345,12 +345,31 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--n", type=int, default=512, help="samples generated at 256 px per sampler")
     ap.add_argument("--work", default="/tmp/nlos-bench-stream", help="scratch directory")
+    ap.add_argument(
+        "--corpus-1e4",
+        action="store_true",
+        help="only the issue's goal itself: a 10^4-sample 256 px corpus (fast + once, 33 GB) "
+        "beside a plain write of its bytes, into results/stream_1e4.{md,json} (~20 min)",
+    )
     args = ap.parse_args()
     quiet()
     work = Path(args.work)
     shutil.rmtree(work, ignore_errors=True)
     work.mkdir(parents=True)
     t0 = time.perf_counter()
+    if args.corpus_1e4:
+        rows = generation(10_000, work, ("fast, background once",))
+        cols = ["case", "n", "seconds", "samples_per_s", "steady_per_s", "plain_write_s"]
+        cols += ["ratio_to_disk", "steady_ratio_to_disk"]
+        machine = f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at the end"
+        md = f"# A 10^4-sample 256 px corpus against a plain write ({machine})\n\n"
+        md += table(rows, cols, {}) + f"\nBenchmark wall time {time.perf_counter() - t0:.0f} s.\n"
+        print(md)
+        with io.atomic_path(RESULTS / "stream_1e4.md") as tmp:
+            tmp.write_text(md)
+        io.write_json(RESULTS / "stream_1e4.json", {"rows": rows, "machine": machine})
+        shutil.rmtree(work, ignore_errors=True)
+        return
     sections = {
         "per_sample": per_sample(),
         "loader_vs_trainer": loader_vs_trainer(),
