@@ -203,7 +203,7 @@ class NoiseConfig:
     # nlos_render/fast_capture.py, tests/test_fast_sampler.py)
     sampler: str = "exact"
     normal_above: float = 1000.0
-    exact_below: float = 3.0
+    exact_below: float = 3.0  # e- of a summed value: fast is exact below, Cornish-Fisher above
     # The background capture of a corpus (or stream) with background_subtraction=captured:
     # "per_sample", a fresh one per sample, each sample with its own gain k (its stack
     # calibrated to snr_db); "once" (paper, Sec. 3.2.2), one exposure for the corpus, k
