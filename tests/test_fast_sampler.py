@@ -12,6 +12,8 @@ import math
 import numpy as np
 import pytest
 from scipy import stats
+from test_background_capture import ONCE
+from test_background_capture import SMALL as BACKGROUND_SMALL
 
 from nlos_render.config import ConfigError
 from nlos_render.corpus_config import compose
@@ -136,18 +138,7 @@ def test_fast_config_errors(override, message):
     assert str(err.value).startswith(message) and "\n" not in str(err.value)
 
 
-SMALL = [
-    "corpus=units_small",
-    "scene.camera.resolution=[16,16]",
-    "scene.scan.grid=[3,3]",
-    "corpus.n=12",
-    "corpus.shard_size=4",
-    "corpus.split.test=4",
-    "noise.snr_db=20",
-    "noise.sampler=fast",
-    "noise.background_capture=once",
-    "noise.calibration_stacks=16",
-]
+SMALL = [*BACKGROUND_SMALL, "noise.sampler=fast", *ONCE]  # 16 px, 3x3 spots, 12 samples
 
 
 @pytest.mark.parametrize("dtype", ["float16", "float32"])
@@ -186,7 +177,9 @@ def test_stream_by_image_is_the_corpus(tmp_path, dtype, monkeypatch):
     got = torch.cat([x for x, _ in loader])
     assert torch.equal(got, torch.stack([CorpusDataset(out, split=None)[i][0] for i in range(12)]))
     # and the regular path (per-sample background) is not taken by image
-    per_sample = compose([*SMALL[:-2], f"corpus.basis_cache={tmp_path / 'b'}"])
+    per_sample = compose(
+        [*BACKGROUND_SMALL, "noise.sampler=fast", f"corpus.basis_cache={tmp_path / 'b'}"]
+    )
     assert not Sampler(per_sample).by_image
 
 
