@@ -34,11 +34,9 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from _common import RESULTS, quiet, table
+from _common import quiet, table, write_results
 from bench_corpus import _cli, _du
-from torch.utils.data import Dataset
-
-from nlos_render import io
+from torch.utils.data import DataLoader, Dataset, Subset
 
 PROTOCOL = [
     "corpus=units_paper",
@@ -61,6 +59,17 @@ VARIANTS = {
 PAPER_VARIANTS = ("exact", "exact, background once", "fast, background once")
 # 256 px generation (hybrid: no gain at 256 px, section 1)
 GENERATION_VARIANTS = ("exact", "fast", "fast, background once")
+GENERATION_COLS = [
+    "case",
+    "n",
+    "seconds",
+    "samples_per_s",
+    "steady_per_s",
+    "plain_write_s",
+    "ratio_to_disk",
+    "steady_ratio_to_disk",
+    "extrapolated_1e4_min",
+]
 
 
 def stream(extra: list[str]):
@@ -72,8 +81,6 @@ def stream(extra: list[str]):
 
 def per_sample(rounds: int = 5) -> list[dict]:
     """Section 1: one process, samples/s per sampler and size (interleaved rounds)."""
-    import torch
-
     torch.set_num_threads(1)
     rows = []
     for size, extra, count in (("32 px (binning 8)", SMALL, 400), ("256 px", [], 12)):
@@ -102,9 +109,6 @@ def per_sample(rounds: int = 5) -> list[dict]:
 
 def loader_vs_trainer(batches: int = 40) -> list[dict]:
     """Section 2: the trainer's DataLoader over the stream, and the trainer's own pace."""
-    import torch
-    from torch.utils.data import DataLoader, Subset
-
     from nlos_learn.config import compose
     from nlos_learn.losses import MultiScaleLoss
     from nlos_learn.models.registry import build_model, fit_fronts
@@ -191,9 +195,6 @@ def loader_256(n: int = 400) -> list[dict]:
     """The 256 px stream through units_paper's DataLoader (batch 4, 2 workers), beside the
     same DataLoader over ready items (its own transport) and one Adam step of the paper's
     UNet at batch 4 on 2 threads (the trainer's pace on this machine)."""
-    import torch
-    from torch.utils.data import DataLoader, Subset
-
     rows = []
     for name in PAPER_VARIANTS:
         s = stream(VARIANTS[name])
@@ -341,6 +342,10 @@ def generation_32(n: int, work: Path) -> list[dict]:
     return rows
 
 
+def machine() -> str:
+    return f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at the end"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--n", type=int, default=512, help="samples generated at 256 px per sampler")
@@ -359,15 +364,10 @@ def main() -> None:
     t0 = time.perf_counter()
     if args.corpus_1e4:
         rows = generation(10_000, work, ("fast, background once",))
-        cols = ["case", "n", "seconds", "samples_per_s", "steady_per_s", "plain_write_s"]
-        cols += ["ratio_to_disk", "steady_ratio_to_disk"]
-        machine = f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at the end"
-        md = f"# A 10^4-sample 256 px corpus against a plain write ({machine})\n\n"
+        cols = GENERATION_COLS[:-1]  # measured, so nothing extrapolated
+        md = f"# A 10^4-sample 256 px corpus against a plain write ({machine()})\n\n"
         md += table(rows, cols, {}) + f"\nBenchmark wall time {time.perf_counter() - t0:.0f} s.\n"
-        print(md)
-        with io.atomic_path(RESULTS / "stream_1e4.md") as tmp:
-            tmp.write_text(md)
-        io.write_json(RESULTS / "stream_1e4.json", {"rows": rows, "machine": machine})
+        write_results("stream_1e4", md, {"rows": rows, "machine": machine()})
         shutil.rmtree(work, ignore_errors=True)
         return
     sections = {
@@ -380,17 +380,7 @@ def main() -> None:
         "per_sample": ["case", "samples_per_s", "vs_exact"],
         "loader_vs_trainer": ["case", "samples_per_s", "with_worker_start"],
         "generation_32": ["case", "n", "seconds", "samples_per_s", "disk_mb"],
-        "generation": [
-            "case",
-            "n",
-            "seconds",
-            "samples_per_s",
-            "steady_per_s",
-            "plain_write_s",
-            "ratio_to_disk",
-            "steady_ratio_to_disk",
-            "extrapolated_1e4_min",
-        ],
+        "generation": GENERATION_COLS,
     }
     titles = {
         "per_sample": "One stream sample, by noise sampler and background capture (median of 5 "
@@ -400,16 +390,11 @@ def main() -> None:
         "generation": "Generation against a plain write of the same bytes, same disk, same run",
         "generation_32": "A 10^4-sample corpus at the 32 px protocol (the basis cached)",
     }
-    machine = f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at the end"
-    md = [f"# Stream and sampler speed ({machine}; `benchmarks/bench_stream.py`)"]
+    md = [f"# Stream and sampler speed ({machine()}; `benchmarks/bench_stream.py`)"]
     for key, rows in sections.items():
         md += ["", f"## {titles[key]}", "", table(rows, cols[key], {})]
     md += ["", f"Benchmark wall time {time.perf_counter() - t0:.0f} s."]
-    text = "\n".join(md) + "\n"
-    print(text)
-    with io.atomic_path(RESULTS / "stream.md") as tmp:
-        tmp.write_text(text)
-    io.write_json(RESULTS / "stream.json", sections | {"machine": machine, "n": args.n})
+    write_results("stream", "\n".join(md) + "\n", sections | {"machine": machine(), "n": args.n})
     shutil.rmtree(work, ignore_errors=True)
 
 

@@ -246,7 +246,7 @@ class Sampler:
         """Sample ``index``'s clean stack (L, H, W) for the corpus's calibration: A f by the
         basis, else by the closed form ``closed`` (a path-traced corpus agrees with it within
         MC noise; a glyph mesh's pose is represented by its rasterised cells)."""
-        f, _ = self.target(sample_seed(self._seed, index), index % len(GLYPHS))
+        _, f, _ = self.target_of(index)
         if closed is None:
             return self.stack(f)
         return np.asarray(closed.render(f.reshape(-1)), dtype=np.float64).reshape(self.stack_shape)
@@ -294,11 +294,16 @@ class Sampler:
         f = t.value * rasterize(shape, size, self.cells)
         return f, {"glyph": glyph, "rotation": rotation, "shift": shift, "height": height}
 
+    def target_of(self, index: int) -> tuple[int, np.ndarray, dict]:
+        """(seed, f, params) of sample ``index``: its own seed and the target drawn from it
+        (glyph corpora cycle through the glyphs: glyph = index mod 18)."""
+        seed = sample_seed(self._seed, index)
+        return (seed, *self.target(seed, index % len(GLYPHS)))
+
     # ---------------------------------------------------------------- sample
     def sample(self, index: int) -> Sample:
         """Sample ``index`` (glyph corpora cycle through the glyphs: glyph = index mod 18)."""
-        seed = sample_seed(self._seed, index)
-        f, params = self.target(seed, index % len(GLYPHS))
+        seed, f, params = self.target_of(index)
         y_clean = self.stack(f, seed, params)
         y, k = self.capture(y_clean, seed)
         return Sample(f.astype(np.float32), y_clean, y, params, k)
@@ -367,8 +372,7 @@ class Sampler:
         (rows, cols) float32, its parameters, and an iterator over its noisy images (H, W)
         float32 in stack order, each equal to ``sample(index).y[l]``; one image's work stays
         in cache."""
-        seed = sample_seed(self._seed, index)
-        f, params = self.target(seed, index % len(GLYPHS))
+        seed, f, params = self.target_of(index)
         model, captured = self.once
         rng, flat = rng_for(seed, STREAM_NOISE), f.reshape(-1)
         (L, H, W), n = self.stack_shape, self.stack_shape[1] * self.stack_shape[2]
