@@ -198,12 +198,15 @@ class NoiseConfig:
     # at 256 px unbinned; tested equal in distribution, tests/test_noise_sampler.py); "fast":
     # exact below exact_below mean electrons, the second-order Cornish-Fisher quantile (the
     # sum's mean, variance, skewness and kurtosis) above, in one compiled pass (CDF within
-    # 3.2e-4 of the exact law; 2.8-2.9x per stream sample, 5.5-6.1x with
-    # background_capture=once: benchmarks/results/stream.md; needs read_noise >= 1 e-;
-    # nlos_render/fast_capture.py, tests/test_fast_sampler.py)
+    # 3.2e-4 of the exact law; ~3x per stream sample, 7-7.5x with background_capture=once:
+    # benchmarks/results/stream.md; needs read_noise >= 1 e-; nlos_render/fast_capture.py,
+    # tests/test_fast_sampler.py)
     sampler: str = "exact"
     normal_above: float = 1000.0
-    exact_below: float = 3.0  # e- of a summed value: fast is exact below, Cornish-Fisher above
+    # e- of a summed value: fast is exact below, Cornish-Fisher above (at 3: CDF within
+    # 3.2e-4 at read_noise 1 e-; at the camera's 2 e- read noise 1 keeps it within 8.3e-5 at
+    # every count and skips the exact branch's cost: -15% a 256 px sample)
+    exact_below: float = 3.0
     # The background capture of a corpus (or stream) with background_subtraction=captured:
     # "per_sample", a fresh one per sample, each sample with its own gain k (its stack
     # calibrated to snr_db); "once" (paper, Sec. 3.2.2), one exposure for the corpus, k

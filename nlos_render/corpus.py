@@ -41,7 +41,8 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from nlos_render import io
-from nlos_render.config import GLYPHS
+from nlos_render.basis_factors import BasisFactors, FactorError, factorise
+from nlos_render.config import GLYPHS, ConfigError
 from nlos_render.corpus_config import config_hash, transport_key
 from nlos_render.manifest import (  # noqa: F401  (re-exported)
     DATA,
@@ -152,6 +153,32 @@ def basis_columns(cfg: DictConfig, cache_dir: str | Path | None = None) -> tuple
     return cols, info
 
 
+def cached_factors(cols: np.ndarray, info: dict, L: int, tol: float) -> tuple[BasisFactors, dict]:
+    """The :class:`BasisFactors` of a cached basis (``info`` from :func:`basis_columns`) within
+    ``tol``, cached beside it as ``<key>.factors-<tol>.npz`` (sha256 in its ``.json``, checked on
+    every load). Returns (factors, info) with info {"sha256", "cached", "seconds", rank, tol,
+    max_error, shape}."""
+    path = Path(info["path"]).with_suffix(f".factors-{tol:g}.npz")
+    side = path.with_suffix(".json")
+    t0 = time.perf_counter()
+    digest = _cached_digest(path, side)
+    cached = (
+        digest is not None and json.loads(side.read_text()).get("basis_sha256") == info["sha256"]
+    )
+    if cached:
+        with np.load(path) as z:
+            factors = BasisFactors(z["U"], z["V"], float(tol), float(z["max_error"]))
+    else:
+        factors = factorise(cols, L, tol)
+        with io.atomic_path(path) as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, U=factors.U, V=factors.V, max_error=factors.max_error)
+            digest = _sha256(tmp)
+            io.write_json(side, {"sha256": digest, "basis_sha256": info["sha256"]} | factors.meta())
+    meta = {"sha256": digest, "cached": cached, "seconds": time.perf_counter() - t0}
+    return factors, meta | factors.meta()
+
+
 def _cached_digest(path: Path, side: Path) -> str | None:
     """The sha256 of a cached basis if the file matches its sidecar, else None."""
     try:
@@ -206,10 +233,24 @@ class Sampler:
         self.basis_info: dict = {}
         self._cols = None
         self._transport = None
+        # corpus.factor_tol: y_clean from the basis's low-rank factors (basis_factors.py)
+        self.factors: BasisFactors | None = None
+        tol = cfg.corpus.get("factor_tol")
         if self.compose == "basis":
             cols, self.basis_info = basis_columns(cfg, basis_cache)
             self._cols = np.asarray(cols)  # the memory map as a plain array: no per-row hooks
+            if tol is not None:
+                try:
+                    self.factors, self.basis_info["factors"] = cached_factors(
+                        self._cols, self.basis_info, L, float(tol)
+                    )
+                except FactorError as err:
+                    raise ConfigError("corpus.factor_tol", tol, str(err)) from None
         else:
+            if tol is not None:
+                raise ConfigError(
+                    "corpus.factor_tol", tol, "needs the basis (this corpus renders per sample)"
+                )
             self._transport = make_transport(cfg, self.scene)
         self.background = (
             background(self.scene, self.spot, float(cfg.noise.ambient_radiance))
@@ -339,6 +380,8 @@ class Sampler:
             y = self.transport.render_mesh(mesh, self.cfg.target.value, seed=seed % 2**31)
             return np.asarray(y, dtype=np.float32).reshape(self.stack_shape)
         flat = np.asarray(f, dtype=np.float64).reshape(-1)
+        if self.factors is not None:
+            return self.factors.stack(flat).reshape(self.stack_shape)
         if self.compose == "basis":
             return self._compose(flat, slice(None)).reshape(self.stack_shape)
         if self.cfg.transport.kind == "mitsuba":
@@ -370,14 +413,20 @@ class Sampler:
     def noisy_images(self, index: int):
         """(f, params, images) of sample ``index`` (:attr:`by_image` configs): its target
         (rows, cols) float32, its parameters, and an iterator over its noisy images (H, W)
-        float32 in stack order, each equal to ``sample(index).y[l]``; one image's work stays
-        in cache."""
+        float32 in stack order, each equal to ``sample(index).y[l]``; from the basis, one
+        image's work stays in cache; from its factors, the stack is composed and captured in
+        one call each (V read once)."""
         seed, f, params = self.target_of(index)
         model, captured = self.once
         rng, flat = rng_for(seed, STREAM_NOISE), f.reshape(-1)
         (L, H, W), n = self.stack_shape, self.stack_shape[1] * self.stack_shape[2]
 
-        def images():
+        if self.factors is not None:  # the whole stack at once: V is read once, one call
+            y = self.factors.stack(flat).reshape(L, H, W)
+            noisy = model.apply(y, self.background, rng, background=captured, dtype=np.float32)
+            return f.astype(np.float32), params, iter(noisy)
+
+        def images():  # the basis image by image
             for l in range(L):
                 y = self._compose(flat, slice(l * n, (l + 1) * n)).reshape(H, W)
                 yield model.apply(
@@ -567,21 +616,36 @@ def manifest_base(
 
 
 def _composition(sampler: Sampler) -> dict:
-    if sampler.compose == "basis":
-        return {
-            "method": "basis",
-            "how": "linearity: the unit basis A (one stack per cell) computed once; y_clean = "
-            "sum over lit cells j, in index order, of f_j A_j (float32)",
-            "basis_key": sampler.basis_info.get("key"),
-            "basis_sha256": sampler.basis_info.get("sha256"),
-            "basis_key_of": "sha256 of the scene (less camera noise settings; less the occluder "
-            "for the closed form) and transport config (path traced: also spp, sampler, seed)",
-            "basis_transport": sampler.cfg.transport.kind,
+    if sampler.factors is not None:
+        return _basis_composition(sampler) | {
+            "how": "linearity: the unit basis A (one stack per cell) computed once and factored, "
+            "A_j = U_j V (corpus.factor_tol); y_clean = (sum over lit cells j, in index order, "
+            "of f_j U_j, float64) V, in float32 (nlos_render/basis_factors.py)",
+            "factors": {
+                k: v
+                for k, v in sampler.basis_info["factors"].items()
+                if k not in ("cached", "seconds")
+            },
         }
+    if sampler.compose == "basis":
+        return _basis_composition(sampler)
     how = f"{sampler.cfg.transport.kind} transport per sample"
     if sampler.uses_mesh:
         how += ": the posed foam-board glyph mesh (nlos_render.meshes), f is its rasterisation"
     return {"method": "render", "how": how}
+
+
+def _basis_composition(sampler: Sampler) -> dict:
+    return {
+        "method": "basis",
+        "how": "linearity: the unit basis A (one stack per cell) computed once; y_clean = "
+        "sum over lit cells j, in index order, of f_j A_j (float32)",
+        "basis_key": sampler.basis_info.get("key"),
+        "basis_sha256": sampler.basis_info.get("sha256"),
+        "basis_key_of": "sha256 of the scene (less camera noise settings; less the occluder "
+        "for the closed form) and transport config (path traced: also spp, sampler, seed)",
+        "basis_transport": sampler.cfg.transport.kind,
+    }
 
 
 def _more_versions() -> dict:
@@ -721,13 +785,21 @@ def generate(
     if not (corpus_dir / MANIFEST).exists():
         _create(corpus_dir, cfg, sampler, overrides)
         check_matches(corpus_dir, cfg)
-    started = read_manifest(corpus_dir)["composition"].get("basis_sha256")
-    if started != sampler.basis_info.get("sha256"):
-        raise CorpusError(
-            f"{corpus_dir}: the basis of this process (sha256 {sampler.basis_info.get('sha256')}) "
-            f"is not the one the corpus was started with ({started}); share corpus.basis_cache "
-            "between jobs"
-        )
+    started = read_manifest(corpus_dir)["composition"]
+    ours = sampler.basis_info
+    for what, theirs, mine in (
+        ("basis", started.get("basis_sha256"), ours.get("sha256")),
+        (
+            "basis factors",
+            started.get("factors", {}).get("sha256"),
+            ours.get("factors", {}).get("sha256"),
+        ),
+    ):
+        if theirs != mine:
+            raise CorpusError(
+                f"{corpus_dir}: the {what} of this process (sha256 {mine}) is not the one the "
+                f"corpus was started with ({theirs}); share corpus.basis_cache between jobs"
+            )
     report = Report(corpus_dir, composition=sampler.compose)
     report.basis_cached = sampler.basis_info.get("cached")
     group = zarr.open_group(corpus_dir / DATA, mode="r+")

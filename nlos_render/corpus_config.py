@@ -75,6 +75,11 @@ class CorpusConfig:
     # over lit cells per sample), "render" (the transport per sample), "auto" (basis when it is
     # analytic and the basis fits in basis_max_bytes).
     compose: str = "auto"
+    # Basis-composed corpora: compose from the basis's rank-r factors U V instead of summing it
+    # (nlos_render/basis_factors.py: r the least rank that keeps every cell's stack within
+    # factor_tol x the basis peak; at 256 px 4x faster and the basis 40x smaller), or null:
+    # sum the basis itself. Left out of the config hash while null.
+    factor_tol: float | None = None  # noqa: UP007
     basis_max_bytes: int = 4_000_000_000
     basis_cache: str = "~/.cache/nlos/basis"  # bases keyed by the transport-relevant config
     split: SplitConfig = field(default_factory=SplitConfig)
@@ -133,6 +138,8 @@ def identity(cfg: DictConfig) -> dict:
         for p in parents:
             node = node.get(p, {})
         node.pop(leaf, None)
+    if task.get("corpus", {}).get("factor_tol", 0) is None:  # corpora from before the key
+        task["corpus"].pop("factor_tol")
     return task
 
 
@@ -187,6 +194,11 @@ def validate_generate(cfg: DictConfig) -> None:
         raise ConfigError("corpus.compression", c.compression, "choose one of ['none', 'zstd']")
     if c.compose not in ("auto", "basis", "render"):
         raise ConfigError("corpus.compose", c.compose, "choose one of ['auto', 'basis', 'render']")
+    tol = c.get("factor_tol")
+    if tol is not None and not 0 < tol <= 1e-2:
+        raise ConfigError("corpus.factor_tol", tol, "must lie in (0, 1e-2], or null")
+    if tol is not None and c.compose == "render":
+        raise ConfigError("corpus.factor_tol", tol, "needs corpus.compose=basis or auto")
     if c.compose == "basis" and cfg.transport.kind != "analytic":
         raise ConfigError(
             "corpus.compose", c.compose, f"needs transport.kind=analytic, not {cfg.transport.kind}"

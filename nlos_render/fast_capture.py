@@ -15,9 +15,15 @@ f = n read^2 (+ n q^2 / 12 binned) its Gaussian floor (nlos_render/noise.py):
 
 The read noise must be >= 1 e- rms: it smears the Poisson's integer lattice (a ripple of
 exp(-2 pi^2 f) <= 3e-9 in the density), which the Cornish-Fisher branch does not draw.
-Saturation and rounding then follow as in ``exact``. The draws come from the sample's
-numpy Generator (its PCG64 stream, advanced as numpy would: ``rng.random()`` and
-``rng.standard_normal()`` compiled by numba), so a seed gives the same bytes on any CPU.
+Saturation and rounding then follow as in ``exact``.
+
+The draws: each image (the last two axes) has its own xoshiro256++ generator, seeded by four
+64-bit words of the sample's numpy Generator, and normals from a 256-layer ziggurat on its
+words, all in registers inside the loop (numba's calls into the Generator cost ~6 ns a normal
+and keep the loop from overlapping its arithmetic; the ziggurat here ~2 ns: the capture of a
+256 px stack in 10 instead of 19 ms). Integer arithmetic and IEEE float64 without fast-math:
+a seed gives the same bytes on any CPU, and capturing a stack image by image from one
+Generator gives the bytes of one call over the stack.
 """
 
 from __future__ import annotations
@@ -37,11 +43,109 @@ RECIPROCALS = 1.0 / np.arange(1, 1025, dtype=np.float64)  # 1 / j: the inversion
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
 
+# ---------------------------------------------------------------- the generator
+# xoshiro256++ (Blackman and Vigna 2019) in registers, and a 256-layer ziggurat (Marsaglia and
+# Tsang 2000) on its 64-bit words: 8 bits pick the layer, 1 the sign, 53 the abscissa.
+LAYERS, ZIG_R, ZIG_V = 256, 3.6541528853610088, 0.00492867323399  # base strip: r, layer area
+
+
+def _ziggurat_tables():
+    """X (257,) layer edges (X[0] = V / f(R) the base strip's virtual width, X[1] = R,
+    X[256] = 0), F = f(X) with f(x) = exp(-x^2 / 2), W = X / 2^53, K[i] = the largest 53-bit
+    abscissa of layer i under the curve: floor(2^53 X[i + 1] / X[i])."""
+    X = np.zeros(LAYERS + 1)
+    X[0], X[1] = ZIG_V / math.exp(-0.5 * ZIG_R * ZIG_R), ZIG_R
+    for i in range(1, LAYERS - 1):
+        X[i + 1] = math.sqrt(-2.0 * math.log(ZIG_V / X[i] + math.exp(-0.5 * X[i] * X[i])))
+    F = np.exp(-0.5 * X * X)
+    K = np.floor(X[1:] / X[:-1] * 2.0**53).astype(np.int64)
+    return X, F, X[:-1] / 2.0**53, K
+
+
+ZIG_X, ZIG_F, ZIG_W, ZIG_K = _ziggurat_tables()
+TO_UNIT = 1.0 / 2.0**53  # a word's top 53 bits -> [0, 1)
+
+
 @njit(**_JIT, inline="always")
-def _electrons(lam, floor, floor_sd, exact_below, inv, rng):
-    """One draw of Poisson(lam) + N(0, floor), e-; inv[j - 1] = 1 / j."""
+def _next(s0, s1, s2, s3):
+    """xoshiro256++: (word, new state)."""
+    t = s0 + s3
+    out = ((t << np.uint64(23)) | (t >> np.uint64(41))) + s0
+    t = s1 << np.uint64(17)
+    s2 ^= s0
+    s3 ^= s1
+    s1 ^= s2
+    s0 ^= s3
+    s2 ^= t
+    s3 = (s3 << np.uint64(45)) | (s3 >> np.uint64(19))
+    return out, s0, s1, s2, s3
+
+
+@njit(**_JIT, inline="always")
+def _uniform(s0, s1, s2, s3):
+    """U[0, 1) from the top 53 bits of a word: (u, new state)."""
+    w, s0, s1, s2, s3 = _next(s0, s1, s2, s3)
+    return np.int64(w >> np.uint64(11)) * TO_UNIT, s0, s1, s2, s3
+
+
+@njit(**_JIT, inline="always")
+def _layer_point(s0, s1, s2, s3):
+    """One word -> the ziggurat's layer i, 53-bit abscissa m and signed x = m W[i]:
+    (i, m, x, new state); x is accepted at once when m < K[i]."""
+    w, s0, s1, s2, s3 = _next(s0, s1, s2, s3)
+    i, m = np.int64(w & np.uint64(0xFF)), np.int64(w >> np.uint64(11))
+    x = m * ZIG_W[i]
+    if (w >> np.uint64(8)) & np.uint64(1):
+        x = -x
+    return i, m, x, s0, s1, s2, s3
+
+
+@njit(**_JIT)
+def _normal_rare(s0, s1, s2, s3, i, x):
+    """The ziggurat's rare paths (~1.3% of draws), out of line: layer i's wedge test for the
+    abscissa x (rejected: draw again), or the tail beyond R (Marsaglia's exponential method)."""
+    while True:
+        if i == 0:
+            while True:
+                u, s0, s1, s2, s3 = _uniform(s0, s1, s2, s3)
+                a = -math.log(1.0 - u) / ZIG_R
+                u, s0, s1, s2, s3 = _uniform(s0, s1, s2, s3)
+                if -2.0 * math.log(1.0 - u) > a * a:
+                    return (ZIG_R + a if x > 0.0 else -(ZIG_R + a)), s0, s1, s2, s3
+        u, s0, s1, s2, s3 = _uniform(s0, s1, s2, s3)
+        if ZIG_F[i] + u * (ZIG_F[i + 1] - ZIG_F[i]) < math.exp(-0.5 * x * x):
+            return x, s0, s1, s2, s3
+        i, m, x, s0, s1, s2, s3 = _layer_point(s0, s1, s2, s3)
+        if m < ZIG_K[i]:
+            return x, s0, s1, s2, s3
+
+
+@njit(**_JIT, inline="always")
+def _normal(s0, s1, s2, s3):
+    """N(0, 1): (z, new state); one word on ~98.7% of draws."""
+    i, m, x, s0, s1, s2, s3 = _layer_point(s0, s1, s2, s3)
+    if m < ZIG_K[i]:
+        return x, s0, s1, s2, s3
+    return _normal_rare(s0, s1, s2, s3, i, x)
+
+
+@njit(**_JIT)
+def normals_into(out, state):
+    """out[:] = standard normal draws from ``state`` (4,) uint64, which is advanced."""
+    s0, s1, s2, s3 = state[0], state[1], state[2], state[3]
+    for i in range(out.size):
+        out[i], s0, s1, s2, s3 = _normal(s0, s1, s2, s3)
+    state[0], state[1], state[2], state[3] = s0, s1, s2, s3
+
+
+# ---------------------------------------------------------------- the capture
+@njit(**_JIT, inline="always")
+def _draw(lam, exact_below, floor_sd, inv, s0, s1, s2, s3):
+    """Pass 1 for one value: below ``exact_below`` the exact draw of Poisson(lam) +
+    N(0, floor) in e- (inv[j - 1] = 1 / j), else the normal z of the Cornish-Fisher branch.
+    (value, exact?, new state)."""
     if lam < exact_below:
-        u = rng.random()
+        u, s0, s1, s2, s3 = _uniform(s0, s1, s2, s3)
         p = math.exp(-lam)
         cdf, j = p, 0
         # past top, only float rounding could keep cdf < u (lam <= 200: top < inv.size)
@@ -50,45 +154,100 @@ def _electrons(lam, floor, floor_sd, exact_below, inv, rng):
             p *= lam * inv[j]
             j += 1
             cdf += p
-        return j + floor_sd * rng.standard_normal() if floor_sd > 0.0 else float(j)
-    z = rng.standard_normal()
-    var = lam + floor
-    s = math.sqrt(var)
-    c = lam / (var * var)  # excess kurtosis
-    g = c * s  # skewness, lam / var^1.5
-    z2 = z * z
-    w = z + g / 6.0 * (z2 - 1.0) + c / 24.0 * z * (z2 - 3.0) - g * g / 36.0 * z * (2.0 * z2 - 5.0)
-    return lam + s * w
+        if floor_sd > 0.0:
+            z, s0, s1, s2, s3 = _normal(s0, s1, s2, s3)
+            return j + floor_sd * z, True, s0, s1, s2, s3
+        return float(j), True, s0, s1, s2, s3
+    z, s0, s1, s2, s3 = _normal(s0, s1, s2, s3)
+    return z, False, s0, s1, s2, s3
 
 
 @njit(**_JIT, inline="always")
-def _radiance(L, k, dark, n, floor, floor_sd, full, step, exact_below, inv, rng):
-    """One capture of radiance L, returned in radiance units (the mean of n sensor pixels)."""
-    lam = n * (k * L + dark)
-    e = min(_electrons(lam, floor, floor_sd, exact_below, inv, rng), n * full)
+def _electrons(lam, d, exact, floor):
+    """Pass 2 for one value, branch-free (it vectorises): the exact draw d, or the
+    Cornish-Fisher quantile at z = d, in e-."""
+    var = lam + floor
+    s = math.sqrt(var)
+    inv_var = 1.0 / var  # the one division: s g = q, s c = q s / var, s g^2 = q^2 s / var
+    q = lam * inv_var
+    r = q * s * inv_var
+    z2 = d * d
+    skew = q * (1.0 / 6.0) * (z2 - 1.0)
+    kurt = r * (1.0 / 24.0) * d * (z2 - 3.0) - q * r * (1.0 / 36.0) * d * (2.0 * z2 - 5.0)
+    return d if exact else lam + s * d + skew + kurt
+
+
+@njit(**_JIT, inline="always")
+def _radiance(e, k, dark, n, full, step):
+    """Electrons e of the sum of n sensor pixels -> the capture in radiance units: saturated
+    at the full well, rounded to the 12-bit step (unbinned), the dark mean removed."""
+    e = min(e, n * full)
     if step > 0.0 and n == 1:
         e = np.rint(e * (1.0 / step)) * step
     return (e * (1.0 / n) - dark) * (1.0 / k)
 
 
 @njit(**_JIT)
-def capture_into(y, b, given, subtract, k, dark, n, read, full, step, exact_below, rng, out):
+def _captures(lam, d, exact, floor, k, dark, n, full, step, v):
+    """Pass 2 over a block: v[i] = the capture (radiance units) of the drawn values d[i]
+    (exact[i]: an exact draw, else the normal of the Cornish-Fisher branch) at mean lam[i] e-.
+    Branch-free per value: the loop vectorises."""
+    for i in range(lam.size):
+        v[i] = _radiance(_electrons(lam[i], d[i], exact[i], floor), k, dark, n, full, step)
+
+
+@njit(**_JIT)
+def capture_into(y, b, given, subtract, k, dark, n, read, full, step, exact_below, seeds, out):
     """out[i] = capture of y[i] + b[i], minus: nothing, a second capture of b[i], given[i], or
     b[i] (``subtract`` = SUBTRACT_*). y, b, given, out: flat arrays of one length (given may be
-    empty unless used); radiance, W m^-2 sr^-1."""
+    empty unless used), radiance, W m^-2 sr^-1, in blocks of ``y.size // len(seeds)`` values,
+    block t drawn from the generator state ``seeds[t]`` (4 uint64): pass 1 draws a block's
+    values in order (per value the measured capture's, then the background's), pass 2 turns
+    them into captures (in float64, rounded to out's dtype last)."""
     floor = n * read * read + (n * step * step / 12.0 if n > 1 else 0.0)
     floor_sd = math.sqrt(floor)
     inv = RECIPROCALS
-    for i in range(y.size):
-        L = float(y[i]) + b[i]
-        v = _radiance(L, k, dark, n, floor, floor_sd, full, step, exact_below, inv, rng)
-        if subtract == SUBTRACT_CAPTURE:
-            v -= _radiance(b[i], k, dark, n, floor, floor_sd, full, step, exact_below, inv, rng)
+    size = y.size // seeds.shape[0]
+    two = subtract == SUBTRACT_CAPTURE
+    lam, d, v = np.empty(size), np.empty(size), np.empty(size)
+    exact = np.empty(size, dtype=np.bool_)
+    m = size if two else 0
+    lam_b, d_b, v_b, exact_b = np.empty(m), np.empty(m), np.empty(m), np.empty(m, dtype=np.bool_)
+    for t in range(seeds.shape[0]):
+        o = t * size
+        s0, s1, s2, s3 = seeds[t, 0], seeds[t, 1], seeds[t, 2], seeds[t, 3]
+        if not (s0 | s1 | s2 | s3):  # the one state xoshiro cannot leave (p = 2^-256)
+            s0 = np.uint64(1)
+        for i in range(size):
+            lam[i] = n * (k * (float(y[o + i]) + b[o + i]) + dark)
+            d[i], exact[i], s0, s1, s2, s3 = _draw(
+                lam[i], exact_below, floor_sd, inv, s0, s1, s2, s3
+            )
+            if two:
+                lam_b[i] = n * (k * b[o + i] + dark)
+                d_b[i], exact_b[i], s0, s1, s2, s3 = _draw(
+                    lam_b[i], exact_below, floor_sd, inv, s0, s1, s2, s3
+                )
+        _captures(lam, d, exact, floor, k, dark, n, full, step, v)
+        if two:
+            _captures(lam_b, d_b, exact_b, floor, k, dark, n, full, step, v_b)
+            for i in range(size):
+                out[o + i] = v[i] - v_b[i]
         elif subtract == SUBTRACT_GIVEN:
-            v -= given[i]
+            for i in range(size):
+                out[o + i] = v[i] - given[o + i]
         elif subtract == SUBTRACT_EXPECTED:
-            v -= b[i]
-        out[i] = v
+            for i in range(size):
+                out[o + i] = v[i] - b[o + i]
+        else:
+            for i in range(size):
+                out[o + i] = v[i]
+
+
+def generator_states(rng: np.random.Generator, count: int) -> np.ndarray:
+    """``count`` xoshiro256++ states (count, 4) uint64: four words each from ``rng`` (drawing
+    them together or one state at a time gives the same states)."""
+    return rng.integers(0, 2**64, size=(count, 4), dtype=np.uint64)
 
 
 def fast_capture(model, y, b, rng, subtract=SUBTRACT_NONE, given=None, dtype=np.float64):
@@ -98,6 +257,9 @@ def fast_capture(model, y, b, rng, subtract=SUBTRACT_NONE, given=None, dtype=np.
     b = np.ascontiguousarray(np.broadcast_to(np.asarray(b, dtype=np.float64), y.shape))
     given = np.empty(0) if given is None else np.ascontiguousarray(given, dtype=np.float64).ravel()
     out = np.empty(y.shape, dtype=dtype)
+    if y.size == 0:
+        return out
+    blocks = math.prod(y.shape[:-2]) if y.ndim > 2 else 1  # one per image
     capture_into(
         y.ravel(),
         b.ravel(),
@@ -110,7 +272,7 @@ def fast_capture(model, y, b, rng, subtract=SUBTRACT_NONE, given=None, dtype=np.
         float(model.full_well),
         float(model.step),
         float(model.exact_below),
-        rng,
+        generator_states(rng, blocks),
         out.ravel(),
     )
     return out

@@ -70,26 +70,40 @@ def exact_cdf(x, lam: float, floor: float) -> np.ndarray:
     return out
 
 
-@pytest.mark.parametrize("lam", [1.5, 3.5, 12.0, 150.0])
-def test_fast_draws_follow_the_law(lam):
+@pytest.mark.parametrize(
+    "lam, exact_below", [(1.5, 3.0), (3.5, 3.0), (12.0, 3.0), (150.0, 3.0), (0.7, 1.0), (1.5, 1.0)]
+)
+def test_fast_draws_follow_the_law(lam, exact_below):
     """One-sample KS tests of the kernel's draws (no rounding: bits=0) against the exact CDF,
-    on either side of the switch (3 e-); at 1.5 e- the draws are the exact branch's."""
-    e = draws("fast", [lam], 1, 11, n=60_000, bits=0)[:, 0]
+    on either side of the switch (3 e-; at 1.5 e- the draws are the exact branch's), and with
+    the switch at 1 e- (at the camera's read noise the Cornish-Fisher branch from 1 e- up)."""
+    e = draws("fast", [lam], 1, 11, n=60_000, bits=0, exact_below=exact_below)[:, 0]
     assert stats.kstest(e, lambda x: exact_cdf(x, lam, 4.0)).pvalue > 1e-4
     # and the KS test sees the skewness a plain normal would miss, here
     z = np.random.default_rng(12).standard_normal(60_000)
-    if lam < 20:
+    if 1.0 < lam < 20:  # at 0.7 e- the 4 e-^2 floor leaves the law nearly normal
         normal = lam + math.sqrt(lam + 4.0) * z
         assert stats.kstest(normal, lambda x: exact_cdf(x, lam, 4.0)).pvalue < 1e-4
 
 
-@pytest.mark.parametrize("floor, bound", [(1.0, 3.5e-4), (4.0, 6e-5)])
-def test_cornish_fisher_error_bound(floor, bound):
-    """sup |F_CF - F| over z in [-5, 5] at lam >= 3 (the default switch), f = read^2: the
-    bounds docs/corpora.md quotes (read noise 1 e- and the camera's 2 e-)."""
+ABOVE_3 = (3.0, 5.0, 10.0, 30.0, 100.0, 1000.0)
+
+
+@pytest.mark.parametrize(
+    "floor, lams, bound",
+    [
+        (1.0, ABOVE_3, 3.5e-4),
+        (4.0, ABOVE_3, 6e-5),
+        (4.0, (0.1, 0.3, 0.7, 1.0, 2.0, *ABOVE_3), 9e-5),
+    ],
+)
+def test_cornish_fisher_error_bound(floor, lams, bound):
+    """sup |F_CF - F| over z in [-5, 5], f = read^2: at lam >= 3 (the default switch) the
+    bounds docs/corpora.md quotes (read noise 1 e- and the camera's 2 e-); at the camera's read
+    noise the bound holds from 0.1 e- up (noise.exact_below=1: 8.3e-5, near 0.7 e-)."""
     z = np.linspace(-5, 5, 801)
     worst = 0.0
-    for lam in (3.0, 5.0, 10.0, 30.0, 100.0, 1000.0):
+    for lam in lams:
         var = lam + floor
         s = math.sqrt(var)
         c = lam / var**2
@@ -100,6 +114,27 @@ def test_cornish_fisher_error_bound(floor, bound):
         )
     assert worst < bound
     assert worst > bound / 10  # the bound is the measured error, not a loose one
+
+
+def test_ziggurat_normals():
+    """The kernel's normals (xoshiro256++ words through a 256-layer ziggurat): a KS test
+    against N(0, 1), and z-tests of the rates past the base strip's edge R (the tail path),
+    past 4.5 and inside the top layers (the wedge path), on 2 million draws; the states
+    drawn together equal those drawn one at a time."""
+    from nlos_render.fast_capture import ZIG_R, ZIG_X, generator_states, normals_into
+
+    z = np.empty(2_000_000)
+    normals_into(z, generator_states(np.random.default_rng(7), 1)[0])
+    assert stats.kstest(z, "norm").pvalue > 1e-4
+    for lo, hi in ((ZIG_R, np.inf), (4.5, np.inf), (0.0, ZIG_X[250]), (ZIG_X[20], ZIG_X[10])):
+        p = 2 * (stats.norm.cdf(hi) - stats.norm.cdf(lo))  # both signs
+        seen = np.count_nonzero((np.abs(z) >= lo) & (np.abs(z) < hi))
+        assert abs(seen - p * z.size) < 5 * math.sqrt(p * z.size) + 1, (lo, hi, seen)
+    assert abs(stats.skew(z)) < 5 * math.sqrt(6 / z.size)
+    assert abs(stats.kurtosis(z)) < 5 * math.sqrt(24 / z.size)
+    together = generator_states(np.random.default_rng(3), 5)
+    g = np.random.default_rng(3)
+    assert np.array_equal(together, np.concatenate([generator_states(g, 1) for _ in range(5)]))
 
 
 def test_fast_is_deterministic_and_per_image_calls_give_the_whole_stack():
@@ -141,12 +176,14 @@ def test_fast_config_errors(override, message):
 SMALL = [*BACKGROUND_SMALL, "noise.sampler=fast", *ONCE]  # 16 px, 3x3 spots, 12 samples
 
 
-@pytest.mark.parametrize("dtype", ["float16", "float32"])
-def test_stream_by_image_is_the_corpus(tmp_path, dtype, monkeypatch):
+@pytest.mark.parametrize(
+    "dtype, factors", [("float16", []), ("float32", []), ("float16", ["corpus.factor_tol=1e-5"])]
+)
+def test_stream_by_image_is_the_corpus(tmp_path, dtype, factors, monkeypatch):
     """With fast + once (and big stacks: here any size) the stream composes, captures and
     stores each image in cache (BasisStream's by-image path): the items are the corpus's
     bytes, for every layout and a spot subset, in DataLoader workers too (which take the
-    parent's exposure)."""
+    parent's exposure); with the basis summed or factored (corpus.factor_tol)."""
     import torch
     from torch.utils.data import DataLoader
 
@@ -156,7 +193,9 @@ def test_stream_by_image_is_the_corpus(tmp_path, dtype, monkeypatch):
 
     assert not Sampler(compose([*SMALL, f"corpus.basis_cache={tmp_path / 'b'}"])).by_image
     monkeypatch.setattr(corpus_module, "BY_IMAGE_VALUES", 0)
-    cfg = compose([*SMALL, f"corpus.dtype={dtype}", f"corpus.basis_cache={tmp_path / 'b'}"])
+    cfg = compose(
+        [*SMALL, *factors, f"corpus.dtype={dtype}", f"corpus.basis_cache={tmp_path / 'b'}"]
+    )
     sampler = Sampler(cfg)
     assert sampler.by_image
     out = tmp_path / "c" / "corpus"

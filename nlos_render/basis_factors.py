@@ -1,0 +1,185 @@
+"""``corpus.factor_tol``: y_clean = A f from a low-rank factorisation of the basis.
+
+The light that leaves the hidden board reaches the wall smoothly, so the basis is nearly low
+rank: as a (J L, P) matrix (cell j's image under spot l, P = H W pixels) the 256 px units_paper
+basis (64 cells x 25 spots) has singular values 1e-7 of its largest by rank ~40. With
+
+    A[j, l] ~= sum_k U[j, l, k] V[k]          U (J, L, r), V (r, P) float32,
+
+a stack is y[l] = sum_k c[l, k] V[k] with c = sum_j f_j U[j] (the lit cells, in index order,
+in float64, then rounded to float32): L r P multiply-adds over a V of r P values, instead of
+reading every lit cell's L P basis values (at 256 px: 3.4 instead of 17 ms a stack on one core).
+
+The rank r is the least for which the stack of every cell alone, composed by :func:`combine`,
+is within ``tol`` x the basis's largest value of that cell's basis stack (checked for every
+cell, so the bound covers the float32 rounding too); a stack of n lit cells is then within
+n tol of the basis sum. U and V come from a randomised range finder (a fixed Gaussian test
+matrix, seed 0) and the SVD of the projected basis: the same factors for the same basis on
+one machine. Bases that are not low rank (path-traced ones carry Monte Carlo noise) fail
+with :class:`FactorError` once the rank would pass ``MAX_RANK`` or half the full rank.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+MAX_RANK = 256  # above this a factorisation saves nothing worth its error
+ROWS = 256  # basis rows per block when reading the memory-mapped basis
+TILE = 1024  # pixels per tile of combine: V's tile (r x 4 kB) stays in cache for all L images
+_JIT = dict(cache=True, nogil=True, error_model="numpy")
+
+
+class FactorError(ValueError):
+    """The basis has no factorisation within the tolerance below MAX_RANK (or half its full
+    rank)."""
+
+
+@njit(**_JIT)
+def combine(c, V, out):
+    """out[l] = sum_k c[l, k] V[k], summed in k order in float32 (the same bytes on any
+    CPU: no fused multiply-adds, no reassociation). c (L, r), V (r, P), out (L, P) float32."""
+    L, r = c.shape
+    P = V.shape[1]
+    acc = np.empty(TILE, dtype=np.float32)
+    for p0 in range(0, P, TILE):
+        n = min(TILE, P - p0)
+        a = acc[:n]
+        for l in range(L):
+            v, c0 = V[0, p0 : p0 + n], c[l, 0]
+            for p in range(n):
+                a[p] = c0 * v[p]
+            for k in range(1, r):
+                v, ck = V[k, p0 : p0 + n], c[l, k]
+                for p in range(n):
+                    a[p] += ck * v[p]
+            o = out[l, p0 : p0 + n]
+            for p in range(n):
+                o[p] = a[p]
+
+
+@njit(**_JIT)
+def _coefficients(flat, U, out):
+    """out (L, r) float32 = sum over j with flat[j] != 0, in index order, of flat[j] U[j],
+    summed in float64."""
+    J, L, r = U.shape
+    acc = np.zeros((L, r))
+    for j in range(J):
+        v = flat[j]
+        if v != 0.0:
+            for l in range(L):
+                for k in range(r):
+                    acc[l, k] += v * np.float64(U[j, l, k])
+    for l in range(L):
+        for k in range(r):
+            out[l, k] = acc[l, k]
+
+
+@dataclass
+class BasisFactors:
+    """A ~= U V: U (J, L, r), V (r, P) float32; ``max_error``: the largest error of a single
+    cell's stack over the basis's largest value (<= ``tol``)."""
+
+    U: np.ndarray
+    V: np.ndarray
+    tol: float
+    max_error: float
+
+    @property
+    def rank(self) -> int:
+        return int(self.V.shape[0])
+
+    def stack(self, flat: np.ndarray) -> np.ndarray:
+        """y_clean (L, P) float32 of cell values ``flat`` (J,)."""
+        J, L, r = self.U.shape
+        c = np.empty((L, r), dtype=np.float32)
+        _coefficients(np.asarray(flat, dtype=np.float64), self.U, c)
+        out = np.empty((L, self.V.shape[1]), dtype=np.float32)
+        combine(c, self.V, out)
+        return out
+
+    def meta(self) -> dict:
+        J, L, r = self.U.shape
+        return {
+            "rank": r,
+            "tol": self.tol,
+            "max_error": self.max_error,
+            "shape": {"U": [J, L, r], "V": [r, int(self.V.shape[1])]},
+        }
+
+
+def factorise(cols: np.ndarray, L: int, tol: float, max_rank: int = MAX_RANK) -> BasisFactors:
+    """The factors of a basis ``cols`` (J, L P) float32 (corpus.basis_columns) within ``tol``.
+
+    The range of the (J L, P) matrix B is found from B Omega, Omega (P, k) standard normal
+    (k = 64, doubled until the rank fits); B's projection on it is decomposed by SVD; r is
+    the least rank that passes the per-cell check (found by bisection). Raises FactorError."""
+    J = cols.shape[0]
+    P = cols.shape[1] // L
+    B = cols.reshape(J * L, P)
+    peak = max(float(np.abs(B[a : a + ROWS]).max()) for a in range(0, J * L, ROWS))
+    if peak == 0.0:
+        raise FactorError("the basis is zero")
+    top = min(min(J * L, P) // 2, max_rank)  # at half the full rank it saves nothing
+    if top < 1:
+        raise FactorError(f"a ({J * L}, {P}) basis is too small to factor")
+    k = min(64, top)
+    while True:
+        Q, Uw, s, Vt = _decompose(B, k)
+        good = None
+        lo, hi = 1, k
+        if _error(cols, L, Q, Uw, s, Vt, k, peak) <= tol:
+            while lo < hi:  # least passing rank: the error falls with r
+                mid = (lo + hi) // 2
+                if _error(cols, L, Q, Uw, s, Vt, mid, peak) <= tol:
+                    hi = mid
+                else:
+                    lo = mid + 1
+            good = lo
+        if good is not None:
+            U, V = _factors(Q, Uw, s, Vt, good, J, L)
+            return BasisFactors(U, V, float(tol), _error_of(cols, L, U, V, peak))
+        if k == top:
+            raise FactorError(
+                f"rank {top} leaves an error of {_error(cols, L, Q, Uw, s, Vt, k, peak):.2g} "
+                f"x the basis peak, above {tol:g}: this basis is not low rank"
+            )
+        k = min(2 * k, top)
+
+
+def _decompose(B: np.ndarray, k: int):
+    """Q (M, k) orthonormal spanning B's range (randomised), and the SVD U s Vt of Q^T B."""
+    M, P = B.shape
+    omega = np.random.default_rng(0).standard_normal((P, k))
+    Y = np.empty((M, k))
+    for a in range(0, M, ROWS):
+        Y[a : a + ROWS] = B[a : a + ROWS].astype(np.float64) @ omega
+    Q, _ = np.linalg.qr(Y)
+    W = np.zeros((k, P))
+    for a in range(0, M, ROWS):
+        W += Q[a : a + ROWS].T @ B[a : a + ROWS].astype(np.float64)
+    Uw, s, Vt = np.linalg.svd(W, full_matrices=False)
+    return Q, Uw, s, Vt
+
+
+def _factors(Q, Uw, s, Vt, r: int, J: int, L: int) -> tuple[np.ndarray, np.ndarray]:
+    U = np.ascontiguousarray((Q @ (Uw[:, :r] * s[:r])).reshape(J, L, r), dtype=np.float32)
+    return U, np.ascontiguousarray(Vt[:r], dtype=np.float32)
+
+
+def _error(cols, L, Q, Uw, s, Vt, r, peak) -> float:
+    J = cols.shape[0]
+    return _error_of(cols, L, *_factors(Q, Uw, s, Vt, r, J, L), peak)
+
+
+def _error_of(cols, L: int, U: np.ndarray, V: np.ndarray, peak: float) -> float:
+    """max over cells j of max |stack of cell j alone by the factors - A_j| / peak."""
+    J, P = cols.shape[0], V.shape[1]
+    out = np.empty((L, P), dtype=np.float32)
+    worst = 0.0
+    for j in range(J):
+        combine(np.ascontiguousarray(U[j]), V, out)
+        worst = max(worst, float(np.abs(out - cols[j].reshape(L, P)).max()))
+    return worst / peak
