@@ -18,10 +18,12 @@ grid: the paper's positions 1, 3, 5, 11, 13, 15, 21, 23, 25), or explicit indice
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
-from torch.utils.data import Dataset
+from torch.utils.data import DataLoader, Dataset, Subset
 
 from nlos_render.corpus import Corpus, CorpusError, Sampler, encode, storage_scale
 from nlos_render.half import round_trip_into
@@ -221,3 +223,74 @@ class BasisStream(Dataset):
         y_clean = self._sampler.stack(np.asarray(f, dtype=np.float64))
         y = y_clean if self.clean else self._sampler.capture(y_clean, int(seed))[0]
         return self._item(y, f)
+
+
+# --------------------------------------------------------------------------------------------
+# the trainer's loader: the constant coordinate planes put back in the main process
+def without_planes(dataset: Dataset) -> tuple[Dataset, torch.Tensor | None]:
+    """A view of a paper-layout ``dataset`` (a CorpusDataset or BasisStream, through any
+    Subsets) whose items are its stack layout, and the planes' values (L', 2) float32 that
+    :func:`with_planes` puts back; ``(dataset, None)`` for any other dataset."""
+    chain, base = [], dataset
+    while isinstance(base, Subset):
+        chain.append(base.indices)
+        base = base.dataset
+    if not isinstance(base, (CorpusDataset, BasisStream)) or base.transform.layout != "paper":
+        return dataset, None
+    lean = copy.copy(base)
+    lean.transform = copy.copy(base.transform)
+    lean.transform.layout = "stack"
+    if isinstance(lean, BasisStream):
+        lean.layout = "stack"  # a worker rebuilds the transform from it
+    for indices in reversed(chain):
+        lean = Subset(lean, indices)
+    return lean, torch.from_numpy(base.transform.coords)
+
+
+def with_planes(x: torch.Tensor, coords: torch.Tensor) -> torch.Tensor:
+    """(B, L', H, W) images -> the paper layout (B, 3 L', H, W): each image followed by its
+    spot's x and y planes (``coords`` (L', 2)), the values the dataset's items hold."""
+    B, L, H, W = x.shape
+    out = x.new_empty((B, L, 3, H, W))
+    out[:, :, 0] = x
+    out[:, :, 1:] = coords.to(x.dtype)[None, :, :, None, None]
+    return out.view(B, 3 * L, H, W)
+
+
+def keep_freed_memory(limit: int = 1 << 30) -> bool:
+    """Serve allocations up to ``limit`` bytes from the heap and keep freed memory for reuse
+    (glibc ``mallopt``: M_MMAP_THRESHOLD, M_TRIM_THRESHOLD), process-wide: a 256 px batch's
+    tensors (79 MB at batch 4) then reuse the last batch's pages instead of mapping and
+    zeroing fresh ones (~40 ms of page faults a batch here). The memory returns to the system
+    when the process exits. Returns whether it applied (False off glibc)."""
+    import ctypes
+
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        m_trim_threshold, m_mmap_threshold = -1, -3
+        return bool(
+            libc.mallopt(m_mmap_threshold, limit) and libc.mallopt(m_trim_threshold, 2 * limit)
+        )
+    except (OSError, AttributeError):
+        return False
+
+
+class PaperLoader:
+    """A DataLoader over ``dataset``'s items, paper layout, whose workers make and send only
+    the images: the constant planes (two thirds of each item) are put back in the main
+    process (:func:`with_planes`), the same values. ``kw``: DataLoader's arguments."""
+
+    def __init__(self, dataset: Dataset, **kw):
+        lean, self.coords = without_planes(dataset)
+        self.loader = DataLoader(lean, **kw)
+
+    @property
+    def dataset(self) -> Dataset:
+        return self.loader.dataset
+
+    def __len__(self) -> int:
+        return len(self.loader)
+
+    def __iter__(self):
+        for x, f in self.loader:
+            yield (x if self.coords is None else with_planes(x, self.coords)), f

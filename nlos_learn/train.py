@@ -34,8 +34,8 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 from omegaconf import DictConfig, OmegaConf
-from torch.utils.data import DataLoader
 
+from nlos_learn.data import PaperLoader
 from nlos_learn.datasets import DataInfo, analytic_matrix, check_fits, split_datasets
 from nlos_learn.losses import MultiScaleLoss, fitting_sigma, ssim
 from nlos_learn.models.front import fit_items
@@ -221,7 +221,7 @@ def _train(cfg: DictConfig, run_dir: Path) -> dict:
             "threads": torch.get_num_threads(),
         },
     )
-    val_loader = DataLoader(
+    val_loader = PaperLoader(
         parts["val"], batch_size=int(t.batch_size), num_workers=int(cfg.data.workers)
     )
     writer = _tensorboard(run_dir, bool(t.tensorboard))
@@ -234,7 +234,7 @@ def _train(cfg: DictConfig, run_dir: Path) -> dict:
         es = epoch_seed(cfg.seed, epoch)
         torch.manual_seed(es)
         gen = torch.Generator().manual_seed(es)
-        loader = DataLoader(
+        loader = PaperLoader(
             parts["train"],
             batch_size=int(t.batch_size),
             shuffle=True,

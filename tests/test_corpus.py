@@ -529,6 +529,37 @@ def test_stream_equals_materialised(corpus):
     assert torch.equal(loaded, torch.stack([ds[k][0] for k in range(4)]))
 
 
+def test_paper_loader_puts_the_planes_back(corpus):
+    """The trainer's loader (workers send the images only) gives the paper-layout batches a
+    plain DataLoader gives, value for value: a corpus and a stream, through Subsets, with and
+    without workers, shuffled by one generator; other datasets pass through unchanged."""
+    from torch.utils.data import Subset, TensorDataset
+
+    from nlos_learn.data import PaperLoader, without_planes
+
+    tmp, cfg, path = corpus
+    stream = BasisStream.from_corpus(path, spots="3x3", basis_cache=tmp / "basis")
+    for ds in (
+        CorpusDataset(path, split="train"),
+        Subset(Subset(stream, range(3, 20)), [0, 5, 9, 2, 11]),
+    ):
+        lean, coords = without_planes(ds)
+        assert lean[0][0].shape[0] * 3 == ds[0][0].shape[0] and coords.shape[1] == 2
+        assert ds[0][0].shape[0] == 3 * len(coords)  # the dataset itself is unchanged
+        for workers in (0, 2):
+            kw = dict(batch_size=2, num_workers=workers, shuffle=True)
+            want = list(DataLoader(ds, generator=torch.Generator().manual_seed(1), **kw))
+            got = list(PaperLoader(ds, generator=torch.Generator().manual_seed(1), **kw))
+            assert len(got) == len(want)
+            for (xg, fg), (xw, fw) in zip(got, want, strict=True):
+                assert torch.equal(xg, xw) and torch.equal(fg, fw)
+    other = TensorDataset(torch.arange(6.0).view(6, 1), torch.zeros(6, 1))
+    assert without_planes(other) == (other, None)
+    assert torch.equal(next(iter(PaperLoader(other, batch_size=6)))[0], other.tensors[0])
+    stack = CorpusDataset(path, split="train", layout="stack")
+    assert without_planes(stack)[1] is None
+
+
 @pytest.mark.slow
 def test_mitsuba_glyph_corpus_dispatch_and_regenerate(tmp_path):
     """Path-traced corpus through pipeline.make_transport (slow: Mitsuba start-up)."""

@@ -329,3 +329,22 @@ def test_cli_sweep_over_models_and_loss_weights(tmp_path):
         assert f"loss.alpha={prov['loss']['alpha']:g}" in run.name
         assert (run / "checkpoints" / "best.pt").is_file()
     assert seen == {(m, a) for m in ("unet_cpu", "subspace_mlp") for a in (0.0, 0.2)}
+
+
+@pytest.mark.parametrize(
+    "preset",
+    sorted(p.stem for p in (Path(__file__).parents[1] / "conf" / "experiment").glob("*.yaml")),
+)
+def test_every_experiment_preset_composes_and_validates(preset, tmp_path):
+    """Each README preset is a valid training config (a corpus-fed one given a directory with
+    a manifest), and a streamed one's corpus config is a valid nlos-generate config (so the
+    stream builds; the fast presets' samplers are named)."""
+    from nlos_learn.datasets import generate_config
+
+    (tmp_path / "manifest.json").write_text("{}")
+    cfg = compose([f"experiment={preset}", f"data.corpus_dir={tmp_path}"])  # validates it
+    assert cfg.name == preset
+    if cfg.data.source == "stream":
+        gen = generate_config(cfg.data)  # composes and validates
+        if preset.endswith(("_fast", "_stream")):
+            assert gen.noise.sampler == "fast" and gen.noise.background_capture == "once"
