@@ -10,11 +10,13 @@ Sections:
    sample (the default) and once per corpus (``noise.background_capture=once``: one capture
    per sample, no per-sample calibration; with ``fast`` the stream goes image by image), at
    the 32 px protocol (binning 8) and at 256 px (median of 5 interleaved rounds);
-2. the trainer's DataLoader over the stream (batch 32, 2 workers, the best_cpu settings) against
+2. the trainer's loader over the stream (``nlos_learn.data.PaperLoader``: a DataLoader whose
+   workers send the images only, the coordinate planes put back in the main process; batch 32,
+   2 workers, the best_cpu settings; each row in a fresh process, as nlos-train runs it) against
    what the trainer consumes: samples/s of one Adam step of the CPU UNet (with and without the
    lmmse front) on ready batches, 2 threads; then at 256 px units_paper's DataLoader (batch 4,
-   2 workers) beside the same DataLoader over ready items (its own cost) and the paper UNet's
-   Adam step;
+   2 workers) beside DataLoaders over ready items (their own cost: whole paper-layout items,
+   and images with the planes put back) and the paper UNet's Adam step;
 3. ``nlos-generate corpus=units_paper corpus.n=<n> corpus.workers=2`` at 256 px, float16, per
    sampler, against writing the same number of bytes with a plain ``write`` + ``fsync`` on the
    same disk, timed in the same run: the ratio the issue's goal is stated in;
@@ -38,6 +40,8 @@ from _common import quiet, table, write_results
 from bench_corpus import _cli, _du
 from torch.utils.data import DataLoader, Dataset, Subset
 
+from nlos_learn.data import PaperLoader
+
 PROTOCOL = [
     "corpus=units_paper",
     "scene=attainable",
@@ -54,11 +58,20 @@ VARIANTS = {
     "exact, background once": ["noise.sampler=exact", "noise.background_capture=once"],
     "hybrid, background once": ["noise.sampler=hybrid", "noise.background_capture=once"],
     "fast, background once": ["noise.sampler=fast", "noise.background_capture=once"],
+    # and y_clean from the basis's factors (corpus.factor_tol, nlos_render/basis_factors.py),
+    # the Cornish-Fisher branch from 1 e- (at the camera's 2 e- read noise within 8.3e-5)
+    "fast from 1 e-, once, factored": [
+        "noise.sampler=fast",
+        "noise.exact_below=1",
+        "noise.background_capture=once",
+        "corpus.factor_tol=1e-6",
+    ],
 }
-# the 256 px DataLoader rows: the defaults, and the two samplers with one exposure
-PAPER_VARIANTS = ("exact", "exact, background once", "fast, background once")
+FASTEST = "fast from 1 e-, once, factored"
+# the 256 px DataLoader rows: the defaults, and the samplers with one exposure
+PAPER_VARIANTS = ("exact", "exact, background once", "fast, background once", FASTEST)
 # 256 px generation (hybrid: no gain at 256 px, section 1)
-GENERATION_VARIANTS = ("exact", "fast", "fast, background once")
+GENERATION_VARIANTS = ("exact", "fast", "fast, background once", FASTEST)
 GENERATION_COLS = [
     "case",
     "n",
@@ -107,8 +120,46 @@ def per_sample(rounds: int = 5) -> list[dict]:
     return rows
 
 
-def loader_vs_trainer(batches: int = 40) -> list[dict]:
-    """Section 2: the trainer's DataLoader over the stream, and the trainer's own pace."""
+def _in_fresh_process(fn, *args):
+    """fn(*args) in a freshly spawned interpreter, as ``nlos-train`` runs its loader: forked
+    from this process, the loader's workers would share (copy on write) the heap that the
+    earlier sections left (one run measured 18 samples/s there against 59 alone)."""
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import get_context
+
+    with ProcessPoolExecutor(1, mp_context=get_context("spawn")) as pool:
+        return pool.submit(fn, *args).result()
+
+
+def _loader_rate(overrides: list[str], n: int, batch: int) -> tuple[float, float]:
+    """(steady, with the workers' start) samples/s of the trainer's loader over the stream
+    (2 workers), set up as nlos-train sets it up (one torch thread, freed memory kept)."""
+    from nlos_learn.data import keep_freed_memory
+
+    quiet()
+    keep_freed_memory()
+    torch.set_num_threads(1)
+    s = stream(overrides)
+    return steady_rate(PaperLoader(Subset(s, range(n)), batch_size=batch, num_workers=2))
+
+
+def _ready_rate(n: int, shape, planes: bool) -> tuple[float, float]:
+    """The same DataLoader over ready items of ``shape`` (no work: its own transport); with
+    ``planes``, images whose planes the main process puts back, as the trainer's loader."""
+    from nlos_learn.data import keep_freed_memory, with_planes
+
+    keep_freed_memory()
+    torch.set_num_threads(1)
+    loader = DataLoader(_Ready(n, shape), batch_size=4, num_workers=2)
+    if planes:
+        coords = torch.zeros(shape[0], 2)
+        loader = ((with_planes(x, coords), f) for x, f in loader)
+    return steady_rate(loader)
+
+
+def loader_vs_trainer(batches: int = 120) -> list[dict]:
+    """Section 2: the trainer's loader over the stream (each row in a fresh process), and
+    the trainer's own pace."""
     from nlos_learn.config import compose
     from nlos_learn.losses import MultiScaleLoss
     from nlos_learn.models.registry import build_model, fit_fronts
@@ -116,14 +167,12 @@ def loader_vs_trainer(batches: int = 40) -> list[dict]:
 
     rows = []
     for name, over in VARIANTS.items():
-        s = stream([*SMALL, *over])
-        loader = DataLoader(Subset(s, range(32 * batches)), batch_size=32, num_workers=2)
-        t0 = time.perf_counter()
-        got = sum(len(x) for x, _ in loader)
+        steady, whole = _in_fresh_process(_loader_rate, [*SMALL, *over], 32 * batches, 32)
         rows.append(
             {
-                "case": f"trainer's DataLoader over the stream (batch 32, 2 workers), {name}",
-                "samples_per_s": round(got / (time.perf_counter() - t0), 1),
+                "case": f"trainer's loader over the stream (batch 32, 2 workers), {name}",
+                "samples_per_s": round(steady, 1),
+                "with_worker_start": round(whole, 1),
             }
         )
         print(rows[-1], flush=True)
@@ -192,31 +241,41 @@ class _Ready(Dataset):
 
 
 def loader_256(n: int = 400) -> list[dict]:
-    """The 256 px stream through units_paper's DataLoader (batch 4, 2 workers), beside the
-    same DataLoader over ready items (its own transport) and one Adam step of the paper's
-    UNet at batch 4 on 2 threads (the trainer's pace on this machine)."""
+    """The 256 px stream through the trainer's loader at units_paper's settings (batch 4, 2
+    workers; each row in a fresh process), beside DataLoaders over ready items (their own
+    transport) and one Adam step of the paper's UNet at batch 4 on 2 threads (the trainer's
+    pace on this machine)."""
     rows = []
     for name in PAPER_VARIANTS:
-        s = stream(VARIANTS[name])
-        steady, whole = steady_rate(DataLoader(Subset(s, range(n)), batch_size=4, num_workers=2))
+        steady, whole = _in_fresh_process(_loader_rate, VARIANTS[name], n, 4)
         rows.append(
             {
-                "case": f"256 px: trainer's DataLoader over the stream (batch 4, 2 workers), "
-                f"{name}",
+                "case": f"256 px: trainer's loader over the stream (batch 4, 2 workers), {name}",
                 "samples_per_s": round(steady, 1),
                 "with_worker_start": round(whole, 1),
             }
         )
         print(rows[-1], flush=True)
-    steady, whole = steady_rate(DataLoader(_Ready(n, (75, 256, 256)), batch_size=4, num_workers=2))
-    rows.append(
-        {
-            "case": "256 px: the same DataLoader over ready (75, 256, 256) items (its transport)",
-            "samples_per_s": round(steady, 1),
-            "with_worker_start": round(whole, 1),
-        }
-    )
-    print(rows[-1], flush=True)
+    ready = {
+        "a DataLoader over ready (75, 256, 256) items (the paper layout sent whole)": (
+            (75, 256, 256),
+            False,
+        ),
+        "the trainer's loader's transport: ready (25, 256, 256) images, the planes put back": (
+            (25, 256, 256),
+            True,
+        ),
+    }
+    for what, (shape, planes) in ready.items():
+        steady, whole = _in_fresh_process(_ready_rate, n, shape, planes)
+        rows.append(
+            {
+                "case": f"256 px: {what}",
+                "samples_per_s": round(steady, 1),
+                "with_worker_start": round(whole, 1),
+            }
+        )
+        print(rows[-1], flush=True)
     from nlos_learn.config import compose
     from nlos_learn.losses import MultiScaleLoss
     from nlos_learn.models.registry import build_model
@@ -284,7 +343,8 @@ def generation(n: int, work: Path, variants=GENERATION_VARIANTS) -> list[dict]:
     common = [*PROTOCOL[:1], f"corpus.n={n}", f"corpus.split.test={max(1, n // 25)}"]
     common += ["corpus.dtype=float16", "corpus.workers=2", f"corpus.basis_cache={cache}"]
     warm = ["corpus.n=4", "corpus.split.test=1", f"corpus.basis_cache={cache}"]
-    _cli(PROTOCOL[0], *warm, f"hydra.run.dir={work / 'warm'}")  # the basis, cached, untimed
+    # the basis and its factors, cached, untimed
+    _cli(PROTOCOL[0], *warm, "corpus.factor_tol=1e-6", f"hydra.run.dir={work / 'warm'}")
     for name in variants:
         out = work / "".join(c if c.isalnum() else "_" for c in name)
         seconds = _cli(*common, *VARIANTS[name], f"hydra.run.dir={out}")
@@ -321,11 +381,12 @@ def generation_32(n: int, work: Path) -> list[dict]:
         *SMALL,
         "corpus.n=4",
         "corpus.split.test=1",
+        "corpus.factor_tol=1e-6",
         f"corpus.basis_cache={cache}",
         f"hydra.run.dir={work / 'warm32'}",
     )
     rows = []
-    for name in ("exact", "fast, background once"):
+    for name in ("exact", "fast, background once", FASTEST):
         out = work / "g32"
         seconds = _cli(*args, *VARIANTS[name], f"hydra.run.dir={out}")
         rows.append(
@@ -353,7 +414,8 @@ def main() -> None:
     ap.add_argument(
         "--corpus-1e4",
         action="store_true",
-        help="only the issue's goal itself: a 10^4-sample 256 px corpus (fast + once, 33 GB) "
+        help="only the issue's goal itself: a 10^4-sample 256 px corpus (fast + once + the "
+        "basis factored, 33 GB) "
         "beside a plain write of its bytes, into results/stream_1e4.{md,json} (~20 min)",
     )
     args = ap.parse_args()
@@ -363,7 +425,7 @@ def main() -> None:
     work.mkdir(parents=True)
     t0 = time.perf_counter()
     if args.corpus_1e4:
-        rows = generation(10_000, work, ("fast, background once",))
+        rows = generation(10_000, work, (FASTEST,))
         cols = GENERATION_COLS[:-1]  # measured, so nothing extrapolated
         md = f"# A 10^4-sample 256 px corpus against a plain write ({machine()})\n\n"
         md += table(rows, cols, {}) + f"\nBenchmark wall time {time.perf_counter() - t0:.0f} s.\n"
