@@ -260,10 +260,10 @@ def with_planes(x: torch.Tensor, coords: torch.Tensor) -> torch.Tensor:
 def keep_freed_memory(limit: int = 1 << 30) -> bool:
     """Serve allocations up to ``limit`` bytes (a C int) from the heap and keep up to as much
     freed memory for reuse (glibc ``mallopt``: M_MMAP_THRESHOLD, M_TRIM_THRESHOLD),
-    process-wide: a 256 px batch's
-    tensors (79 MB at batch 4) then reuse the last batch's pages instead of mapping and
-    zeroing fresh ones (~40 ms of page faults a batch here). The memory returns to the system
-    when the process exits. Returns whether it applied (False off glibc)."""
+    process-wide: a 256 px batch's tensors (79 MB at batch 4) then reuse the last batch's
+    pages instead of mapping and zeroing fresh ones (~40 ms of page faults a batch here). The
+    memory returns to the system when the process exits. Returns whether it applied (False
+    off glibc)."""
     import ctypes
 
     try:

@@ -8,7 +8,8 @@ basis (64 cells x 25 spots) has singular values 1e-7 of its largest by rank ~40.
 
 a stack is y[l] = sum_k c[l, k] V[k] with c = sum_j f_j U[j] (the lit cells, in index order,
 in float64, then rounded to float32): L r P multiply-adds over a V of r P values, instead of
-reading every lit cell's L P basis values (at 256 px: 3.4 instead of 17 ms a stack on one core).
+reading every lit cell's L P basis values (at 256 px ~4-6 instead of ~12-17 ms a stack on one
+core).
 
 The rank r is the least for which the stack of every cell alone, composed by :func:`combine`,
 is within ``tol`` x the basis's largest value of that cell's basis stack (checked for every

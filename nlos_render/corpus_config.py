@@ -77,7 +77,7 @@ class CorpusConfig:
     compose: str = "auto"
     # Basis-composed corpora: compose from the basis's rank-r factors U V instead of summing it
     # (nlos_render/basis_factors.py: r the least rank that keeps every cell's stack within
-    # factor_tol x the basis peak; at 256 px 4x faster and the basis 40x smaller), or null:
+    # factor_tol x the basis peak; at 256 px 3x faster, the 420 MB basis as 8.6 MB), or null:
     # sum the basis itself. Left out of the config hash while null.
     factor_tol: float | None = None  # noqa: UP007
     basis_max_bytes: int = 4_000_000_000
