@@ -404,8 +404,8 @@ class Sampler:
         """Whether samples are best made by :meth:`noisy_images`: stacks too big for the
         cache (> BY_IMAGE_VALUES values; at the 32 px protocol the per-image calls cost more
         than they save), from the basis, with one exposure (``noise.background_capture=once``)
-        and ``noise.sampler=fast``, whose kernel draws pixel by pixel, so image-by-image calls
-        give the whole stack's bytes."""
+        and ``noise.sampler=fast``, whose kernel draws each image from its own generator, so
+        image-by-image calls give the whole stack's bytes."""
         fast_once = self.once is not None and self.once[0].sampler == "fast"
         big = math.prod(self.stack_shape) > BY_IMAGE_VALUES
         return self.compose == "basis" and fast_once and big
@@ -422,7 +422,7 @@ class Sampler:
         (L, H, W), n = self.stack_shape, self.stack_shape[1] * self.stack_shape[2]
 
         if self.factors is not None:  # the whole stack at once: V is read once, one call
-            y = self.factors.stack(flat).reshape(L, H, W)
+            y = self.stack(f)
             noisy = model.apply(y, self.background, rng, background=captured, dtype=np.float32)
             return f.astype(np.float32), params, iter(noisy)
 
