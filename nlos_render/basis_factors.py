@@ -128,24 +128,28 @@ def factorise(cols: np.ndarray, L: int, tol: float, max_rank: int = MAX_RANK) ->
         raise FactorError(f"a ({J * L}, {P}) basis is too small to factor")
     k = min(64, top)
     while True:
-        Q, Uw, s, Vt = _decompose(B, k)
-        good = None
-        lo, hi = 1, k
-        if _error(cols, L, Q, Uw, s, Vt, k, peak) <= tol:
+        parts = _decompose(B, k)
+        errors: dict[int, float] = {}  # rank -> per-cell error, each computed once
+
+        def error(r: int, parts=parts, errors=errors) -> float:
+            if r not in errors:
+                errors[r] = _error(cols, L, *parts, r, peak)
+            return errors[r]
+
+        if error(k) <= tol:
+            lo, hi = 1, k
             while lo < hi:  # least passing rank: the error falls with r
                 mid = (lo + hi) // 2
-                if _error(cols, L, Q, Uw, s, Vt, mid, peak) <= tol:
+                if error(mid) <= tol:
                     hi = mid
                 else:
                     lo = mid + 1
-            good = lo
-        if good is not None:
-            U, V = _factors(Q, Uw, s, Vt, good, J, L)
-            return BasisFactors(U, V, float(tol), _error_of(cols, L, U, V, peak))
+            U, V = _factors(*parts, lo, J, L)
+            return BasisFactors(U, V, float(tol), error(lo))
         if k == top:
             raise FactorError(
-                f"rank {top} leaves an error of {_error(cols, L, Q, Uw, s, Vt, k, peak):.2g} "
-                f"x the basis peak, above {tol:g}: this basis is not low rank"
+                f"rank {top} leaves an error of {error(k):.2g} x the basis peak, above "
+                f"{tol:g}: this basis is not low rank"
             )
         k = min(2 * k, top)
 
