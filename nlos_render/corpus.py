@@ -44,6 +44,7 @@ from nlos_render import io
 from nlos_render.basis_factors import BasisFactors, FactorError, factorise
 from nlos_render.config import GLYPHS, ConfigError
 from nlos_render.corpus_config import config_hash, transport_key
+from nlos_render.half import encode_half_into
 from nlos_render.manifest import (  # noqa: F401  (re-exported)
     DATA,
     FORMAT,
@@ -59,6 +60,7 @@ from nlos_render.noise import NoiseModel, background, model_kwargs, noise_from_c
 from nlos_render.pipeline import STREAM_NOISE, STREAM_TARGET, make_transport, rng_for
 from nlos_render.progress import Progress
 from nlos_render.scene import Scene
+from nlos_render.shard_file import ShardBuffer
 from nlos_render.spot import SpotProfile
 from nlos_render.targets import place_glyph, rasterize, units_target
 
@@ -456,10 +458,18 @@ def storage_scale(dtype: str, reference_peak: float) -> float:
     return float(2.0 ** math.floor(math.log2(FLOAT16_PEAK / reference_peak)))
 
 
-def encode(stack: np.ndarray, dtype: str, scale: float) -> np.ndarray:
-    """Radiance -> stored values; raises CorpusError where float16 would overflow."""
-    out = (np.asarray(stack, dtype=np.float32) * np.float32(scale)).astype(dtype)
-    if not np.all(np.isfinite(out)):
+def encode(stack: np.ndarray, dtype: str, scale: float, out: np.ndarray | None = None):
+    """Radiance -> stored values, float32(stack) x float32(scale) cast to ``dtype`` (float16:
+    compiled, rounded as numpy's cast; nlos_render/half.py), into ``out`` (C-contiguous) if
+    given. Raises CorpusError where float16 would overflow."""
+    values = np.ascontiguousarray(stack, dtype=np.float32)
+    out = np.empty(values.shape, dtype) if out is None else out
+    if np.dtype(dtype) == np.float16:
+        bad = encode_half_into(values, np.float32(scale), out)
+    else:
+        np.multiply(values, np.float32(scale), out=out)
+        bad = not np.all(np.isfinite(out))
+    if bad:
         raise CorpusError(f"a stack overflows {dtype} at scale {scale:g}; use corpus.dtype=float32")
     return out
 
@@ -930,7 +940,16 @@ def _write_shard(group, corpus_dir, cfg, layout: Layout, sampler: Sampler, s: in
     # each stored stack encoded into the shard's array as its sample is made (a shard holds
     # no float32 stacks: 64 x 25 x 256 x 256 of them would be 420 MB per array)
     stacks = ["y", "y_clean"] if cfg.corpus.store_clean else ["y"]
-    data = {name: np.empty((len(idx), *layout.stack), dtype=dtype) for name in stacks}
+    # uncompressed stacks go into their shard files' bytes directly (nlos_render/shard_file.py)
+    direct = {
+        name: ShardBuffer(len(idx), layout.stack, dtype, layout.shard_size)
+        for name in stacks
+        if cfg.corpus.compression != "zstd"
+    }
+    data = {
+        name: direct[name].array if name in direct else np.empty((len(idx), *layout.stack), dtype)
+        for name in stacks
+    }
     data |= {"f": np.empty((len(idx), *layout.cells), dtype=np.float32), "noise_k": []}
     params = [name for name in layout.arrays(cfg) if name.startswith("params/")]
     data |= {name: [] for name in params}
@@ -940,12 +959,12 @@ def _write_shard(group, corpus_dir, cfg, layout: Layout, sampler: Sampler, s: in
             if by_image:  # the same bytes, each image encoded while in cache
                 f, p, images = sampler.noisy_images(i)
                 for l, y in enumerate(images):
-                    data["y"][k, l] = encode(y, dtype, scale)
+                    encode(y, dtype, scale, out=data["y"][k, l])
                 noise_k = sampler.once[0].k
             else:
                 x = sampler.sample(i)
                 for name in stacks:
-                    data[name][k] = encode(getattr(x, name), dtype, scale)
+                    encode(getattr(x, name), dtype, scale, out=data[name][k])
                 f, p, noise_k = x.f, x.params, x.noise_k
             data["f"][k] = f
             data["noise_k"].append(float(noise_k))
@@ -959,14 +978,18 @@ def _write_shard(group, corpus_dir, cfg, layout: Layout, sampler: Sampler, s: in
     # so that a missing file always means a missing shard.
     with zarr.config.set({"array.write_empty_chunks": True}):
         for name, values in data.items():
-            arr = group[name]
-            arr[idx.start : idx.stop] = np.asarray(values, dtype=arr.dtype)
+            if name not in direct:
+                arr = group[name]
+                arr[idx.start : idx.stop] = np.asarray(values, dtype=arr.dtype)
     files = {}
-    for rel in _shard_files(group, layout, cfg, s):
+    for name, rel in zip(layout.arrays(cfg), _shard_files(group, layout, cfg, s), strict=True):
         path = corpus_dir / rel
         for stale in path.parent.glob(f"{path.name}.*.partial"):  # a killed write's temporary
             stale.unlink(missing_ok=True)
-        files[rel] = {"sha256": _sha256(path), "bytes": path.stat().st_size}
+        if name in direct:
+            files[rel] = direct[name].write(path)
+        else:
+            files[rel] = {"sha256": _sha256(path), "bytes": path.stat().st_size}
     io.write_json(
         _marker(corpus_dir, s),
         {"shard": s, "samples": [idx.start, idx.stop], "files": files},

@@ -17,17 +17,22 @@ _HALF_NORMAL = 0x38800000  # 2^-14, the smallest normal half
 
 @njit(cache=True, nogil=True, inline="always")
 def half_bits(u):
-    """uint16 bits (as int) of the float16 nearest (ties to even) the float32 of bits ``u``."""
+    """uint16 bits (as int) of the float16 nearest (ties to even) the float32 of bits ``u``;
+    integer arithmetic and selects only (it vectorises)."""
     sign = (u & _SIGN) >> 16
     a = u & ~_SIGN
-    if a >= _HALF_OVER:
-        h = 0x7E00 if a > _ABS_INF else 0x7C00  # NaN, or +-inf (also from [65520, 65536))
-    elif a < _HALF_NORMAL:  # a subnormal half: the count of 2^-24, rounded half to even
-        e = a >> 23  # 0: zero or a float32 subnormal, far below 2^-25
-        m = 1.0 + (a & 0x7FFFFF) / 8388608.0  # |v| = m 2^(e - 127), exactly
-        h = int(np.rint(m * 2.0 ** (e - 127 + 24))) if e else 0
-    else:  # drop 13 mantissa bits, rounding half to even; a carry may raise the exponent
-        h = (a - (112 << 23) + 0xFFF + ((a >> 13) & 1)) >> 13
+    # a normal half: drop 13 mantissa bits, rounding half to even (a carry may raise the
+    # exponent, up to inf from [65520, 65536))
+    normal = (a - (112 << 23) + 0xFFF + ((a >> 13) & 1)) >> 13
+    # a subnormal half: |v| 2^24 = mant 2^(e - 126), rounded half to even (e = 0: a zero or
+    # float32 subnormal, far below 2^-25)
+    e = a >> 23
+    mant = (a & 0x7FFFFF) | (0x800000 if e else 0)
+    s = min(126 - e, 31)  # >= 14 where a < 2^-14
+    q, rem, half = mant >> s, mant & ((1 << s) - 1), 1 << (s - 1)
+    sub = q + ((rem > half) | ((rem == half) & (q & 1)))
+    h = sub if a < _HALF_NORMAL else normal
+    h = (0x7E00 if a > _ABS_INF else 0x7C00) if a >= _HALF_OVER else h  # NaN, or +-inf
     return h | sign
 
 
@@ -55,3 +60,36 @@ def round_trip_into(scaled: np.ndarray, factor: np.float32, out: np.ndarray) -> 
     if not out.flags.c_contiguous:
         raise ValueError("out must be C-contiguous")
     return _round_trip(scaled.view(np.uint32).reshape(-1), HALF_VALUES, factor, out.reshape(-1))
+
+
+BLOCK = 4096  # values scaled at a time (in L1) before their rounding to float16
+
+
+@njit(cache=True, nogil=True)
+def _encode_half(values, scale, scaled, scaled_bits, out) -> bool:
+    top = 0
+    for o in range(0, values.size, BLOCK):
+        n = min(BLOCK, values.size - o)
+        for j in range(n):
+            scaled[j] = values[o + j] * scale
+        for j in range(n):
+            h = half_bits(np.int64(scaled_bits[j]))
+            top = max(top, h & 0x7FFF)
+            out[o + j] = np.uint16(h)
+    return top >= 0x7C00  # an inf or NaN
+
+
+def encode_half_into(values: np.ndarray, scale: np.float32, out: np.ndarray) -> bool:
+    """out = float16(values x scale), the product in float32 as numpy's, rounded as numpy's
+    cast; values float32 and out float16 (or its uint16 bits), C-contiguous, of one size.
+    True if some value is not finite in float16 (overflow, inf or NaN)."""
+    if not (values.flags.c_contiguous and out.flags.c_contiguous):
+        raise ValueError("values and out must be C-contiguous")
+    scaled = np.empty(min(BLOCK, values.size), dtype=np.float32)
+    return _encode_half(
+        values.reshape(-1),
+        np.float32(scale),
+        scaled,
+        scaled.view(np.uint32),
+        out.view(np.uint16).reshape(-1),
+    )

@@ -1,0 +1,81 @@
+"""A corpus's stack shards written directly: one zarr v3 shard file per shard, made in memory
+and written in one call, byte for byte the file zarr-python writes for the corpus's uncompressed
+stack arrays (tests/test_shard_file.py compares the two).
+
+The format (zarr v3 ``sharding_indexed``, as corpus._create declares the arrays ``y`` and
+``y_clean`` when ``corpus.compression`` is not zstd): the shard's inner chunks, one per sample
+(1, L, H, W), in order, each its little-endian bytes followed by their crc32c (4 bytes, little
+endian); then the index, (shard size, 2) uint64 (offset, length) little endian, and its own
+crc32c; a last shard's slots past the array's end are marked missing (2^64 - 1 twice). Every
+chunk is written, as corpus._write_shard writes with ``array.write_empty_chunks``.
+
+zarr's path for a 64-sample 256 px shard (210 MB) costs ~25-60 ms a sample here (its codec
+pipeline copies each chunk several times); this one writes the stacks where the samples are
+encoded, and hashes the file from memory instead of reading it back.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import uuid
+from pathlib import Path
+
+import crc32c
+import numpy as np
+
+CRC_BYTES, INDEX_ENTRY = 4, 16  # a crc32c; one (offset, length) pair of uint64
+MISSING = np.uint64(2**64 - 1)  # the index entry of a chunk not written
+
+
+class ShardBuffer:
+    """A shard file in memory: :attr:`array` (count, *shape) of ``dtype``, a strided view of
+    the chunks' slots in the file's bytes, to be filled; :meth:`write` adds the checksums and
+    the index and writes the file. ``slots``: the shard size (>= count: the last shard's)."""
+
+    def __init__(self, count: int, shape: tuple[int, ...], dtype: str, slots: int | None = None):
+        self.count, self.slots = int(count), int(count if slots is None else slots)
+        if self.slots < self.count:
+            raise ValueError(f"{count} chunks do not fit a shard of {slots}")
+        self.dtype = np.dtype(dtype).newbyteorder("<")
+        self.chunk_bytes = math.prod(shape) * self.dtype.itemsize
+        self.stride = self.chunk_bytes + CRC_BYTES
+        size = self.count * self.stride + self.slots * INDEX_ENTRY + CRC_BYTES
+        self.bytes = np.empty(size, np.uint8)
+        inner = np.empty(shape, self.dtype).strides
+        self.array = np.ndarray(
+            (self.count, *shape), self.dtype, self.bytes, 0, (self.stride, *inner)
+        )
+
+    def _seal(self) -> None:
+        """The chunks' crc32c and the index with its own."""
+        buf, n = self.bytes, self.count
+        for k in range(n):
+            o = k * self.stride
+            crc = crc32c.crc32c(buf[o : o + self.chunk_bytes])
+            buf[o + self.chunk_bytes : o + self.stride] = np.frombuffer(
+                crc.to_bytes(CRC_BYTES, "little"), np.uint8
+            )
+        start = n * self.stride
+        index = np.full((self.slots, 2), MISSING, "<u8")
+        index[:n, 0] = np.arange(n, dtype=np.uint64) * self.stride
+        index[:n, 1] = self.stride
+        end = start + self.slots * INDEX_ENTRY
+        buf[start:end] = index.reshape(-1).view(np.uint8)
+        crc = crc32c.crc32c(buf[start:end])
+        buf[end:] = np.frombuffer(crc.to_bytes(CRC_BYTES, "little"), np.uint8)
+
+    def write(self, path: Path) -> dict:
+        """Write the shard file at ``path`` atomically (a temporary name beside it, as zarr's
+        local store names its own, then a rename). Returns {"sha256", "bytes"} of the file."""
+        self._seal()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f"{path.name}.{uuid.uuid4().hex}.partial")
+        try:
+            with open(tmp, "wb") as fh:
+                fh.write(memoryview(self.bytes))
+            os.replace(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)
+        return {"sha256": hashlib.sha256(self.bytes).hexdigest(), "bytes": int(self.bytes.size)}
