@@ -134,7 +134,7 @@ def _in_fresh_process(fn, *args):
 def _loader_rate(overrides: list[str], n: int, batch: int) -> tuple[float, float]:
     """(steady, with the workers' start) samples/s of the trainer's loader over the stream
     (2 workers), set up as nlos-train sets it up (one torch thread, freed memory kept)."""
-    from nlos_learn.data import keep_freed_memory
+    from nlos_render.memory import keep_freed_memory
 
     quiet()
     keep_freed_memory()
@@ -146,7 +146,8 @@ def _loader_rate(overrides: list[str], n: int, batch: int) -> tuple[float, float
 def _ready_rate(n: int, shape, planes: bool) -> tuple[float, float]:
     """The same DataLoader over ready items of ``shape`` (no work: its own transport); with
     ``planes``, images whose planes the main process puts back, as the trainer's loader."""
-    from nlos_learn.data import keep_freed_memory, with_planes
+    from nlos_learn.data import with_planes
+    from nlos_render.memory import keep_freed_memory
 
     keep_freed_memory()
     torch.set_num_threads(1)

@@ -257,23 +257,6 @@ def with_planes(x: torch.Tensor, coords: torch.Tensor) -> torch.Tensor:
     return out.view(B, 3 * L, H, W)
 
 
-def keep_freed_memory(limit: int = 1 << 30) -> bool:
-    """Serve allocations up to ``limit`` bytes (a C int) from the heap and keep up to as much
-    freed memory for reuse (glibc ``mallopt``: M_MMAP_THRESHOLD, M_TRIM_THRESHOLD),
-    process-wide: a 256 px batch's tensors (79 MB at batch 4) then reuse the last batch's
-    pages instead of mapping and zeroing fresh ones (~40 ms of page faults a batch here). The
-    memory returns to the system when the process exits. Returns whether it applied (False
-    off glibc)."""
-    import ctypes
-
-    try:
-        libc = ctypes.CDLL("libc.so.6")
-        m_trim_threshold, m_mmap_threshold = -1, -3
-        return bool(libc.mallopt(m_mmap_threshold, limit) and libc.mallopt(m_trim_threshold, limit))
-    except (OSError, AttributeError):
-        return False
-
-
 class PaperLoader:
     """A DataLoader over ``dataset``'s items, paper layout, whose workers make and send only
     the images: the constant planes (two thirds of each item) are put back in the main

@@ -56,6 +56,7 @@ from nlos_render.manifest import (  # noqa: F401  (re-exported)
     check_matches,
     read_manifest,
 )
+from nlos_render.memory import keep_freed_memory
 from nlos_render.noise import NoiseModel, background, model_kwargs, noise_from_config
 from nlos_render.pipeline import STREAM_NOISE, STREAM_TARGET, make_transport, rng_for
 from nlos_render.progress import Progress
@@ -865,6 +866,7 @@ def _worker_init(cfg: dict, corpus_dir: str, scale: float, parent: int, once=Non
     import zarr
 
     _die_with_parent(parent)
+    keep_freed_memory()  # each shard's buffers reuse the last shard's pages
     torch.set_num_threads(1)
     c = OmegaConf.create(cfg)
     _WORKER.update(

@@ -11,11 +11,15 @@ chunk is written, as corpus._write_shard writes with ``array.write_empty_chunks`
 
 zarr's path for a 64-sample 256 px shard (210 MB) costs ~25-60 ms a sample here (its codec
 pipeline copies each chunk several times); this one writes the stacks where the samples are
-encoded, and hashes the file from memory instead of reading it back.
+encoded, and hashes the file from memory instead of reading it back. The file is written with
+O_DIRECT where the file system allows it (else buffered): the bytes go from this buffer to the
+disk, ~0.15 s for 210 MB here, where buffered writes into fresh page-cache pages took 0.06 to
+1.9 s (on this project's VMs a page touched for the first time costs ~5-10 us).
 """
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import math
 import os
@@ -27,6 +31,9 @@ import numpy as np
 
 CRC_BYTES, INDEX_ENTRY = 4, 16  # a crc32c; one (offset, length) pair of uint64
 MISSING = np.uint64(2**64 - 1)  # the index entry of a chunk not written
+# bytes a write call: one buffered call of a whole 210 MB shard took ~1.5 s here, 64 MiB ones
+# ~0.15 s; and the alignment of O_DIRECT's buffer address and lengths (a page: any block size)
+WRITE_BLOCK, ALIGN = 64 << 20, 4096
 
 
 class ShardBuffer:
@@ -42,7 +49,12 @@ class ShardBuffer:
         self.chunk_bytes = math.prod(shape) * self.dtype.itemsize
         self.stride = self.chunk_bytes + CRC_BYTES
         size = self.count * self.stride + self.slots * INDEX_ENTRY + CRC_BYTES
-        self.bytes = np.empty(size, np.uint8)
+        padded = -(-size // ALIGN) * ALIGN  # O_DIRECT writes whole blocks; the file is cut
+        raw = np.empty(padded + ALIGN, np.uint8)
+        start = -raw.ctypes.data % ALIGN
+        self._padded = raw[start : start + padded]
+        self._padded[size:] = 0
+        self.bytes = self._padded[:size]
         inner = np.empty(shape, self.dtype).strides
         self.array = np.ndarray(
             (self.count, *shape), self.dtype, self.bytes, 0, (self.stride, *inner)
@@ -66,16 +78,56 @@ class ShardBuffer:
         crc = crc32c.crc32c(buf[start:end])
         buf[end:] = np.frombuffer(crc.to_bytes(CRC_BYTES, "little"), np.uint8)
 
-    def write(self, path: Path) -> dict:
+    def write(self, path: Path, direct: bool = True) -> dict:
         """Write the shard file at ``path`` atomically (a temporary name beside it, as zarr's
-        local store names its own, then a rename). Returns {"sha256", "bytes"} of the file."""
+        local store names its own, then a rename); ``direct``: with O_DIRECT where the file
+        system takes it. Returns {"sha256", "bytes"} of the file."""
         self._seal()
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(f"{path.name}.{uuid.uuid4().hex}.partial")
         try:
-            with open(tmp, "wb") as fh:
-                fh.write(memoryview(self.bytes))
+            if not (direct and _write_direct(tmp, self._padded, self.bytes.size)):
+                _write_buffered(tmp, self.bytes)
             os.replace(tmp, path)
         finally:
             tmp.unlink(missing_ok=True)
         return {"sha256": hashlib.sha256(self.bytes).hexdigest(), "bytes": int(self.bytes.size)}
+
+
+def _write_blocks(fd: int, data: np.ndarray) -> None:
+    view = memoryview(data)
+    done = 0
+    while done < len(view):
+        done += os.write(fd, view[done : done + WRITE_BLOCK])
+
+
+def _write_buffered(path: Path, data: np.ndarray) -> None:
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
+    try:
+        _write_blocks(fd, data)
+    finally:
+        os.close(fd)
+
+
+def _write_direct(path: Path, padded: np.ndarray, size: int) -> bool:
+    """``padded`` (page-aligned, whole pages) written with O_DIRECT and the file cut to
+    ``size`` bytes; False (nothing left at ``path``) where the file system refuses O_DIRECT."""
+    flag = getattr(os, "O_DIRECT", 0)
+    if not flag:
+        return False
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | flag, 0o666)
+    except OSError as err:
+        if err.errno != errno.EINVAL:
+            raise
+        return False
+    try:
+        _write_blocks(fd, padded)
+        os.ftruncate(fd, size)
+        return True
+    except OSError as err:
+        if err.errno != errno.EINVAL:
+            raise
+        return False  # the buffered write that follows truncates the file
+    finally:
+        os.close(fd)

@@ -10,11 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import zarr
+from test_corpus import small
 from zarr.codecs import Crc32cCodec
 
 from nlos_render.corpus import DATA, Corpus, generate
 from nlos_render.shard_file import ShardBuffer
-from test_corpus import small
 
 
 def zarr_shard_files(where: Path, values: np.ndarray, shard: int, metadata=None) -> list[bytes]:
@@ -71,3 +71,37 @@ def test_corpus_stack_shards_are_zarrs(tmp_path):
         for s in range(3):
             got = (tmp_path / "c" / DATA / name / "c" / str(s) / "0" / "0" / "0").read_bytes()
             assert got == want[s]
+
+
+def test_buffered_and_refused_direct_writes_give_the_same_file(tmp_path, monkeypatch):
+    """The buffered write, and O_DIRECT refused by the file system (EINVAL at open, or at the
+    first write), leave the same file as O_DIRECT, and no temporary."""
+    import errno
+    import os
+
+    values = np.random.default_rng(1).normal(0, 10, (3, 4, 7)).astype("float16")
+    buffer = ShardBuffer(3, (4, 7), "float16", slots=4)
+    buffer.array[:] = values
+    want = buffer.write(tmp_path / "direct")
+    assert buffer.write(tmp_path / "buffered", direct=False) == want
+    real_open, real_write = os.open, os.write
+
+    def refuse_open(path, flags, *a):
+        if flags & getattr(os, "O_DIRECT", 0):
+            raise OSError(errno.EINVAL, "O_DIRECT refused")
+        return real_open(path, flags, *a)
+
+    def refuse_write(fd, data):
+        if len(data) % 4096 == 0:  # the direct write's whole pages (the file: 248 bytes)
+            raise OSError(errno.EINVAL, "O_DIRECT refused")
+        return real_write(fd, data)
+
+    for name, patch in (("open", refuse_open), ("write", refuse_write)):
+        with monkeypatch.context() as m:
+            m.setattr(os, name, patch)
+            assert buffer.write(tmp_path / name) == want
+    for name in ("direct", "buffered", "open", "write"):
+        assert (tmp_path / name).read_bytes() == (tmp_path / "direct").read_bytes()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["buffered", "direct", "open", "write"]
+    with pytest.raises(ValueError, match="do not fit"):
+        ShardBuffer(5, (2,), "float16", slots=4)

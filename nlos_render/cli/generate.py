@@ -119,7 +119,9 @@ def _flatten(node, prefix: str = "") -> dict:
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="generate")
 def app(cfg: DictConfig) -> None:
     from nlos_render.corpus import generate
+    from nlos_render.memory import keep_freed_memory
 
+    keep_freed_memory()  # each shard's buffers reuse the last shard's pages
     hc = HydraConfig.get()
     outdir = Path(hc.runtime.output_dir)
     overrides = [o for o in hc.overrides.task if o.split("=", 1)[0] not in EXECUTION_KEYS]
