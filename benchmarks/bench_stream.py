@@ -19,7 +19,9 @@ Sections:
    and images with the planes put back) and the paper UNet's Adam step;
 3. ``nlos-generate corpus=units_paper corpus.n=<n> corpus.workers=2`` at 256 px, float16, per
    sampler, against writing the same number of bytes with a plain ``write`` + ``fsync`` on the
-   same disk, timed in the same run: the ratio the issue's goal is stated in;
+   same disk, buffered and with O_DIRECT (as nlos-generate writes its shards), each timed in
+   the same run just before and just after, the fastest of the four counted: the ratio the
+   issue's goal is stated in;
 4. ``nlos-generate`` of 10^4 samples at the 32 px protocol, the defaults against fast + once.
 
 Writes benchmarks/results/stream.{md,json}.
@@ -28,6 +30,7 @@ Writes benchmarks/results/stream.{md,json}.
 from __future__ import annotations
 
 import argparse
+import mmap
 import os
 import shutil
 import statistics
@@ -79,6 +82,7 @@ GENERATION_COLS = [
     "samples_per_s",
     "steady_per_s",
     "plain_write_s",
+    "plain_write_before_after_s",  # buffered before / after, O_DIRECT before / after
     "ratio_to_disk",
     "steady_ratio_to_disk",
     "extrapolated_1e4_min",
@@ -309,21 +313,34 @@ def loader_256(n: int = 400) -> list[dict]:
     return rows
 
 
-def plain_write(nbytes: int, where: Path) -> float:
-    """Seconds to write ``nbytes`` (in 64 MiB blocks) to a new file and fsync it."""
-    block = os.urandom(1 << 20) * 64
+def plain_write(nbytes: int, where: Path, direct: bool = False) -> float:
+    """Seconds to write ``nbytes`` (in 64 MiB blocks) to a new file and fsync it; ``direct``:
+    with O_DIRECT from a page-aligned block (as nlos-generate writes its shards), the last
+    block whole and the file cut to ``nbytes``."""
+    block = mmap.mmap(-1, 64 << 20)  # page-aligned
+    block.write(os.urandom(1 << 20) * 64)
     path = where / "plain.bin"
+    flags = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | (os.O_DIRECT if direct else 0)
     t0 = time.perf_counter()
-    with open(path, "wb") as fh:
+    fd = os.open(path, flags, 0o666)
+    try:
         left = nbytes
         while left > 0:
-            fh.write(block[: min(left, len(block))])
-            left -= len(block)
-        fh.flush()
-        os.fsync(fh.fileno())
+            n = len(block) if direct else min(left, len(block))
+            left -= os.write(fd, memoryview(block)[:n])
+        if direct:
+            os.ftruncate(fd, nbytes)
+        os.fsync(fd)
+    finally:
+        os.close(fd)
     seconds = time.perf_counter() - t0
     path.unlink()
     return seconds
+
+
+def plain_writes(nbytes: int, where: Path) -> dict[str, float]:
+    """Seconds of :func:`plain_write` buffered and with O_DIRECT (one each)."""
+    return {mode: plain_write(nbytes, where, mode == "direct") for mode in ("buffered", "direct")}
 
 
 def shard_rate(corpus_dir: Path, workers: int) -> float:
@@ -346,12 +363,18 @@ def generation(n: int, work: Path, variants=GENERATION_VARIANTS) -> list[dict]:
     warm = ["corpus.n=4", "corpus.split.test=1", f"corpus.basis_cache={cache}"]
     # the basis and its factors, cached, untimed
     _cli(PROTOCOL[0], *warm, "corpus.factor_tol=1e-6", f"hydra.run.dir={work / 'warm'}")
+    stacks = n * 25 * 256 * 256 * 2  # the corpus's y bytes (its other arrays: < 0.1% more)
     for name in variants:
         out = work / "".join(c if c.isalnum() else "_" for c in name)
+        # the plain write timed before and after the generation, the faster one counted: a
+        # page this VM touches for the first time costs ~5-10 us, so whichever writes first
+        # into fresh memory pays for the other (nlos_render/memory.py)
+        before = plain_writes(stacks, work)
         seconds = _cli(*common, *VARIANTS[name], f"hydra.run.dir={out}")
         size = _du(out / "corpus")
         steady = shard_rate(out / "corpus", workers=2)
-        disk = plain_write(size, work)
+        after = plain_writes(size, work)
+        disk = min(min(before.values()) * size / stacks, min(after.values()))
         start = seconds - n / steady  # start-up: imports, basis, calibration, workers
         rows.append(
             {
@@ -361,6 +384,9 @@ def generation(n: int, work: Path, variants=GENERATION_VARIANTS) -> list[dict]:
                 "samples_per_s": round(n / seconds, 2),
                 "steady_per_s": round(steady, 2),
                 "plain_write_s": round(disk, 2),
+                "plain_write_before_after_s": " / ".join(
+                    f"{t[m]:.1f}" for m in ("buffered", "direct") for t in (before, after)
+                ),
                 "ratio_to_disk": round(seconds / disk, 1),
                 "steady_ratio_to_disk": round(n / steady / disk, 1),
                 "extrapolated_1e4_min": round((start + 10_000 / steady) / 60, 1),

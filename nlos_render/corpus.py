@@ -415,10 +415,10 @@ class Sampler:
 
     def noisy_images(self, index: int):
         """(f, params, images) of sample ``index`` (:attr:`by_image` configs): its target
-        (rows, cols) float32, its parameters, and an iterator over its noisy images (H, W)
-        float32 in stack order, each equal to ``sample(index).y[l]``; from the basis, one
-        image's work stays in cache; from its factors, the stack is composed and captured in
-        one call each (V read once)."""
+        (rows, cols) float32, its parameters, and its noisy images (H, W) float32 in stack
+        order, each equal to ``sample(index).y[l]``: from the basis an iterator over them, one
+        image's work staying in cache; from its factors the stack (L, H, W) itself, composed
+        and captured in one call each (V read once)."""
         seed, f, params = self.target_of(index)
         model, captured = self.once
         rng, flat = rng_for(seed, STREAM_NOISE), f.reshape(-1)
@@ -427,7 +427,7 @@ class Sampler:
         if self.factors is not None:  # the whole stack at once: V is read once, one call
             y = self.stack(f)
             noisy = model.apply(y, self.background, rng, background=captured, dtype=np.float32)
-            return f.astype(np.float32), params, iter(noisy)
+            return f.astype(np.float32), params, noisy
 
         def images():  # the basis image by image
             for l in range(L):
@@ -960,8 +960,11 @@ def _write_shard(group, corpus_dir, cfg, layout: Layout, sampler: Sampler, s: in
         for k, i in enumerate(idx):
             if by_image:  # the same bytes, each image encoded while in cache
                 f, p, images = sampler.noisy_images(i)
-                for l, y in enumerate(images):
-                    encode(y, dtype, scale, out=data["y"][k, l])
+                if isinstance(images, np.ndarray):  # the whole stack at once
+                    encode(images, dtype, scale, out=data["y"][k])
+                else:
+                    for l, y in enumerate(images):
+                        encode(y, dtype, scale, out=data["y"][k, l])
                 noise_k = sampler.once[0].k
             else:
                 x = sampler.sample(i)

@@ -24,6 +24,7 @@ import hashlib
 import math
 import os
 import uuid
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import crc32c
@@ -85,13 +86,17 @@ class ShardBuffer:
         self._seal()
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(f"{path.name}.{uuid.uuid4().hex}.partial")
-        try:
-            if not (direct and _write_direct(tmp, self._padded, self.bytes.size)):
-                _write_buffered(tmp, self.bytes)
-            os.replace(tmp, path)
-        finally:
-            tmp.unlink(missing_ok=True)
-        return {"sha256": hashlib.sha256(self.bytes).hexdigest(), "bytes": int(self.bytes.size)}
+        # the file hashed from memory while it is written (hashlib and the writes release the
+        # GIL: the write waits on the disk, ~0.15 s of a shard's ~0.3 s for both)
+        with ThreadPoolExecutor(1) as pool:
+            digest = pool.submit(lambda: hashlib.sha256(self.bytes).hexdigest())
+            try:
+                if not (direct and _write_direct(tmp, self._padded, self.bytes.size)):
+                    _write_buffered(tmp, self.bytes)
+                os.replace(tmp, path)
+            finally:
+                tmp.unlink(missing_ok=True)
+            return {"sha256": digest.result(), "bytes": int(self.bytes.size)}
 
 
 def _write_blocks(fd: int, data: np.ndarray) -> None:
