@@ -1,9 +1,12 @@
-"""The float16 storage round trip, compiled: what a stream item computes from a stored value,
-``float32(float16(v)) * factor``, in one pass without a float16 array (numba has no float16).
+"""float16 storage, compiled (numba has no float16): the corpus writer's cast,
+``float16(float32(v) * scale)`` (:func:`encode_half_into`, ~2x numpy's own cast here), and the
+round trip a stream item computes from a stored value, ``float32(float16(v)) * factor``
+(:func:`round_trip_into`), each in one pass.
 
 The float32 -> float16 step rounds to nearest, ties to even, as numpy's cast does (subnormal
-halves included; overflow to +-inf); the float16 -> float32 step is exact. tests/test_half.py
-compares both with numpy on every rounding boundary of the half grid.
+halves included; overflow to +-inf), in integer arithmetic and selects (it vectorises); the
+float16 -> float32 step is exact. tests/test_half.py compares both with numpy on every
+rounding boundary of the half grid.
 """
 
 from __future__ import annotations

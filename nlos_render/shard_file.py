@@ -1,6 +1,6 @@
 """A corpus's stack shards written directly: one zarr v3 shard file per shard, made in memory
-and written in one call, byte for byte the file zarr-python writes for the corpus's uncompressed
-stack arrays (tests/test_shard_file.py compares the two).
+and written in one pass, byte for byte the file zarr-python writes for the corpus's
+uncompressed stack arrays (tests/test_shard_file.py compares the two).
 
 The format (zarr v3 ``sharding_indexed``, as corpus._create declares the arrays ``y`` and
 ``y_clean`` when ``corpus.compression`` is not zstd): the shard's inner chunks, one per sample
@@ -116,7 +116,8 @@ def _write_buffered(path: Path, data: np.ndarray) -> None:
 
 def _write_direct(path: Path, padded: np.ndarray, size: int) -> bool:
     """``padded`` (page-aligned, whole pages) written with O_DIRECT and the file cut to
-    ``size`` bytes; False (nothing left at ``path``) where the file system refuses O_DIRECT."""
+    ``size`` bytes; False where the file system refuses O_DIRECT (at the open or the first
+    write: the buffered write that follows truncates what was written)."""
     flag = getattr(os, "O_DIRECT", 0)
     if not flag:
         return False
@@ -133,6 +134,6 @@ def _write_direct(path: Path, padded: np.ndarray, size: int) -> bool:
     except OSError as err:
         if err.errno != errno.EINVAL:
             raise
-        return False  # the buffered write that follows truncates the file
+        return False
     finally:
         os.close(fd)

@@ -1,13 +1,15 @@
 """nlos_render/half.py against numpy's float16 cast: every rounding boundary of the half grid
 (each float32 mantissa pattern at, next to and between the half midpoints, over all exponents
-and both signs), random bit patterns, overflow, and the stream's use of it."""
+and both signs), random bit patterns, overflow, the stream's use of it (the round trip) and
+the corpus writer's (encode)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from nlos_render.half import round_trip_into
+from nlos_render.corpus import CorpusError, encode
+from nlos_render.half import encode_half_into, round_trip_into
 
 
 def reference(v: np.ndarray, factor: np.float32) -> np.ndarray:
@@ -15,7 +17,8 @@ def reference(v: np.ndarray, factor: np.float32) -> np.ndarray:
         return v.astype(np.float16).astype(np.float32) * factor
 
 
-def test_every_rounding_boundary_matches_numpy():
+def boundary_values() -> np.ndarray:
+    """Every rounding boundary of the half grid, and random bit patterns (no NaN)."""
     high = np.arange(2**20, dtype=np.uint64) << 12  # sign, exponent, top 11 mantissa bits
     # low 12 bits around the half ulp's midpoint (0x1000) and its ends; the 13th bit (0x1000
     # of the next bit up) decides ties to even
@@ -24,7 +27,11 @@ def test_every_rounding_boundary_matches_numpy():
     rng = np.random.default_rng(0)
     bits = np.concatenate([bits, rng.integers(0, 2**32, 2**21, dtype=np.uint64).astype(np.uint32)])
     v = bits.view(np.float32)
-    v = v[~np.isnan(v)]
+    return v[~np.isnan(v)]
+
+
+def test_every_rounding_boundary_matches_numpy():
+    v = boundary_values()
     out = np.empty_like(v)
     factor = np.float32(0.37)
     over = round_trip_into(v, factor, out)
@@ -38,3 +45,31 @@ def test_overflow_flag_and_contiguity():
     assert round_trip_into(np.array([0.0, 65520.0, 1.0], np.float32), np.float32(1), out)
     with pytest.raises(ValueError, match="contiguous"):
         round_trip_into(np.zeros(3, np.float32), np.float32(1), np.empty(6, np.float32)[::2])
+
+
+@pytest.mark.parametrize("scale", [1.0, 2.0**-20, 0.37])
+def test_encode_is_numpys_cast_of_the_float32_product(scale):
+    """encode_half_into (what corpora store) against numpy: float16(float32(v) x float32(s))
+    on every rounding boundary, the product's rounding and overflow included."""
+    v = boundary_values()
+    with np.errstate(over="ignore", invalid="ignore"):
+        want = (v * np.float32(scale)).astype(np.float16)
+    out = np.empty(v.shape, np.float16)
+    over = encode_half_into(v, np.float32(scale), out)
+    assert np.array_equal(out.view(np.uint16), want.view(np.uint16))
+    assert over == (not np.all(np.isfinite(want)))
+
+
+def test_encode_into_a_slot_and_its_errors():
+    stack = np.array([[1.5, -3.0], [1e-6, 2.0]], np.float64)
+    slot = np.zeros((2, 2, 2), np.float16)
+    encode(stack, "float16", 4.0, out=slot[1])  # into a view, as a shard's chunk
+    assert np.array_equal(slot[1], (stack.astype(np.float32) * 4).astype(np.float16))
+    assert np.all(slot[0] == 0)
+    assert np.array_equal(encode(stack, "float32", 0.5), stack.astype(np.float32) * 0.5)
+    with pytest.raises(CorpusError, match="overflows float16 at scale 4"):
+        encode(np.array([2e4], np.float32), "float16", 4.0)
+    with pytest.raises(CorpusError, match="overflows float32"):
+        encode(np.array([np.inf]), "float32", 1.0)
+    with pytest.raises(ValueError, match="contiguous"):
+        encode_half_into(np.zeros(4, np.float32), np.float32(1), np.zeros(8, np.float16)[::2])
