@@ -135,14 +135,20 @@ def _in_fresh_process(fn, *args):
         return pool.submit(fn, *args).result()
 
 
-def _loader_rate(overrides: list[str], n: int, batch: int) -> tuple[float, float]:
-    """(steady, with the workers' start) samples/s of the trainer's loader over the stream
-    (2 workers), set up as nlos-train sets it up (one torch thread, freed memory kept)."""
+def _as_nlos_train() -> None:
+    """This process set up for a loader row: freed memory kept, as nlos-train keeps it, and
+    one torch thread (the row trains nothing)."""
     from nlos_render.memory import keep_freed_memory
 
-    quiet()
     keep_freed_memory()
     torch.set_num_threads(1)
+
+
+def _loader_rate(overrides: list[str], n: int, batch: int) -> tuple[float, float]:
+    """(steady, with the workers' start) samples/s of the trainer's loader over the stream
+    (2 workers), set up as nlos-train sets it up."""
+    quiet()
+    _as_nlos_train()
     s = stream(overrides)
     return steady_rate(PaperLoader(Subset(s, range(n)), batch_size=batch, num_workers=2))
 
@@ -151,10 +157,8 @@ def _ready_rate(n: int, shape, planes: bool) -> tuple[float, float]:
     """The same DataLoader over ready items of ``shape`` (no work: its own transport); with
     ``planes``, images whose planes the main process puts back, as the trainer's loader."""
     from nlos_learn.data import with_planes
-    from nlos_render.memory import keep_freed_memory
 
-    keep_freed_memory()
-    torch.set_num_threads(1)
+    _as_nlos_train()
     loader = DataLoader(_Ready(n, shape), batch_size=4, num_workers=2)
     if planes:
         coords = torch.zeros(shape[0], 2)

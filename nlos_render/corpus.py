@@ -164,10 +164,8 @@ def cached_factors(cols: np.ndarray, info: dict, L: int, tol: float) -> tuple[Ba
     path = Path(info["path"]).with_suffix(f".factors-{tol:g}.npz")
     side = path.with_suffix(".json")
     t0 = time.perf_counter()
-    digest = _cached_digest(path, side)
-    cached = (
-        digest is not None and json.loads(side.read_text()).get("basis_sha256") == info["sha256"]
-    )
+    digest = _cached_digest(path, side, basis_sha256=info["sha256"])
+    cached = digest is not None
     if cached:
         with np.load(path) as z:
             factors = BasisFactors(z["U"], z["V"], float(tol), float(z["max_error"]))
@@ -182,11 +180,15 @@ def cached_factors(cols: np.ndarray, info: dict, L: int, tol: float) -> tuple[Ba
     return factors, meta | factors.meta()
 
 
-def _cached_digest(path: Path, side: Path) -> str | None:
-    """The sha256 of a cached basis if the file matches its sidecar, else None."""
+def _cached_digest(path: Path, side: Path, **expect) -> str | None:
+    """The sha256 of a cached file if it matches its sidecar and the sidecar holds the values
+    ``expect`` (e.g. the basis a factorisation is of), else None."""
     try:
-        want = json.loads(side.read_text())["sha256"]
+        sidecar = json.loads(side.read_text())
+        want = sidecar["sha256"]
     except (OSError, ValueError, KeyError):
+        return None
+    if any(sidecar.get(key) != value for key, value in expect.items()):
         return None
     if not path.is_file() or _sha256(path) != want:
         log.warning("basis cache %s does not match its checksum: recomputing it", path)
