@@ -320,7 +320,7 @@ def loader_256(n: int = 400) -> list[dict]:
 def plain_write(nbytes: int, where: Path, direct: bool = False) -> float:
     """Seconds to write ``nbytes`` (in 64 MiB blocks) to a new file and fsync it; ``direct``:
     with O_DIRECT from a page-aligned block (as nlos-generate writes its shards), the last
-    block whole and the file cut to ``nbytes``."""
+    block rounded up to whole pages and the file cut to ``nbytes``."""
     block = mmap.mmap(-1, 64 << 20)  # page-aligned
     block.write(os.urandom(1 << 20) * 64)
     path = where / "plain.bin"
@@ -330,7 +330,9 @@ def plain_write(nbytes: int, where: Path, direct: bool = False) -> float:
     try:
         left = nbytes
         while left > 0:
-            n = len(block) if direct else min(left, len(block))
+            n = min(left, len(block))
+            if direct:  # whole pages: the last block rounded up, then cut
+                n = min(len(block), -(-n // mmap.PAGESIZE) * mmap.PAGESIZE)
             left -= os.write(fd, memoryview(block)[:n])
         if direct:
             os.ftruncate(fd, nbytes)
