@@ -4,9 +4,8 @@ round trip a stream item computes from a stored value, ``float32(float16(v)) * f
 (:func:`round_trip_into`), each in one pass.
 
 The float32 -> float16 step rounds to nearest, ties to even, as numpy's cast does (subnormal
-halves included; overflow to +-inf), in integer arithmetic and selects (it vectorises); the
-float16 -> float32 step is exact. tests/test_half.py compares both with numpy on every
-rounding boundary of the half grid.
+halves included; overflow to +-inf); the float16 -> float32 step is exact. tests/test_half.py
+compares both with numpy on every rounding boundary of the half grid.
 """
 
 from __future__ import annotations
@@ -20,22 +19,17 @@ _HALF_NORMAL = 0x38800000  # 2^-14, the smallest normal half
 
 @njit(cache=True, nogil=True, inline="always")
 def half_bits(u):
-    """uint16 bits (as int) of the float16 nearest (ties to even) the float32 of bits ``u``;
-    integer arithmetic and selects only (it vectorises)."""
+    """uint16 bits (as int) of the float16 nearest (ties to even) the float32 of bits ``u``."""
     sign = (u & _SIGN) >> 16
     a = u & ~_SIGN
-    # a normal half: drop 13 mantissa bits, rounding half to even (a carry may raise the
-    # exponent, up to inf from [65520, 65536))
-    normal = (a - (112 << 23) + 0xFFF + ((a >> 13) & 1)) >> 13
-    # a subnormal half: |v| 2^24 = mant 2^(e - 126), rounded half to even (e = 0: a zero or
-    # float32 subnormal, far below 2^-25)
-    e = a >> 23
-    mant = (a & 0x7FFFFF) | (0x800000 if e else 0)
-    s = min(126 - e, 31)  # >= 14 where a < 2^-14
-    q, rem, half = mant >> s, mant & ((1 << s) - 1), 1 << (s - 1)
-    sub = q + ((rem > half) | ((rem == half) & (q & 1)))
-    h = sub if a < _HALF_NORMAL else normal
-    h = (0x7E00 if a > _ABS_INF else 0x7C00) if a >= _HALF_OVER else h  # NaN, or +-inf
+    if a >= _HALF_OVER:
+        h = 0x7E00 if a > _ABS_INF else 0x7C00  # NaN, or +-inf (also from [65520, 65536))
+    elif a < _HALF_NORMAL:  # a subnormal half: the count of 2^-24, rounded half to even
+        e = a >> 23  # 0: zero or a float32 subnormal, far below 2^-25
+        m = 1.0 + (a & 0x7FFFFF) / 8388608.0  # |v| = m 2^(e - 127), exactly
+        h = int(np.rint(m * 2.0 ** (e - 127 + 24))) if e else 0
+    else:  # drop 13 mantissa bits, rounding half to even; a carry may raise the exponent
+        h = (a - (112 << 23) + 0xFFF + ((a >> 13) & 1)) >> 13
     return h | sign
 
 
