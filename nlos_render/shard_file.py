@@ -56,7 +56,7 @@ class ShardBuffer:
         self._padded = raw[start : start + padded]
         self._padded[size:] = 0
         self.bytes = self._padded[:size]
-        inner = np.empty(shape, self.dtype).strides
+        inner = self.bytes[: self.chunk_bytes].view(self.dtype).reshape(shape).strides
         self.array = np.ndarray(
             (self.count, *shape), self.dtype, self.bytes, 0, (self.stride, *inner)
         )
@@ -65,19 +65,14 @@ class ShardBuffer:
         """The chunks' crc32c and the index with its own."""
         buf, n = self.bytes, self.count
         for k in range(n):
-            o = k * self.stride
-            crc = crc32c.crc32c(buf[o : o + self.chunk_bytes])
-            buf[o + self.chunk_bytes : o + self.stride] = np.frombuffer(
-                crc.to_bytes(CRC_BYTES, "little"), np.uint8
-            )
+            _append_crc(buf, k * self.stride, k * self.stride + self.chunk_bytes)
         start = n * self.stride
         index = np.full((self.slots, 2), MISSING, "<u8")
         index[:n, 0] = np.arange(n, dtype=np.uint64) * self.stride
         index[:n, 1] = self.stride
         end = start + self.slots * INDEX_ENTRY
         buf[start:end] = index.reshape(-1).view(np.uint8)
-        crc = crc32c.crc32c(buf[start:end])
-        buf[end:] = np.frombuffer(crc.to_bytes(CRC_BYTES, "little"), np.uint8)
+        _append_crc(buf, start, end)
 
     def write(self, path: Path, direct: bool = True) -> dict:
         """Write the shard file at ``path`` atomically (a temporary name beside it, as zarr's
@@ -97,6 +92,12 @@ class ShardBuffer:
             finally:
                 tmp.unlink(missing_ok=True)
             return {"sha256": digest.result(), "bytes": int(self.bytes.size)}
+
+
+def _append_crc(buf: np.ndarray, lo: int, hi: int) -> None:
+    """buf[hi : hi + 4] = the crc32c of buf[lo:hi], little endian (zarr's crc32c codec)."""
+    crc = crc32c.crc32c(buf[lo:hi])
+    buf[hi : hi + CRC_BYTES] = np.frombuffer(crc.to_bytes(CRC_BYTES, "little"), np.uint8)
 
 
 def _write_blocks(fd: int, data: np.ndarray) -> None:
