@@ -26,7 +26,7 @@ from omegaconf import DictConfig, OmegaConf
 from torch.utils.data import DataLoader, Dataset, Subset
 
 from nlos_render.corpus import Corpus, CorpusError, Sampler, encode, storage_scale
-from nlos_render.half import round_trip_into
+from nlos_render.half import decode_half_into, round_trip_into
 
 LAYOUTS = ("paper", "stack")
 
@@ -68,10 +68,16 @@ class _Layout:
         self.coords = ((xy - (lo + hi) / 2) / half).astype(np.float32)[self.idx]  # (L', 2)
 
     def __call__(self, stored: np.ndarray) -> torch.Tensor:
-        """x = stored x 1 / (scale x reference_peak) in one float32 pass, plus the planes."""
-        images = stored if self.all else stored[self.idx]
-        out = self.empty(images.shape[1:])
-        np.multiply(images, self.factor, out=self.images(out), dtype=np.float32)
+        """x = stored x 1 / (scale x reference_peak) in one float32 pass, plus the planes
+        (float16 stacks decoded compiled: nlos_render/half.py)."""
+        out = self.empty(stored.shape[1:])
+        dst = self.images(out)
+        if stored.dtype == np.float16 and stored.flags.c_contiguous:
+            for k, l in enumerate(self.idx):
+                decode_half_into(stored[l], self.factor, dst[k])
+        else:
+            images = stored if self.all else stored[self.idx]
+            np.multiply(images, self.factor, out=dst, dtype=np.float32)
         return self.finish(out)
 
     def empty(self, size) -> np.ndarray:
