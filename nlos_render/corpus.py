@@ -31,6 +31,7 @@ import logging
 import math
 import os
 import shutil
+import sys
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -180,6 +181,20 @@ def cached_factors(cols: np.ndarray, info: dict, L: int, tol: float) -> tuple[Ba
     return factors, meta | factors.meta()
 
 
+# sha256 of cache files this process (or the parent that started it) has read, by (path,
+# size, mtime_ns, inode): a shard worker or a DataLoader worker does not hash the 420 MB basis
+# again; a file rewritten (a new inode on rename) or touched is hashed anew
+VERIFIED: dict[tuple, str] = {}
+
+
+def _verified_sha256(path: Path) -> str:
+    st = path.stat()
+    key = (str(path.resolve()), st.st_size, st.st_mtime_ns, st.st_ino)
+    if key not in VERIFIED:
+        VERIFIED[key] = _sha256(path)
+    return VERIFIED[key]
+
+
 def _cached_digest(path: Path, side: Path, **expect) -> str | None:
     """The sha256 of a cached file if it matches its sidecar and the sidecar holds the values
     ``expect`` (e.g. the basis a factorisation is of), else None."""
@@ -190,7 +205,7 @@ def _cached_digest(path: Path, side: Path, **expect) -> str | None:
         return None
     if any(sidecar.get(key) != value for key, value in expect.items()):
         return None
-    if not path.is_file() or _sha256(path) != want:
+    if not path.is_file() or _verified_sha256(path) != want:
         log.warning("basis cache %s does not match its checksum: recomputing it", path)
         return None
     return want
@@ -205,6 +220,15 @@ class Sample:
     y: np.ndarray  # (L, H, W) float32, noisy and background-subtracted (y_clean without noise)
     params: dict  # name -> scalar or (k,) array
     noise_k: float  # e- per W m^-2 sr^-1 (0 without noise)
+
+
+def calibration_threads() -> int:
+    """Threads that make a corpus's calibration stacks: the cores this process may use
+    (at most 8; the calibration runs before any worker starts)."""
+    cores = (
+        os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else range(os.cpu_count() or 1)
+    )
+    return max(1, min(8, len(cores)))
 
 
 class Sampler:
@@ -284,8 +308,12 @@ class Sampler:
                 from nlos_render.transport import AnalyticTransport
 
                 closed = AnalyticTransport(self.scene, self.spot)
-            stacks = (self._calibration_stack(i, closed) for i in range(count))
-            model = NoiseModel.calibrated_over(float(n.snr_db), stacks, b, **self._noise_kw)
+            # made and summed in threads (numpy and the compiled kernels release the GIL);
+            # each stack's sums are its own, so k is the same for any thread count
+            stacks = [functools.partial(self._calibration_stack, i, closed) for i in range(count)]
+            model = NoiseModel.calibrated_over(
+                float(n.snr_db), stacks, b, threads=calibration_threads(), **self._noise_kw
+            )
         return model, model.capture(b, rng_for(self._seed, STREAM_BACKGROUND))
 
     def _calibration_stack(self, index: int, closed=None) -> np.ndarray:
@@ -860,22 +888,26 @@ def generate(
 _WORKER: dict = {}  # a pool worker's own sampler and open zarr group (_worker_init)
 
 
-def _worker_init(cfg: dict, corpus_dir: str, scale: float, parent: int, once=None) -> None:
-    """A shard worker: one torch thread (the workers share the cores), its own Sampler (the
-    basis memory-mapped from the cache the parent filled; ``once``: the parent's corpus
-    exposure) and zarr group."""
-    import torch
+def _worker_init(
+    cfg: dict, corpus_dir: str, scale: float, parent: int, once=None, verified=None
+) -> None:
+    """A shard worker: its own Sampler (the basis memory-mapped from the cache the parent
+    filled; ``once``: the parent's corpus exposure), zarr group, and one torch thread where
+    it renders (the workers share the cores; from the basis it never imports torch)."""
     import zarr
 
     _die_with_parent(parent)
     keep_freed_memory()  # each shard's buffers reuse the last shard's pages
-    torch.set_num_threads(1)
+    VERIFIED.update(verified or {})  # the cache files the parent hashed
     c = OmegaConf.create(cfg)
+    sampler = Sampler(c, once=once)
+    if "torch" in sys.modules and not c.transport.get("threads"):
+        sys.modules["torch"].set_num_threads(1)
     _WORKER.update(
         cfg=c,
         corpus_dir=Path(corpus_dir),
         layout=layout_for(c),
-        sampler=Sampler(c, once=once),
+        sampler=sampler,
         group=zarr.open_group(Path(corpus_dir) / DATA, mode="r+"),
         scale=scale,
     )
@@ -914,6 +946,7 @@ def _write_shards_in_pool(
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     args = (OmegaConf.to_container(cfg, resolve=True), str(corpus_dir), scale, os.getpid(), once)
+    args += (dict(VERIFIED),)
     pool = ProcessPoolExecutor(
         workers, multiprocessing.get_context("spawn"), initializer=_worker_init, initargs=args
     )

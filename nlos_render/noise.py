@@ -109,13 +109,24 @@ class NoiseModel:
         raw = self.snr_image == "raw"
         return 1 if raw or self.background_subtraction != "captured" else 2
 
-    def _sums(self, y, b):
+    def _background_sums(self, b, shape) -> np.ndarray | float:
+        """The sums of b over each image of a stack ``shape`` where a second capture's noise
+        counts (background_subtraction=captured), else 0."""
+        if self._captures() != 2:
+            return 0.0
+        b = np.broadcast_to(np.asarray(b, dtype=np.float64), shape)
+        return b.sum(tuple(range(1, len(shape))))
+
+    def _sums(self, y, b, yb=None, extra=None):
+        """(sum y'^2, sum of Poisson means / k, pixels per image) per image of y, y' the
+        signal snr_image measures; ``yb`` = y + b and ``extra`` = :meth:`_background_sums`
+        where the caller has them."""
         y = np.asarray(y, dtype=np.float64)
-        b = np.broadcast_to(np.asarray(b, dtype=np.float64), y.shape)
+        yb = y + np.broadcast_to(np.asarray(b, dtype=np.float64), y.shape) if yb is None else yb
         axes = tuple(range(1, y.ndim))
-        signal = y + b if self.snr_image == "raw" else y
-        extra = b.sum(axes) if self._captures() == 2 else 0.0
-        return (signal * signal).sum(axes), (y + b).sum(axes) + extra, y[0].size
+        signal = yb if self.snr_image == "raw" else y
+        extra = self._background_sums(b, y.shape) if extra is None else extra
+        return (signal * signal).sum(axes), yb.sum(axes) + extra, y[0].size
 
     def capture(self, radiance: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """One noisy capture of ``radiance`` (any shape), returned in radiance units (binned:
@@ -190,9 +201,10 @@ class NoiseModel:
             mode = fc.SUBTRACT_EXPECTED if ideal else fc.SUBTRACT_NONE
         return fc.fast_capture(self, y, b, rng, mode, background, dtype)
 
-    def saturation_k(self, y: np.ndarray, b: np.ndarray) -> float:
-        """The largest k at which no expected pixel exceeds the full well."""
-        peak = float(np.max(np.asarray(y) + np.asarray(b)))
+    def saturation_k(self, y: np.ndarray, b: np.ndarray, yb=None) -> float:
+        """The largest k at which no expected pixel exceeds the full well (``yb``: y + b,
+        where the caller has it)."""
+        peak = float(np.max(np.asarray(y) + np.asarray(b) if yb is None else yb))
         return (self.full_well - self.dark_current) / peak if peak > 0 else math.inf
 
     @classmethod
@@ -204,16 +216,32 @@ class NoiseModel:
         return cls.calibrated_over(snr_db, [y], b, **kw)
 
     @classmethod
-    def calibrated_over(cls, snr_db: float, stacks, b: np.ndarray, **kw) -> NoiseModel:
+    def calibrated_over(
+        cls, snr_db: float, stacks, b: np.ndarray, threads: int = 1, **kw
+    ) -> NoiseModel:
         """The model whose one k gives an average SNR of ``snr_db`` over the images of every
-        stack in ``stacks`` (an iterable of (L, H, W), each with background b): the mean of
-        each stack's average SNR, the stacks being equally long. Saturation: the brightest
-        pixel of any stack."""
+        stack in ``stacks`` (an iterable of (L, H, W), each with background b, or of functions
+        that make one): the mean of each stack's average SNR, the stacks being equally long.
+        Saturation: the brightest pixel of any stack. ``threads``: stacks made and summed at
+        once (each stack's sums are numpy's own, kept in order: the same k for any count)."""
         probe = cls(k=1.0, **kw)
-        parts, k_hi = [], math.inf
-        for y in stacks:
-            parts.append(probe._sums(y, b))
-            k_hi = min(k_hi, probe.saturation_k(y, b))
+        extra = {}  # the background's sums, one per stack shape (the same for every stack)
+
+        def terms(y):
+            y = np.asarray(y() if callable(y) else y, dtype=np.float64)
+            if y.shape not in extra:
+                extra[y.shape] = probe._background_sums(b, y.shape)
+            yb = y + b  # y + b as _sums and saturation_k compute it, once
+            return *probe._sums(y, b, yb, extra[y.shape]), probe.saturation_k(y, b, yb)
+
+        if threads > 1:
+            from concurrent.futures import ThreadPoolExecutor
+
+            with ThreadPoolExecutor(threads) as pool:
+                parts = list(pool.map(terms, stacks))
+        else:
+            parts = [terms(y) for y in stacks]
+        k_hi = min(p[3] for p in parts)
         sums = (
             np.concatenate([np.atleast_1d(p[0]) for p in parts]),
             np.concatenate([np.atleast_1d(p[1]) for p in parts]),

@@ -7,9 +7,9 @@ import logging
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import torch
 from omegaconf import DictConfig, OmegaConf
 
 from nlos_render import io
@@ -17,7 +17,9 @@ from nlos_render.noise import NoiseModel, background, noise_from_config
 from nlos_render.scene import Scene
 from nlos_render.spot import SpotProfile
 from nlos_render.targets import make_target
-from nlos_render.transport import AnalyticTransport
+
+if TYPE_CHECKING:  # torch is imported where a transport is made
+    from nlos_render.transport import AnalyticTransport
 
 log = logging.getLogger(__name__)
 
@@ -53,6 +55,10 @@ def make_transport(cfg: DictConfig, scene: Scene):
         from nlos_render.mitsuba_transport import MitsubaTransport
 
         return MitsubaTransport.from_config(cfg, scene)
+    import torch  # here: a corpus composed from the cached basis never needs torch
+
+    from nlos_render.transport import AnalyticTransport
+
     if cfg.transport.threads:
         torch.set_num_threads(int(cfg.transport.threads))
     return AnalyticTransport.from_config(cfg, scene)

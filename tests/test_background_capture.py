@@ -60,6 +60,18 @@ def test_one_gain_calibrated_over_the_first_stacks(once):
     assert captured.shape == b.shape and not np.array_equal(captured, b)
 
 
+def test_calibration_in_threads_is_the_same_gain(once):
+    """The corpus calibrates in threads, from functions that make the stacks: the same k,
+    to the bit, as one thread summing the stacks themselves."""
+    _, cfg, sampler = once
+    stacks = [sampler.stack(sampler.target(s)[0]) for s in seeds(cfg, 16)]
+    b, kw = sampler.background, model_kwargs(cfg)
+    serial = NoiseModel.calibrated_over(20.0, stacks, b, **kw).k
+    makers = [lambda y=y: y for y in stacks]
+    threaded = NoiseModel.calibrated_over(20.0, makers, b, threads=3, **kw).k
+    assert threaded == serial == sampler.once[0].k
+
+
 def seeds(cfg, n: int) -> list[int]:
     from nlos_render.corpus import sample_seed
 

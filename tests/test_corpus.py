@@ -329,6 +329,27 @@ def test_basis_cache_checked(corpus, tmp_path):
     assert "not the one the corpus was started with" in _one_line(err)
 
 
+def test_basis_hashed_once_while_unchanged(corpus, tmp_path, monkeypatch):
+    """A cache file verified once (in this process, or by the parent that started a worker:
+    corpus.VERIFIED) is not hashed again while unchanged; one rewritten in place, the same
+    size, is hashed anew and its damage found."""
+    import nlos_render.corpus as corpus_module
+
+    tmp, cfg, _ = corpus
+    cache = tmp_path / "basis"
+    shutil.copytree(tmp / "basis", cache)
+    hashed, real = [], corpus_module._sha256
+    monkeypatch.setattr(corpus_module, "_sha256", lambda p: hashed.append(p) or real(p))
+    for _ in range(3):
+        assert basis_columns(cfg, cache)[1]["cached"]
+    (npy,) = cache.glob("*.npy")
+    assert hashed == [npy]
+    good = npy.read_bytes()
+    npy.write_bytes(good[:-4] + b"\0\0\0\0")
+    _, info = basis_columns(cfg, cache)
+    assert not info["cached"] and npy.read_bytes() == good
+
+
 # ------------------------------------------------------------------------------ CLI
 def cli(*args: str, mode: str = "run", timeout: int = 300, **popen):
     env = {**os.environ, "HYDRA_FULL_ERROR": "0", "OMP_NUM_THREADS": "1"}
