@@ -187,6 +187,10 @@ class BasisStream(Dataset):
     def __getitem__(self, i: int) -> tuple[torch.Tensor, torch.Tensor]:
         if self._sampler is None:  # in a DataLoader worker: memory-map the cached basis
             self._build()
+        if self._sampler.one_pass and not self.clean:  # composed, captured, stored at once
+            stored = np.empty(self._sampler.stack_shape, dtype=np.float16)
+            f, _ = self._sampler.stored(int(i), self.scale, stored)
+            return self.transform(stored), torch.from_numpy(f)[None]
         if self._sampler.by_image and not self.clean:
             return self._item_by_image(int(i))
         s = self._sampler.sample(int(i))

@@ -38,10 +38,25 @@ class FactorError(ValueError):
     rank)."""
 
 
+@njit(**_JIT, inline="always")
+def combine_tile(c, V, p0, a):
+    """a[p] = sum_k c[k] V[k, p0 + p] for the a.size pixels from p0, summed in k order in
+    float32 (the same bytes on any CPU: no fused multiply-adds, no reassociation).
+    c (r,), V (r, P), a (<= TILE,) float32."""
+    n = a.size
+    v, c0 = V[0, p0 : p0 + n], c[0]
+    for p in range(n):
+        a[p] = c0 * v[p]
+    for k in range(1, c.size):
+        v, ck = V[k, p0 : p0 + n], c[k]
+        for p in range(n):
+            a[p] += ck * v[p]
+
+
 @njit(**_JIT)
 def combine(c, V, out):
-    """out[l] = sum_k c[l, k] V[k], summed in k order in float32 (the same bytes on any
-    CPU: no fused multiply-adds, no reassociation). c (L, r), V (r, P), out (L, P) float32."""
+    """out[l] = sum_k c[l, k] V[k] by :func:`combine_tile`, tile by tile (V's tile, r x 4 kB,
+    stays in cache for all L images). c (L, r), V (r, P), out (L, P) float32."""
     L, r = c.shape
     P = V.shape[1]
     acc = np.empty(TILE, dtype=np.float32)
@@ -49,13 +64,7 @@ def combine(c, V, out):
         n = min(TILE, P - p0)
         a = acc[:n]
         for l in range(L):
-            v, c0 = V[0, p0 : p0 + n], c[l, 0]
-            for p in range(n):
-                a[p] = c0 * v[p]
-            for k in range(1, r):
-                v, ck = V[k, p0 : p0 + n], c[l, k]
-                for p in range(n):
-                    a[p] += ck * v[p]
+            combine_tile(c[l], V, p0, a)
             o = out[l, p0 : p0 + n]
             for p in range(n):
                 o[p] = a[p]
@@ -92,11 +101,17 @@ class BasisFactors:
     def rank(self) -> int:
         return int(self.V.shape[0])
 
-    def stack(self, flat: np.ndarray) -> np.ndarray:
-        """y_clean (L, P) float32 of cell values ``flat`` (J,)."""
+    def coefficients(self, flat: np.ndarray) -> np.ndarray:
+        """c (L, r) float32 of cell values ``flat`` (J,): y_clean[l] = sum_k c[l, k] V[k]."""
         J, L, r = self.U.shape
         c = np.empty((L, r), dtype=np.float32)
         _coefficients(np.asarray(flat, dtype=np.float64), self.U, c)
+        return c
+
+    def stack(self, flat: np.ndarray) -> np.ndarray:
+        """y_clean (L, P) float32 of cell values ``flat`` (J,)."""
+        c = self.coefficients(flat)
+        L = c.shape[0]
         out = np.empty((L, self.V.shape[1]), dtype=np.float32)
         combine(c, self.V, out)
         return out

@@ -468,6 +468,31 @@ class Sampler:
 
         return f.astype(np.float32), params, images()
 
+    @property
+    def one_pass(self) -> bool:
+        """Whether :meth:`stored` makes a stored stack in one compiled pass
+        (nlos_render/factored_capture.py): float16 corpora from the basis's factors with one
+        exposure (``noise.background_capture=once``) and ``noise.sampler=fast``."""
+        fast_once = self.once is not None and self.once[0].sampler == "fast"
+        return self.factors is not None and fast_once and self.cfg.corpus.dtype == "float16"
+
+    def stored(self, index: int, scale: float, out: np.ndarray) -> tuple[np.ndarray, dict]:
+        """(f, params) of sample ``index`` (:attr:`one_pass` configs), its stored noisy stack
+        written into ``out`` (L, H, W) float16: the bytes of
+        ``encode(sample(index).y, "float16", scale)``."""
+        from nlos_render.factored_capture import stored_half_stack
+
+        seed, f, params = self.target_of(index)
+        model, captured = self.once
+        rng = rng_for(seed, STREAM_NOISE)
+        try:
+            stored_half_stack(
+                model, self.factors, f.reshape(-1), self.background, captured, rng, scale, out
+            )
+        except OverflowError as err:
+            raise CorpusError(f"{err}; use corpus.dtype=float32") from None
+        return f.astype(np.float32), params
+
     def reference_peak(self) -> float:
         """max of the all-cells-on clean stack (W m^-2 sr^-1): the corpus's normalisation.
         A path-traced corpus takes it from the closed form it must agree with (noise-free,
@@ -991,9 +1016,13 @@ def _write_shard(group, corpus_dir, cfg, layout: Layout, sampler: Sampler, s: in
     params = [name for name in layout.arrays(cfg) if name.startswith("params/")]
     data |= {name: [] for name in params}
     by_image = sampler.by_image and stacks == ["y"]
+    one_pass = sampler.one_pass and stacks == ["y"]
     with Progress(len(idx), f"nlos-generate: shard {s}", per_sample, "sample") as bar:
         for k, i in enumerate(idx):
-            if by_image:  # the same bytes, each image encoded while in cache
+            if one_pass:  # the same bytes, composed, captured and encoded tile by tile
+                f, p = sampler.stored(i, scale, data["y"][k])
+                noise_k = sampler.once[0].k
+            elif by_image:  # the same bytes, each image encoded while in cache
                 f, p, images = sampler.noisy_images(i)
                 if isinstance(images, np.ndarray):  # the whole stack at once
                     encode(images, dtype, scale, out=data["y"][k])

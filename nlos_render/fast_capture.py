@@ -187,6 +187,19 @@ def _radiance(e, k, dark, n, full, step):
     return (e * (1.0 / n) - dark) * (1.0 / k)
 
 
+@njit(**_JIT, inline="always")
+def _draw_pair(y, b, two, k, dark, n, exact_below, floor_sd, inv, s0, s1, s2, s3):
+    """Pass 1 for one value of radiance y + b: its mean lam e- and draw (d, exact), then with
+    ``two`` the background b's (lam_b, d_b, exact_b; else zeros): (those six, new state)."""
+    lam = n * (k * (y + b) + dark)
+    d, exact, s0, s1, s2, s3 = _draw(lam, exact_below, floor_sd, inv, s0, s1, s2, s3)
+    lam_b, d_b, exact_b = 0.0, 0.0, False
+    if two:
+        lam_b = n * (k * b + dark)
+        d_b, exact_b, s0, s1, s2, s3 = _draw(lam_b, exact_below, floor_sd, inv, s0, s1, s2, s3)
+    return lam, d, exact, lam_b, d_b, exact_b, s0, s1, s2, s3
+
+
 @njit(**_JIT)
 def _captures(lam, d, exact, floor, k, dark, n, full, step, v):
     """Pass 2 over a block: v[i] = the capture (radiance units) of the drawn values d[i]
@@ -194,6 +207,17 @@ def _captures(lam, d, exact, floor, k, dark, n, full, step, v):
     Branch-free per value: the loop vectorises."""
     for i in range(lam.size):
         v[i] = _radiance(_electrons(lam[i], d[i], exact[i], floor), k, dark, n, full, step)
+
+
+@njit(**_JIT)
+def seeded(seeds):
+    """The generator states of ``seeds`` (count, 4) uint64, a copy: the one state xoshiro
+    cannot leave (all zero, p = 2^-256) replaced."""
+    states = seeds.copy()
+    for t in range(states.shape[0]):
+        if not (states[t, 0] | states[t, 1] | states[t, 2] | states[t, 3]):
+            states[t, 0] = np.uint64(1)
+    return states
 
 
 @njit(**_JIT)
@@ -213,21 +237,17 @@ def capture_into(y, b, given, subtract, k, dark, n, read, full, step, exact_belo
     exact = np.empty(size, dtype=np.bool_)
     m = size if two else 0
     lam_b, d_b, v_b, exact_b = np.empty(m), np.empty(m), np.empty(m), np.empty(m, dtype=np.bool_)
+    states = seeded(seeds)
     for t in range(seeds.shape[0]):
         o = t * size
-        s0, s1, s2, s3 = seeds[t, 0], seeds[t, 1], seeds[t, 2], seeds[t, 3]
-        if not (s0 | s1 | s2 | s3):  # the one state xoshiro cannot leave (p = 2^-256)
-            s0 = np.uint64(1)
+        s0, s1, s2, s3 = states[t, 0], states[t, 1], states[t, 2], states[t, 3]
         for i in range(size):
-            lam[i] = n * (k * (float(y[o + i]) + b[o + i]) + dark)
-            d[i], exact[i], s0, s1, s2, s3 = _draw(
-                lam[i], exact_below, floor_sd, inv, s0, s1, s2, s3
-            )
+            lam[i], d[i], exact[i], lb, db, eb, s0, s1, s2, s3 = _draw_pair(
+                float(y[o + i]), b[o + i], two, k, dark, n, exact_below, floor_sd, inv,
+                s0, s1, s2, s3,
+            )  # fmt: skip
             if two:
-                lam_b[i] = n * (k * b[o + i] + dark)
-                d_b[i], exact_b[i], s0, s1, s2, s3 = _draw(
-                    lam_b[i], exact_below, floor_sd, inv, s0, s1, s2, s3
-                )
+                lam_b[i], d_b[i], exact_b[i] = lb, db, eb
         _captures(lam, d, exact, floor, k, dark, n, full, step, v)
         if two:
             _captures(lam_b, d_b, exact_b, floor, k, dark, n, full, step, v_b)
@@ -242,6 +262,60 @@ def capture_into(y, b, given, subtract, k, dark, n, read, full, step, exact_belo
         else:
             for i in range(size):
                 out[o + i] = v[i]
+
+
+RUN = 1024  # values capture_run draws and captures at a time (its scratch stays in L1)
+
+
+@njit(**_JIT)
+def scratch(size):
+    """The scratch of :func:`capture_run` for runs of <= ``size`` values: (work, flags)."""
+    work = np.empty((6, size))
+    work[5] = 0.0  # what nothing subtracted is
+    return work, np.empty((2, size), dtype=np.bool_)
+
+
+@njit(**_JIT)
+def _captures_minus(lam, d, exact, floor, k, dark, n, full, step, minus, v):
+    """:func:`_captures` of a run, minus minus[i]: v[i] = capture - minus[i]."""
+    for i in range(v.size):
+        e = _electrons(lam[i], d[i], exact[i], floor)
+        v[i] = _radiance(e, k, dark, n, full, step) - minus[i]
+
+
+@njit(**_JIT, inline="always")
+def capture_run(
+    y, b, given, o, subtract, k, dark, n, read, full, step, exact_below, state, v, work, flags
+):
+    """:func:`capture_into` for a run of one block, in cache: v[:y.size] = the captures
+    (float64, radiance) of y[i] + b[o + i] minus what ``subtract`` says (given[o + i], ...),
+    y float32 or float64 (<= RUN values), drawn in order from the xoshiro256++ ``state`` (4,)
+    uint64, which is advanced: a block's runs in order give :func:`capture_into`'s values.
+    work (6, >= y.size) float64 and flags (2, >= y.size) bool: :func:`scratch`."""
+    floor = n * read * read + (n * step * step / 12.0 if n > 1 else 0.0)
+    floor_sd = math.sqrt(floor)
+    inv, size, two = RECIPROCALS, y.size, subtract == SUBTRACT_CAPTURE
+    lam, d, lam_b, d_b, v_b, zeros = work[0], work[1], work[2], work[3], work[4], work[5]
+    exact, exact_b = flags[0], flags[1]
+    s0, s1, s2, s3 = state[0], state[1], state[2], state[3]
+    for i in range(size):
+        lam[i], d[i], exact[i], lb, db, eb, s0, s1, s2, s3 = _draw_pair(
+            float(y[i]), b[o + i], two, k, dark, n, exact_below, floor_sd, inv,
+            s0, s1, s2, s3,
+        )  # fmt: skip
+        if two:
+            lam_b[i], d_b[i], exact_b[i] = lb, db, eb
+    state[0], state[1], state[2], state[3] = s0, s1, s2, s3
+    if two:  # the background's capture, then the measured one minus it
+        minus = v_b[:size]
+        _captures_minus(lam_b, d_b, exact_b, floor, k, dark, n, full, step, zeros, minus)
+    elif subtract == SUBTRACT_GIVEN:
+        minus = given[o : o + size]
+    elif subtract == SUBTRACT_EXPECTED:
+        minus = b[o : o + size]
+    else:
+        minus = zeros[:size]
+    _captures_minus(lam, d, exact, floor, k, dark, n, full, step, minus, v)
 
 
 def generator_states(rng: np.random.Generator, count: int) -> np.ndarray:

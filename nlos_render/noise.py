@@ -189,16 +189,22 @@ class NoiseModel:
             out = measured
         return out.astype(dtype, copy=False)
 
+    def fast_subtraction(self, given: bool) -> int:
+        """What the fast kernel subtracts from a capture (nlos_render/fast_capture.py's
+        SUBTRACT_*); ``given``: whether a background capture is passed in."""
+        from nlos_render import fast_capture as fc
+
+        if self.background_subtraction == "captured":
+            return fc.SUBTRACT_GIVEN if given else fc.SUBTRACT_CAPTURE
+        ideal = self.background_subtraction == "ideal"
+        return fc.SUBTRACT_EXPECTED if ideal else fc.SUBTRACT_NONE
+
     def _fast_apply(self, y, b, rng, background, dtype) -> np.ndarray:
         """``apply`` in one compiled pass (the measured capture and the background's,
         interleaved per pixel)."""
         from nlos_render import fast_capture as fc
 
-        if self.background_subtraction == "captured":
-            mode = fc.SUBTRACT_CAPTURE if background is None else fc.SUBTRACT_GIVEN
-        else:
-            ideal = self.background_subtraction == "ideal"
-            mode = fc.SUBTRACT_EXPECTED if ideal else fc.SUBTRACT_NONE
+        mode = self.fast_subtraction(background is not None)
         return fc.fast_capture(self, y, b, rng, mode, background, dtype)
 
     def saturation_k(self, y: np.ndarray, b: np.ndarray, yb=None) -> float:

@@ -1,0 +1,85 @@
+"""A stored noisy stack in one compiled pass: y_clean from the basis's factors
+(nlos_render/basis_factors.py), its capture by ``noise.sampler=fast`` against the corpus's one
+background capture (nlos_render/fast_capture.py) and the float16 cast of the stored values
+(nlos_render/half.py), tile by tile while a tile is in cache.
+
+The three steps one after another stream ~95 MB a 256 px stack through memory (the float32
+clean stack, each value's mean and draw written and read back, the float32 capture); here each
+tile of ``TILE`` pixels of every image is composed, captured and rounded before the next (V's
+tile staying in cache for all L images), and only the inputs and the stored halves move.
+Each image's draws stay in pixel order (its generator's state is kept between tiles) and
+every value is computed by the same operations in the same order, so the bytes are those of
+``encode(model.apply(factors.stack(f), ...), "float16", scale)``
+(tests/test_factored_capture.py).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from nlos_render.basis_factors import TILE, combine_tile
+from nlos_render.fast_capture import capture_run, generator_states, scratch, seeded
+from nlos_render.half import to_half
+
+_JIT = dict(cache=True, nogil=True, error_model="numpy")
+
+
+@njit(**_JIT)
+def _stored_half_stack(
+    c, V, b, given, subtract, k, dark, n, read, full, step, exact_below, seeds, scale, out
+):
+    """out (L, P) uint16: float16 bits of float32(capture of y + b minus ...) x scale, with
+    y[l] = sum_k c[l, k] V[k] (float32, k order); b, given (L P,) float64 as
+    :func:`capture_run`'s; image l drawn from ``seeds[l]``. True if a value overflows."""
+    L, P = out.shape
+    states = seeded(seeds)
+    a = np.empty(min(TILE, P), dtype=np.float32)
+    v = np.empty(a.size)
+    work, flags = scratch(a.size)
+    top = 0
+    for p0 in range(0, P, TILE):
+        m = min(TILE, P - p0)
+        y, r = a[:m], v[:m]
+        for l in range(L):
+            combine_tile(c[l], V, p0, y)
+            capture_run(
+                y, b, given, l * P + p0, subtract, k, dark, n, read, full, step, exact_below,
+                states[l], r, work, flags,
+            )  # fmt: skip
+            for j in range(m):
+                h = to_half(np.float32(r[j]) * scale)
+                top = max(top, h & 0x7FFF)
+                out[l, p0 + j] = h
+    return top >= 0x7C00  # an inf or NaN
+
+
+def stored_half_stack(model, factors, flat, b, given, rng, scale, out) -> None:
+    """out (L, H, W) float16, C-contiguous = the stored stack of cells ``flat`` (J,) from
+    ``factors``: float16(float32(capture) x float32(scale)), the capture by ``model``
+    (``sampler=fast``) of y_clean + b, drawn from ``rng``, minus the background capture
+    ``given`` (or what the model's background_subtraction says); b and given (L, H, W)
+    float64 radiance, as :func:`nlos_render.fast_capture.fast_capture`'s.
+    Raises OverflowError where float16 would overflow."""
+    L, r = factors.U.shape[1:]
+    if out.dtype != np.float16 or not out.flags.c_contiguous or out.size != np.size(b):
+        raise ValueError("out must be a C-contiguous float16 array of b's size")
+    bad = _stored_half_stack(
+        factors.coefficients(flat),
+        factors.V,
+        np.ascontiguousarray(b, dtype=np.float64).reshape(-1),
+        np.empty(0) if given is None else np.ascontiguousarray(given, np.float64).reshape(-1),
+        model.fast_subtraction(given is not None),
+        float(model.k),
+        float(model.dark_current),
+        int(model.pixels),
+        float(model.read_noise),
+        float(model.full_well),
+        float(model.step),
+        float(model.exact_below),
+        generator_states(rng, L),
+        np.float32(scale),
+        out.view(np.uint16).reshape(L, -1),
+    )
+    if bad:
+        raise OverflowError(f"a stack overflows float16 at scale {scale:g}")
