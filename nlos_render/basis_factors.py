@@ -43,14 +43,26 @@ def combine_tile(c, V, p0, a):
     """a[p] = sum_k c[k] V[k, p0 + p] for the a.size pixels from p0, summed in k order in
     float32 (the same bytes on any CPU: no fused multiply-adds, no reassociation).
     c (r,), V (r, P), a (<= TILE,) float32."""
-    n = a.size
+    n, r = a.size, c.size
     v, c0 = V[0, p0 : p0 + n], c[0]
     for p in range(n):
         a[p] = c0 * v[p]
-    for k in range(1, c.size):
-        v, ck = V[k, p0 : p0 + n], c[k]
+    k = 1
+    while k + 4 <= r:  # four terms a pass over a (added one by one, in k order, as below)
+        v1, v2, v3, v4 = (
+            V[k, p0 : p0 + n],
+            V[k + 1, p0 : p0 + n],
+            V[k + 2, p0 : p0 + n],
+            V[k + 3, p0 : p0 + n],
+        )
+        c1, c2, c3, c4 = c[k], c[k + 1], c[k + 2], c[k + 3]
         for p in range(n):
-            a[p] += ck * v[p]
+            a[p] = (((a[p] + c1 * v1[p]) + c2 * v2[p]) + c3 * v3[p]) + c4 * v4[p]
+        k += 4
+    for j in range(k, r):
+        v, cj = V[j, p0 : p0 + n], c[j]
+        for p in range(n):
+            a[p] += cj * v[p]
 
 
 @njit(**_JIT)

@@ -142,3 +142,19 @@ def test_config_errors(overrides, message):
     with pytest.raises(ConfigError, match=message) as err:
         validate_generate(compose([*SMALL, *overrides]))
     assert "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize("rank", [1, 2, 4, 5, 8, 11])
+def test_combine_sums_in_k_order_in_float32(rank):
+    """combine against numpy's float32 sum term by term (k order, each product rounded, then
+    the addition): the same bits for every rank (its four-term passes and the rest) and a
+    pixel count that no tile divides."""
+    rng = np.random.default_rng(rank)
+    c = rng.normal(size=(3, rank)).astype(np.float32)
+    V = rng.normal(size=(rank, 2 * 1024 + 37)).astype(np.float32)
+    want = c[:, :1] * V[0]
+    for k in range(1, rank):
+        want = want + c[:, k : k + 1] * V[k]
+    out = np.empty_like(want)
+    combine(c, V, out)
+    assert np.array_equal(out, want)
