@@ -6,7 +6,7 @@
 # basis peak per cell), the noise by noise.sampler=fast, its Cornish-Fisher quantile from 1 e-
 # up (noise.exact_below=1: at the camera's read noise of 2 e- within 8.3e-5 of the exact CDF
 # everywhere), with one background capture per corpus (the paper's Sec. 3.2.2). Through the
-# trainer's loader (2 workers, batch 4) it gives 23-57 samples/s on 2 cores
+# trainer's loader (2 workers, batch 4) it gives 20-57 samples/s on 2 cores
 # (benchmarks/results/stream.md); the samples differ from the materialised corpus's bytes
 # (other samplers), not in distribution.
 defaults:
