@@ -433,15 +433,20 @@ class Sampler:
         return y
 
     @property
+    def _fast_once(self) -> bool:
+        """One exposure for the corpus (``noise.background_capture=once``) and
+        ``noise.sampler=fast``, whose kernel draws each image from its own generator."""
+        return self.once is not None and self.once[0].sampler == "fast"
+
+    @property
     def by_image(self) -> bool:
         """Whether samples are best made by :meth:`noisy_images`: stacks too big for the
         cache (> BY_IMAGE_VALUES values; at the 32 px protocol the per-image calls cost more
         than they save), from the basis, with one exposure (``noise.background_capture=once``)
         and ``noise.sampler=fast``, whose kernel draws each image from its own generator, so
         image-by-image calls give the whole stack's bytes."""
-        fast_once = self.once is not None and self.once[0].sampler == "fast"
         big = math.prod(self.stack_shape) > BY_IMAGE_VALUES
-        return self.compose == "basis" and fast_once and big
+        return self.compose == "basis" and self._fast_once and big
 
     def noisy_images(self, index: int):
         """(f, params, images) of sample ``index`` (:attr:`by_image` configs): its target
@@ -473,8 +478,7 @@ class Sampler:
         """Whether :meth:`stored` makes a stored stack in one compiled pass
         (nlos_render/factored_capture.py): float16 corpora from the basis's factors with one
         exposure (``noise.background_capture=once``) and ``noise.sampler=fast``."""
-        fast_once = self.once is not None and self.once[0].sampler == "fast"
-        return self.factors is not None and fast_once and self.cfg.corpus.dtype == "float16"
+        return self.factors is not None and self._fast_once and self.cfg.corpus.dtype == "float16"
 
     def stored(self, index: int, scale: float, out: np.ndarray) -> tuple[np.ndarray, dict]:
         """(f, params) of sample ``index`` (:attr:`one_pass` configs), its stored noisy stack

@@ -19,7 +19,13 @@ import numpy as np
 from numba import njit
 
 from nlos_render.basis_factors import TILE, combine_tile
-from nlos_render.fast_capture import capture_run, generator_states, scratch, seeded
+from nlos_render.fast_capture import (
+    camera_args,
+    capture_run,
+    generator_states,
+    scratch,
+    seeded,
+)
 from nlos_render.half import to_half
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
@@ -70,13 +76,7 @@ def stored_half_stack(model, factors, flat, b, given, rng, scale, out) -> None:
         np.ascontiguousarray(b, dtype=np.float64).reshape(-1),
         np.empty(0) if given is None else np.ascontiguousarray(given, np.float64).reshape(-1),
         model.fast_subtraction(given is not None),
-        float(model.k),
-        float(model.dark_current),
-        int(model.pixels),
-        float(model.read_noise),
-        float(model.full_well),
-        float(model.step),
-        float(model.exact_below),
+        *camera_args(model),
         generator_states(rng, L),
         np.float32(scale),
         out.view(np.uint16).reshape(L, -1),

@@ -264,9 +264,6 @@ def capture_into(y, b, given, subtract, k, dark, n, read, full, step, exact_belo
                 out[o + i] = v[i]
 
 
-RUN = 1024  # values capture_run draws and captures at a time (its scratch stays in L1)
-
-
 @njit(**_JIT)
 def scratch(size):
     """The scratch of :func:`capture_run` for runs of <= ``size`` values: (work, flags)."""
@@ -289,7 +286,8 @@ def capture_run(
 ):
     """:func:`capture_into` for a run of one block, in cache: v[:y.size] = the captures
     (float64, radiance) of y[i] + b[o + i] minus what ``subtract`` says (given[o + i], ...),
-    y float32 or float64 (<= RUN values), drawn in order from the xoshiro256++ ``state`` (4,)
+    y float32 or float64 (a run short enough for the cache), drawn in order from the
+    xoshiro256++ ``state`` (4,)
     uint64, which is advanced: a block's runs in order give :func:`capture_into`'s values.
     work (6, >= y.size) float64 and flags (2, >= y.size) bool: :func:`scratch`."""
     floor = n * read * read + (n * step * step / 12.0 if n > 1 else 0.0)
@@ -324,6 +322,14 @@ def generator_states(rng: np.random.Generator, count: int) -> np.ndarray:
     return rng.integers(0, 2**64, size=(count, 4), dtype=np.uint64)
 
 
+def camera_args(model) -> tuple:
+    """The model's values the kernels take, in their order: (k, dark, n, read, full, step,
+    exact_below), as float and int."""
+    m = model
+    return (float(m.k), float(m.dark_current), int(m.pixels), float(m.read_noise),
+            float(m.full_well), float(m.step), float(m.exact_below))  # fmt: skip
+
+
 def fast_capture(model, y, b, rng, subtract=SUBTRACT_NONE, given=None, dtype=np.float64):
     """``model``'s capture of radiance y + b (y any shape, b broadcast to it) by the kernel,
     minus what ``subtract`` says; ``dtype`` of the result (computed in float64)."""
@@ -339,13 +345,7 @@ def fast_capture(model, y, b, rng, subtract=SUBTRACT_NONE, given=None, dtype=np.
         b.ravel(),
         given,
         subtract,
-        float(model.k),
-        float(model.dark_current),
-        int(model.pixels),
-        float(model.read_noise),
-        float(model.full_well),
-        float(model.step),
-        float(model.exact_below),
+        *camera_args(model),
         generator_states(rng, blocks),
         out.ravel(),
     )
