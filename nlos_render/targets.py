@@ -7,6 +7,7 @@ orientation as the camera image), so a glyph reads correctly in ``target.png``.
 from __future__ import annotations
 
 import functools
+import threading
 
 import numpy as np
 import shapely
@@ -34,6 +35,11 @@ def units_target(
     return f.reshape(rows, cols)
 
 
+# matplotlib's font objects are shared and not thread-safe: outlines are made one at a time
+# (a corpus's calibration makes its stacks in threads; cached outlines take no lock)
+_FONT_LOCK = threading.Lock()
+
+
 @functools.lru_cache(maxsize=64)
 def glyph_outline(glyph: str, font: str = "DejaVu Sans:bold") -> MultiPolygon:
     """The glyph's font outline as polygons with holes, in font units, centred on its box.
@@ -43,8 +49,9 @@ def glyph_outline(glyph: str, font: str = "DejaVu Sans:bold") -> MultiPolygon:
     if glyph not in GLYPHS:
         raise ConfigError("target.glyph", glyph, f"unknown glyph; choose from {''.join(GLYPHS)}")
     family, _, weight = font.partition(":")
-    props = FontProperties(family=family, weight=weight or "normal")
-    path = TextPath((0, 0), glyph, size=1.0, prop=props)
+    with _FONT_LOCK:
+        props = FontProperties(family=family, weight=weight or "normal")
+        path = TextPath((0, 0), glyph, size=1.0, prop=props)
     rings = [Polygon(p) for p in path.to_polygons(closed_only=True) if len(p) >= 4]
     # Even-odd fill: rings nested an odd number of times are holes.
     shape = Polygon()
