@@ -140,20 +140,28 @@ def normals_into(out, state):
 
 # ---------------------------------------------------------------- the capture
 @njit(**_JIT, inline="always")
+def poisson_inverse(lam, u, inv):
+    """The Poisson(lam) count at the uniform u in [0, 1) by inversion: a sequential search
+    of the CDF from 0 (inv[j - 1] = 1 / j; lam <= 200)."""
+    p = math.exp(-lam)
+    cdf, j = p, 0
+    # past top, only float rounding could keep cdf < u (lam <= 200: top < inv.size)
+    top = lam + 40.0 * math.sqrt(lam) + 40.0
+    while u > cdf and j < top:
+        p *= lam * inv[j]
+        j += 1
+        cdf += p
+    return j
+
+
+@njit(**_JIT, inline="always")
 def _draw(lam, exact_below, floor_sd, inv, s0, s1, s2, s3):
     """Pass 1 for one value: below ``exact_below`` the exact draw of Poisson(lam) +
     N(0, floor) in e- (inv[j - 1] = 1 / j), else the normal z of the Cornish-Fisher branch.
     (value, exact?, new state)."""
     if lam < exact_below:
         u, s0, s1, s2, s3 = _uniform(s0, s1, s2, s3)
-        p = math.exp(-lam)
-        cdf, j = p, 0
-        # past top, only float rounding could keep cdf < u (lam <= 200: top < inv.size)
-        top = lam + 40.0 * math.sqrt(lam) + 40.0
-        while u > cdf and j < top:
-            p *= lam * inv[j]
-            j += 1
-            cdf += p
+        j = poisson_inverse(lam, u, inv)
         if floor_sd > 0.0:
             z, s0, s1, s2, s3 = _normal(s0, s1, s2, s3)
             return j + floor_sd * z, True, s0, s1, s2, s3
@@ -316,10 +324,10 @@ def capture_run(
     _captures_minus(lam, d, exact, floor, k, dark, n, full, step, minus, v)
 
 
-def generator_states(rng: np.random.Generator, count: int) -> np.ndarray:
-    """``count`` xoshiro256++ states (count, 4) uint64: four words each from ``rng`` (drawing
-    them together or one state at a time gives the same states)."""
-    return rng.integers(0, 2**64, size=(count, 4), dtype=np.uint64)
+def generator_states(rng: np.random.Generator, count: int, words: int = 4) -> np.ndarray:
+    """``count`` generator states (count, words) uint64 from ``rng`` (xoshiro256++: 4 words;
+    drawing them together or one state at a time gives the same states)."""
+    return rng.integers(0, 2**64, size=(count, words), dtype=np.uint64)
 
 
 def camera_args(model) -> tuple:
