@@ -24,6 +24,9 @@ from nlos_render.errors import ConfigError, plain  # noqa: F401 (re-exported: th
 
 CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")  # the Hydra config groups
 GLYPHS = tuple("0123456789AHVXFLKZ")
+# noise.sampler values drawn by a compiled kernel, each image from its own generator
+# (nlos_render/fast_capture.py, nlos_render/vector_capture.py)
+KERNEL_SAMPLERS = ("fast", "vector")
 
 
 # --------------------------------------------------------------------------------------------
@@ -200,7 +203,9 @@ class NoiseConfig:
     # sum's mean, variance, skewness and kurtosis) above, in one compiled pass (CDF within
     # 3.2e-4 of the exact law; ~3x per stream sample, 7-7.5x with background_capture=once:
     # benchmarks/results/stream.md; needs read_noise >= 1 e-; nlos_render/fast_capture.py,
-    # tests/test_fast_sampler.py)
+    # tests/test_fast_sampler.py); "vector": fast's law by a vectorised float32 kernel, with
+    # bytes of its own (interleaved generators, normals by inversion; the fastest sampler,
+    # benchmarks/results/stream.md; nlos_render/vector_capture.py, tests/test_vector_sampler.py)
     sampler: str = "exact"
     normal_above: float = 1000.0
     # e- of a summed value: fast is exact below, Cornish-Fisher above (at 3: CDF within
@@ -525,13 +530,13 @@ def _validate_noise(cfg: DictConfig) -> None:
     _in_range(cfg, "noise.bits", 0, 24)
     _choice(cfg, "noise.background_subtraction", ("captured", "ideal", "none"))
     _choice(cfg, "noise.snr_image", ("subtracted", "raw"))
-    _choice(cfg, "noise.sampler", ("exact", "hybrid", "fast"))
-    if n.sampler == "fast" and n.read_noise < 1.0:
+    _choice(cfg, "noise.sampler", ("exact", "hybrid", *KERNEL_SAMPLERS))
+    if n.sampler in KERNEL_SAMPLERS and n.read_noise < 1.0:
         raise ConfigError(
             "noise.read_noise",
             n.read_noise,
-            "noise.sampler=fast needs >= 1 e- (it hides the Poisson lattice the Cornish-Fisher "
-            "branch does not draw); use noise.sampler=exact",
+            f"noise.sampler={n.sampler} needs >= 1 e- (it hides the Poisson lattice the "
+            "Cornish-Fisher branch does not draw); use noise.sampler=exact",
         )
     _in_range(cfg, "noise.exact_below", 1.0, 200.0)
     if not OmegaConf.select(cfg, "noise.normal_above") >= 100:

@@ -43,7 +43,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from nlos_render import io
 from nlos_render.basis_factors import BasisFactors, FactorError, factorise
-from nlos_render.config import GLYPHS, ConfigError
+from nlos_render.config import GLYPHS, KERNEL_SAMPLERS, ConfigError
 from nlos_render.corpus_config import config_hash, transport_key
 from nlos_render.half import encode_half_into
 from nlos_render.manifest import (  # noqa: F401  (re-exported)
@@ -433,20 +433,21 @@ class Sampler:
         return y
 
     @property
-    def _fast_once(self) -> bool:
+    def _kernel_once(self) -> bool:
         """One exposure for the corpus (``noise.background_capture=once``) and
-        ``noise.sampler=fast``, whose kernel draws each image from its own generator."""
-        return self.once is not None and self.once[0].sampler == "fast"
+        a kernel sampler (``noise.sampler=fast`` or ``vector``), which draws each image from
+        its own generator."""
+        return self.once is not None and self.once[0].sampler in KERNEL_SAMPLERS
 
     @property
     def by_image(self) -> bool:
         """Whether samples are best made by :meth:`noisy_images`: stacks too big for the
         cache (> BY_IMAGE_VALUES values; at the 32 px protocol the per-image calls cost more
         than they save), from the basis, with one exposure (``noise.background_capture=once``)
-        and ``noise.sampler=fast``, whose kernel draws each image from its own generator, so
-        image-by-image calls give the whole stack's bytes."""
+        and a kernel sampler (``noise.sampler=fast`` or ``vector``), which draws each image
+        from its own generator, so image-by-image calls give the whole stack's bytes."""
         big = math.prod(self.stack_shape) > BY_IMAGE_VALUES
-        return self.compose == "basis" and self._fast_once and big
+        return self.compose == "basis" and self._kernel_once and big
 
     def noisy_images(self, index: int):
         """(f, params, images) of sample ``index`` (:attr:`by_image` configs): its target
@@ -477,8 +478,23 @@ class Sampler:
     def one_pass(self) -> bool:
         """Whether :meth:`stored` makes a stored stack in one compiled pass
         (nlos_render/factored_capture.py): float16 corpora from the basis's factors with one
-        exposure (``noise.background_capture=once``) and ``noise.sampler=fast``."""
-        return self.factors is not None and self._fast_once and self.cfg.corpus.dtype == "float16"
+        exposure (``noise.background_capture=once``) and ``noise.sampler=fast`` or
+        ``vector``."""
+        return self.factors is not None and self._kernel_once and self.cfg.corpus.dtype == "float16"
+
+    @functools.cached_property
+    def _kernel_inputs(self) -> tuple[np.ndarray, np.ndarray]:
+        """(background, its one capture) as :meth:`stored`'s kernel takes them: float32 for
+        ``noise.sampler=vector`` (converted once), else as they are."""
+        model, captured = self.once
+        if model.sampler != "vector":
+            return self.background, captured
+        from nlos_render.vector_capture import as_float32
+
+        shape = self.background.shape
+        return as_float32(self.background, shape), (
+            None if captured is None else as_float32(captured, shape)
+        )
 
     def stored(self, index: int, scale: float, out: np.ndarray) -> tuple[np.ndarray, dict]:
         """(f, params) of sample ``index`` (:attr:`one_pass` configs), its stored noisy stack
@@ -487,11 +503,11 @@ class Sampler:
         from nlos_render.factored_capture import stored_half_stack
 
         seed, f, params = self.target_of(index)
-        model, captured = self.once
+        model, _ = self.once
         rng = rng_for(seed, STREAM_NOISE)
         try:
             stored_half_stack(
-                model, self.factors, f.reshape(-1), self.background, captured, rng, scale, out
+                model, self.factors, f.reshape(-1), *self._kernel_inputs, rng, scale, out
             )
         except OverflowError as err:
             raise CorpusError(f"{err}; use corpus.dtype=float32") from None
@@ -851,6 +867,7 @@ def generate(
         check_matches(corpus_dir, cfg)
     if shards is None:
         shards = _job_shards(cfg, layout)
+    keep_freed_memory()  # the calibration's 256 stacks reuse each other's pages (-0.8 s here)
     sampler = Sampler(cfg)
     if not (corpus_dir / MANIFEST).exists():
         _create(corpus_dir, cfg, sampler, overrides)

@@ -36,8 +36,10 @@ threshold it is exact: Poisson(lam) + sqrt(f) z with the same z. Saturation and 
 rounding follow as in ``exact``. tests/test_noise_sampler.py compares the two samplers' mean,
 variance, skewness and a KS test on pooled standardised values. ``fast`` is exact below
 ``exact_below`` and the second-order Cornish-Fisher quantile of the exact law above, in one
-compiled pass (nlos_render/fast_capture.py, tests/test_fast_sampler.py);
-benchmarks/bench_stream.py times the three.
+compiled pass (nlos_render/fast_capture.py, tests/test_fast_sampler.py). ``vector`` draws the
+same law by a vectorised float32 kernel (its own bytes: interleaved generators, normals by
+inversion; nlos_render/vector_capture.py, tests/test_vector_sampler.py);
+benchmarks/bench_stream.py times them.
 """
 
 from __future__ import annotations
@@ -48,7 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 from omegaconf import DictConfig
 
-from nlos_render.config import ConfigError
+from nlos_render.config import KERNEL_SAMPLERS, ConfigError
 
 PLANCK = 6.62607015e-34  # J s
 LIGHT_SPEED = 299_792_458.0  # m s^-1
@@ -79,7 +81,7 @@ class NoiseModel:
     background_subtraction: str = "captured"
     pixels: int = 1  # sensor pixels summed into one value (binning^2)
     snr_image: str = "subtracted"  # what snr_db and calibration read: "subtracted" or "raw"
-    sampler: str = "exact"  # "exact", "hybrid" or "fast" (nlos_render/fast_capture.py)
+    sampler: str = "exact"  # "exact", "hybrid", "fast" or "vector" (KERNEL_SAMPLERS)
     normal_above: float = 1000.0  # e- of a summed value: hybrid's switch to the normal limit
     exact_below: float = 3.0  # e- of a summed value: fast's switch to Cornish-Fisher
 
@@ -131,10 +133,8 @@ class NoiseModel:
     def capture(self, radiance: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """One noisy capture of ``radiance`` (any shape), returned in radiance units (binned:
         the mean over the ``pixels`` sensor pixels of a value)."""
-        if self.sampler == "fast":
-            from nlos_render.fast_capture import fast_capture
-
-            return fast_capture(self, radiance, 0.0, rng)
+        if self.sampler in KERNEL_SAMPLERS:
+            return self._kernel_apply(radiance, 0.0, rng, None, np.float64, none=True)
         n = self.pixels
         mean_e = n * (self.k * np.asarray(radiance, dtype=np.float64) + self.dark_current)
         if self.sampler == "hybrid":
@@ -177,8 +177,8 @@ class NoiseModel:
         (computed in float64). ``background``: a background capture already taken
         (radiance, y's shape: the corpus's one capture, ``noise.background_capture=once``),
         subtracted instead of a fresh one."""
-        if self.sampler == "fast":
-            return self._fast_apply(y, b, rng, background, dtype)
+        if self.sampler in KERNEL_SAMPLERS:
+            return self._kernel_apply(y, b, rng, background, dtype)
         b = np.broadcast_to(np.asarray(b, dtype=np.float64), np.shape(y))
         measured = self.capture(np.asarray(y, dtype=np.float64) + b, rng)
         if self.background_subtraction == "captured":
@@ -190,8 +190,9 @@ class NoiseModel:
         return out.astype(dtype, copy=False)
 
     def fast_subtraction(self, given: bool) -> int:
-        """What the fast kernel subtracts from a capture (nlos_render/fast_capture.py's
-        SUBTRACT_*); ``given``: whether a background capture is passed in."""
+        """What the fast and vector kernels subtract from a capture
+        (nlos_render/fast_capture.py's SUBTRACT_*); ``given``: whether a background capture
+        is passed in."""
         from nlos_render import fast_capture as fc
 
         if self.background_subtraction == "captured":
@@ -199,13 +200,18 @@ class NoiseModel:
         ideal = self.background_subtraction == "ideal"
         return fc.SUBTRACT_EXPECTED if ideal else fc.SUBTRACT_NONE
 
-    def _fast_apply(self, y, b, rng, background, dtype) -> np.ndarray:
-        """``apply`` in one compiled pass (the measured capture and the background's,
-        interleaved per pixel)."""
+    def _kernel_apply(self, y, b, rng, background, dtype, none=False) -> np.ndarray:
+        """``apply`` (``none``: ``capture``, nothing subtracted) by the sampler's compiled
+        kernel: fast's one pass (the measured capture and the background's, interleaved per
+        pixel; nlos_render/fast_capture.py) or vector's (nlos_render/vector_capture.py)."""
         from nlos_render import fast_capture as fc
 
-        mode = self.fast_subtraction(background is not None)
-        return fc.fast_capture(self, y, b, rng, mode, background, dtype)
+        mode = fc.SUBTRACT_NONE if none else self.fast_subtraction(background is not None)
+        if self.sampler == "fast":
+            return fc.fast_capture(self, y, b, rng, mode, background, dtype)
+        from nlos_render.vector_capture import vector_capture
+
+        return vector_capture(self, y, b, rng, mode, background, dtype)
 
     def saturation_k(self, y: np.ndarray, b: np.ndarray, yb=None) -> float:
         """The largest k at which no expected pixel exceeds the full well (``yb``: y + b,

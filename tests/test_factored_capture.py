@@ -1,5 +1,6 @@
 """nlos_render/factored_capture.py: the one-pass stored stack is, byte for byte, the three
-steps one after another (the factored clean stack, the fast capture, the float16 encode) for
+steps one after another (the factored clean stack, the fast or vector capture, the float16
+encode) for
 every background subtraction, tiles that do not divide the image (40 x 40 px: 1024 + 576),
 binned and unbinned pixels and the exact branch; Sampler.stored is encode(sample(i).y) and
 the stream's items; bad output arrays and overflow are one-line errors."""
@@ -29,10 +30,11 @@ ONE_PASS = [
 ]
 
 
-@pytest.fixture(scope="module")
-def sampler(tmp_path_factory):
+@pytest.fixture(scope="module", params=["fast", "vector"])
+def sampler(tmp_path_factory, request):
     tmp = tmp_path_factory.mktemp("one_pass")
-    cfg = compose([*SMALL, *ONE_PASS, f"corpus.basis_cache={tmp / 'basis'}"])
+    cache = f"corpus.basis_cache={tmp / 'basis'}"
+    cfg = compose([*SMALL, *ONE_PASS, cache, f"noise.sampler={request.param}"])
     s = Sampler(cfg)
     assert s.one_pass and s.stack_shape[1] * s.stack_shape[2] % TILE != 0
     return s

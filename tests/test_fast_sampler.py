@@ -1,9 +1,12 @@
-"""noise.sampler=fast (nlos_render/fast_capture.py): exact below ``exact_below`` electrons, the
-second-order Cornish-Fisher quantile above. Checked against the exact sampler (per-pixel mean,
-variance and skewness, a two-sample KS test on pooled standardised values) and against the law
-itself, the Poisson pmf convolved with the Gaussian floor, by quadrature (one-sample KS tests
-of the kernel's draws, and the formula's CDF error bound that docs/corpora.md quotes); then the
-stream's image-by-image path (the same bytes as the corpus), determinism and config errors."""
+"""noise.sampler=fast (nlos_render/fast_capture.py) and vector (nlos_render/vector_capture.py,
+the same law by a vectorised float32 kernel): exact below ``exact_below`` electrons, the
+second-order Cornish-Fisher quantile above. Both kernels are checked against the exact sampler
+(per-pixel mean, variance and skewness, a two-sample KS test on pooled standardised values)
+and against the law itself, the Poisson pmf convolved with the Gaussian floor, by quadrature
+(one-sample KS tests of the kernel's draws, and the formula's CDF error bound that
+docs/corpora.md quotes); then the stream's image-by-image path (the same bytes as the
+corpus), determinism and config errors. tests/test_vector_sampler.py checks vector's
+generator and normals."""
 
 from __future__ import annotations
 
@@ -31,10 +34,17 @@ def draws(sampler: str, lam_e, pixels: int, seed: int, n: int = N, **kw) -> np.n
     return model.capture(radiance, np.random.default_rng(seed)) * pixels
 
 
+KERNELS = ("fast", "vector")
+
+
+@pytest.mark.parametrize("sampler", KERNELS)
 @pytest.mark.parametrize("pixels", [1, 64], ids=["unbinned", "binning 8"])
-def test_fast_matches_exact_in_distribution(pixels):
-    exact, fast = draws("exact", LAMBDAS, pixels, 1), draws("fast", LAMBDAS, pixels, 2)
+def test_fast_matches_exact_in_distribution(pixels, sampler):
+    exact, fast = draws("exact", LAMBDAS, pixels, 1), draws(sampler, LAMBDAS, pixels, 2)
     model = NoiseModel(k=1.0, dark_current=0.0, pixels=pixels)
+    if pixels == 1:  # on the 12-bit grid: vector's float32 grid points are float64's to 1 ulp,
+        # which would count as different values (ties) in the KS tests
+        exact, fast = (np.rint(a / model.step) * model.step for a in (exact, fast))
     floor = pixels * model.read_noise**2 + pixels * model.step**2 / 12.0  # rounding as noise
     var = LAMBDAS + floor
     gamma = LAMBDAS / var**1.5  # the sum's skewness: a Poisson's third cumulant is lam
@@ -70,14 +80,15 @@ def exact_cdf(x, lam: float, floor: float) -> np.ndarray:
     return out
 
 
+@pytest.mark.parametrize("sampler", KERNELS)
 @pytest.mark.parametrize(
     "lam, exact_below", [(1.5, 3.0), (3.5, 3.0), (12.0, 3.0), (150.0, 3.0), (0.7, 1.0), (1.5, 1.0)]
 )
-def test_fast_draws_follow_the_law(lam, exact_below):
+def test_fast_draws_follow_the_law(lam, exact_below, sampler):
     """One-sample KS tests of the kernel's draws (no rounding: bits=0) against the exact CDF,
     on either side of the switch (3 e-; at 1.5 e- the draws are the exact branch's), and with
     the switch at 1 e- (at the camera's read noise the Cornish-Fisher branch from 1 e- up)."""
-    e = draws("fast", [lam], 1, 11, n=60_000, bits=0, exact_below=exact_below)[:, 0]
+    e = draws(sampler, [lam], 1, 11, n=60_000, bits=0, exact_below=exact_below)[:, 0]
     assert stats.kstest(e, lambda x: exact_cdf(x, lam, 4.0)).pvalue > 1e-4
     # and the KS test sees the skewness a plain normal would miss, here
     z = np.random.default_rng(12).standard_normal(60_000)
@@ -137,14 +148,15 @@ def test_ziggurat_normals():
     assert np.array_equal(together, np.concatenate([generator_states(g, 1) for _ in range(5)]))
 
 
-def test_fast_is_deterministic_and_per_image_calls_give_the_whole_stack():
+@pytest.mark.parametrize("sampler", KERNELS)
+def test_fast_is_deterministic_and_per_image_calls_give_the_whole_stack(sampler):
     """The same seed gives the same bytes, and capturing a stack image by image from one
     Generator gives the bytes of one call over the stack (what the stream's by-image path
     relies on)."""
     rng = np.random.default_rng(0)
     y = rng.uniform(0, 50, size=(4, 8, 8))
     b = rng.uniform(0, 2, size=(4, 8, 8))
-    model = NoiseModel(k=1.0, sampler="fast")
+    model = NoiseModel(k=1.0, sampler=sampler)
     whole = model.apply(y, b, np.random.default_rng(5))
     assert np.array_equal(whole, model.apply(y, b, np.random.default_rng(5)))
     g = np.random.default_rng(5)
@@ -164,6 +176,10 @@ def test_fast_is_deterministic_and_per_image_calls_give_the_whole_stack():
             ["noise.sampler=fast", "noise.read_noise=0.5"],
             "noise.read_noise=0.5: noise.sampler=fast needs >= 1 e-",
         ),
+        (
+            ["noise.sampler=vector", "noise.read_noise=0.5"],
+            "noise.read_noise=0.5: noise.sampler=vector needs >= 1 e-",
+        ),
         (["noise.exact_below=0.5"], "noise.exact_below=0.5: must lie in [1.0, 200.0]"),
     ],
 )
@@ -177,7 +193,14 @@ SMALL = [*BACKGROUND_SMALL, "noise.sampler=fast", *ONCE]  # 16 px, 3x3 spots, 12
 
 
 @pytest.mark.parametrize(
-    "dtype, factors", [("float16", []), ("float32", []), ("float16", ["corpus.factor_tol=1e-5"])]
+    "dtype, factors",
+    [
+        ("float16", []),
+        ("float32", []),
+        ("float16", ["corpus.factor_tol=1e-5"]),
+        ("float16", ["corpus.factor_tol=1e-5", "noise.sampler=vector"]),
+        ("float32", ["noise.sampler=vector"]),
+    ],
 )
 def test_stream_by_image_is_the_corpus(tmp_path, dtype, factors, monkeypatch):
     """With fast + once (and big stacks: here any size) the stream composes, captures and
@@ -222,9 +245,11 @@ def test_stream_by_image_is_the_corpus(tmp_path, dtype, factors, monkeypatch):
     assert not Sampler(per_sample).by_image
 
 
-def test_worker_pool_takes_the_parent_exposure(tmp_path):
-    """fast + once with corpus.workers=2: the workers receive the parent's calibrated gain and
-    background capture, and the corpus is the single process's, byte for byte."""
+@pytest.mark.parametrize("sampler", KERNELS)
+def test_worker_pool_takes_the_parent_exposure(tmp_path, sampler):
+    """fast (or vector) + once with corpus.workers=2: the workers receive the parent's
+    calibrated gain and background capture, and the corpus is the single process's, byte for
+    byte."""
     import json
 
     from nlos_render.corpus import generate
@@ -233,7 +258,9 @@ def test_worker_pool_takes_the_parent_exposure(tmp_path):
     digests = []
     for workers in (1, 2):
         out = tmp_path / f"w{workers}" / "corpus"
-        generate(compose([*SMALL, cache, f"corpus.workers={workers}"]), out)
+        generate(
+            compose([*SMALL, cache, f"corpus.workers={workers}", f"noise.sampler={sampler}"]), out
+        )
         m = json.loads((out / "manifest.json").read_text())
         digests.append({r: f["sha256"] for sh in m["shards"] for r, f in sh["files"].items()})
     assert digests[0] == digests[1] and len(digests[0]) > 0

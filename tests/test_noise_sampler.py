@@ -80,7 +80,7 @@ def test_hybrid_is_deterministic_and_differs_from_exact():
     [
         (
             "noise.sampler=normal",
-            "noise.sampler='normal': choose one of ['exact', 'hybrid', 'fast']",
+            "noise.sampler='normal': choose one of ['exact', 'hybrid', 'fast', 'vector']",
         ),
         ("noise.normal_above=10", "noise.normal_above=10.0: must be >= 100 e-"),
     ],
