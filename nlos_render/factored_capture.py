@@ -23,8 +23,6 @@ from nlos_render import vector_capture as vc
 from nlos_render.basis_factors import TILE, combine_tile
 from nlos_render.fast_capture import (
     SUBTRACT_CAPTURE,
-    SUBTRACT_EXPECTED,
-    SUBTRACT_GIVEN,
     camera_args,
     capture_run,
     generator_states,
@@ -87,12 +85,7 @@ def _stored_half_stack_vector(c, V, b, given, subtract, cam, seeds, scale, out):
         m = min(TILE, P - p0)
         for l in range(L):
             o = l * P + p0
-            if subtract == SUBTRACT_GIVEN:
-                minus = given[o : o + m]
-            elif subtract == SUBTRACT_EXPECTED:
-                minus = b[o : o + m]
-            else:
-                minus = values[1, :m]
+            minus = vc.tile_minus(subtract, b, given, values, o, m)
             combine_tile(c[l], V, p0, y[:m])
             vc.capture_tile(
                 y[:m], b[o : o + m], minus, two, cam, states[l], words, values, flags, r[:m]

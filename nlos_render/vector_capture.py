@@ -275,6 +275,18 @@ def capture_tile(y, b, minus, two, cam, state, words, values, flags, v):
     _redo(y, b, U, minus, cam, v, flags, state, SPARE)
 
 
+@njit(**_JIT, inline="always")
+def tile_minus(subtract, b, given, values, o, m):
+    """What :func:`capture_tile` subtracts from the m values at o of flat b and given:
+    given's (SUBTRACT_GIVEN), b's (SUBTRACT_EXPECTED), else zeros (values' row 1; with
+    SUBTRACT_CAPTURE the tile's background capture replaces it)."""
+    if subtract == SUBTRACT_GIVEN:
+        return given[o : o + m]
+    if subtract == SUBTRACT_EXPECTED:
+        return b[o : o + m]
+    return values[1, :m]
+
+
 @njit(**_JIT)
 def seeded(seeds):
     """The states (count, STATE) of ``seeds``, a copy: a lane or spare left in the one state
@@ -302,12 +314,7 @@ def _capture_blocks(y, b, given, subtract, cam, seeds, out):
     for t in range(seeds.shape[0]):
         for p0 in range(t * P, (t + 1) * P, TILE):
             p1 = min(p0 + TILE, (t + 1) * P)
-            if subtract == SUBTRACT_GIVEN:
-                minus = given[p0:p1]
-            elif subtract == SUBTRACT_EXPECTED:
-                minus = b[p0:p1]
-            else:
-                minus = values[1, : p1 - p0]
+            minus = tile_minus(subtract, b, given, values, p0, p1 - p0)
             capture_tile(
                 y[p0:p1], b[p0:p1], minus, two, cam, states[t], words, values, flags, out[p0:p1]
             )
