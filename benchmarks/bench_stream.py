@@ -6,7 +6,8 @@ disk speed). Everything in one run, interleaved, so the ratios hold on a noisy m
 
 Sections:
 1. one stream sample (``BasisStream[i]``, paper layout, noise on) per second on one process,
-   ``noise.sampler=exact`` vs ``hybrid`` vs ``fast``, each with a background capture per
+   ``noise.sampler=exact`` vs ``hybrid`` vs ``fast`` (and ``vector``, fast's law by the
+   vectorised float32 kernel, with the fastest settings), each with a background capture per
    sample (the default) and once per corpus (``noise.background_capture=once``: one capture
    per sample, no per-sample calibration; with ``fast`` the stream goes image by image), at
    the 32 px protocol (binning 8) and at 256 px (median of 5 interleaved rounds);
@@ -22,7 +23,8 @@ Sections:
    same disk, buffered and with O_DIRECT (as nlos-generate writes its shards), each timed in
    the same run just before and just after, the fastest of the four counted: the ratio the
    issue's goal is stated in;
-4. ``nlos-generate`` of 10^4 samples at the 32 px protocol, the defaults against fast + once.
+4. ``nlos-generate`` of 10^4 samples at the 32 px protocol, the defaults against fast + once
+   and the fastest settings with ``fast`` and with ``vector``.
 
 Writes benchmarks/results/stream.{md,json}.
 """
@@ -69,12 +71,20 @@ VARIANTS = {
         "noise.background_capture=once",
         "corpus.factor_tol=1e-6",
     ],
+    # the same law by the vectorised float32 kernel (nlos_render/vector_capture.py)
+    "vector from 1 e-, once, factored": [
+        "noise.sampler=vector",
+        "noise.exact_below=1",
+        "noise.background_capture=once",
+        "corpus.factor_tol=1e-6",
+    ],
 }
-FASTEST = "fast from 1 e-, once, factored"
+FAST_FASTEST = "fast from 1 e-, once, factored"
+FASTEST = "vector from 1 e-, once, factored"
 # the 256 px DataLoader rows: the defaults, and the samplers with one exposure
-PAPER_VARIANTS = ("exact", "exact, background once", "fast, background once", FASTEST)
+PAPER_VARIANTS = ("exact", "exact, background once", "fast, background once", FAST_FASTEST, FASTEST)
 # 256 px generation (hybrid: no gain at 256 px, section 1)
-GENERATION_VARIANTS = ("exact", "fast", "fast, background once", FASTEST)
+GENERATION_VARIANTS = ("exact", "fast", "fast, background once", FAST_FASTEST, FASTEST)
 GENERATION_COLS = [
     "case",
     "n",
@@ -419,7 +429,7 @@ def generation_32(n: int, work: Path) -> list[dict]:
         f"hydra.run.dir={work / 'warm32'}",
     )
     rows = []
-    for name in ("exact", "fast, background once", FASTEST):
+    for name in ("exact", "fast, background once", FAST_FASTEST, FASTEST):
         out = work / "g32"
         seconds = _cli(*args, *VARIANTS[name], f"hydra.run.dir={out}")
         rows.append(
@@ -447,9 +457,9 @@ def main() -> None:
     ap.add_argument(
         "--corpus-1e4",
         action="store_true",
-        help="only the issue's goal itself: a 10^4-sample 256 px corpus (fast + once + the "
-        "basis factored, 33 GB) "
-        "beside a plain write of its bytes, into results/stream_1e4.{md,json} (~20 min)",
+        help="only the issue's goal itself: a 10^4-sample 256 px corpus (33 GB) by the fastest "
+        "settings with noise.sampler=fast and =vector, each beside a plain write of its bytes, "
+        "into results/stream_1e4.{md,json} (~15 min)",
     )
     args = ap.parse_args()
     quiet()
@@ -458,7 +468,7 @@ def main() -> None:
     work.mkdir(parents=True)
     t0 = time.perf_counter()
     if args.corpus_1e4:
-        rows = generation(10_000, work, (FASTEST,))
+        rows = generation(10_000, work, (FAST_FASTEST, FASTEST))
         cols = GENERATION_COLS[:-1]  # measured, so nothing extrapolated
         md = f"# A 10^4-sample 256 px corpus against a plain write ({machine()})\n\n"
         md += table(rows, cols, {}) + f"\nBenchmark wall time {time.perf_counter() - t0:.0f} s.\n"

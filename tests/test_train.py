@@ -347,4 +347,5 @@ def test_every_experiment_preset_composes_and_validates(preset, tmp_path):
     if cfg.data.source == "stream":
         gen = generate_config(cfg.data)  # composes and validates
         if preset.endswith(("_fast", "_stream")):
-            assert gen.noise.sampler == "fast" and gen.noise.background_capture == "once"
+            assert gen.noise.sampler in ("fast", "vector")
+            assert gen.noise.background_capture == "once"
