@@ -46,6 +46,7 @@ from nlos_render.fast_capture import (
     SUBTRACT_CAPTURE,
     SUBTRACT_EXPECTED,
     SUBTRACT_GIVEN,
+    _next,
     _normal,
     generator_states,
     poisson_inverse,
@@ -221,15 +222,7 @@ def _step_lanes(state, out):
     for j in range(LANES):
         a0, a1 = state[j], state[LANES + j]
         a2, a3 = state[2 * LANES + j], state[3 * LANES + j]
-        t = a0 + a3
-        word = ((t << np.uint64(23)) | (t >> np.uint64(41))) + a0
-        t = a1 << np.uint64(17)
-        a2 ^= a0
-        a3 ^= a1
-        a1 ^= a2
-        a0 ^= a3
-        a2 ^= t
-        a3 = (a3 << np.uint64(45)) | (a3 >> np.uint64(19))
+        word, a0, a1, a2, a3 = _next(a0, a1, a2, a3)
         state[j], state[LANES + j], state[2 * LANES + j], state[3 * LANES + j] = a0, a1, a2, a3
         out[j] = np.uint32(word & np.uint64(0xFFFFFFFF))
         out[LANES + j] = np.uint32(word >> np.uint64(32))
