@@ -456,21 +456,20 @@ class Sampler:
         image's work staying in cache; from its factors the stack (L, H, W) itself, composed
         and captured in one call each (V read once)."""
         seed, f, params = self.target_of(index)
-        model, captured = self.once
+        model, _ = self.once
+        b, captured = self._kernel_inputs  # vector's float32 copies, made once
         rng, flat = rng_for(seed, STREAM_NOISE), f.reshape(-1)
         (L, H, W), n = self.stack_shape, self.stack_shape[1] * self.stack_shape[2]
 
         if self.factors is not None:  # the whole stack at once: V is read once, one call
             y = self.stack(f)
-            noisy = model.apply(y, self.background, rng, background=captured, dtype=np.float32)
+            noisy = model.apply(y, b, rng, background=captured, dtype=np.float32)
             return f.astype(np.float32), params, noisy
 
         def images():  # the basis image by image
             for l in range(L):
                 y = self._compose(flat, slice(l * n, (l + 1) * n)).reshape(H, W)
-                yield model.apply(
-                    y, self.background[l], rng, background=captured[l], dtype=np.float32
-                )
+                yield model.apply(y, b[l], rng, background=captured[l], dtype=np.float32)
 
         return f.astype(np.float32), params, images()
 
@@ -484,8 +483,9 @@ class Sampler:
 
     @functools.cached_property
     def _kernel_inputs(self) -> tuple[np.ndarray, np.ndarray]:
-        """(background, its one capture) as :meth:`stored`'s kernel takes them: float32 for
-        ``noise.sampler=vector`` (converted once), else as they are."""
+        """(background, its one capture) as the kernel of :meth:`stored` and
+        :meth:`noisy_images` takes them: float32 for ``noise.sampler=vector`` (converted
+        once, not per sample), else as they are."""
         model, captured = self.once
         if model.sampler != "vector":
             return self.background, captured
