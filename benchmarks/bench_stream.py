@@ -446,6 +446,26 @@ def generation_32(n: int, work: Path) -> list[dict]:
     return rows
 
 
+def loader_rounds(rounds: int, n: int = 400) -> list[dict]:
+    """The 256 px loader rows of :func:`loader_256` for fast's and vector's fastest settings,
+    alternating for ``rounds`` rounds: how much of a row's swing is this VM's and not the
+    sampler's."""
+    rows = []
+    for r in range(rounds):
+        for name in (FAST_FASTEST, FASTEST):
+            steady, whole = _in_fresh_process(_loader_rate, VARIANTS[name], n, 4)
+            rows.append(
+                {
+                    "round": r,
+                    "case": f"256 px: trainer's loader (batch 4, 2 workers), {name}",
+                    "samples_per_s": round(steady, 1),
+                    "with_worker_start": round(whole, 1),
+                }
+            )
+            print(rows[-1], flush=True)
+    return rows
+
+
 def machine() -> str:
     return f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at the end"
 
@@ -461,12 +481,26 @@ def main() -> None:
         "settings with noise.sampler=fast and =vector, each beside a plain write of its bytes, "
         "into results/stream_1e4.{md,json} (~15 min)",
     )
+    ap.add_argument(
+        "--loader-rounds",
+        type=int,
+        default=0,
+        help="only the 256 px trainer's-loader rows of fast's and vector's fastest settings, "
+        "alternating, this many rounds (each row in a fresh process), into "
+        "results/stream_loader.{md,json}",
+    )
     args = ap.parse_args()
     quiet()
     work = Path(args.work)
     shutil.rmtree(work, ignore_errors=True)
     work.mkdir(parents=True)
     t0 = time.perf_counter()
+    if args.loader_rounds:
+        rows = loader_rounds(args.loader_rounds)
+        md = f"# The 256 px trainer's loader, alternating rounds ({machine()})\n\n"
+        md += table(rows, ["round", "case", "samples_per_s", "with_worker_start"], {})
+        write_results("stream_loader", md, {"rows": rows, "machine": machine()})
+        return
     if args.corpus_1e4:
         rows = generation(10_000, work, (FAST_FASTEST, FASTEST))
         cols = GENERATION_COLS[:-1]  # measured, so nothing extrapolated

@@ -7,7 +7,7 @@
 # float32 kernel), its Cornish-Fisher quantile from 1 e- up (noise.exact_below=1: at the
 # camera's read noise of 2 e- within 8.3e-5 of the exact CDF everywhere), with one background
 # capture per corpus (the paper's Sec. 3.2.2). Through the trainer's loader (2 workers,
-# batch 4) it gives 61-71 samples/s on 2 cores, ~14 when the VM's memory is slow
+# batch 4) it gives 50-90 samples/s on 2 cores, ~14 when the VM's memory is slow
 # (benchmarks/results/stream.md, docs/corpora.md); the samples differ from the materialised
 # corpus's bytes (other samplers), not in distribution.
 defaults:
