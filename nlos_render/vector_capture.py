@@ -241,8 +241,9 @@ def words_into(state, out):
 
 @njit(**_JIT)
 def scratch():
-    """The scratch of :func:`capture_tile`: (words (2, TILE) uint32, values (2, TILE)
-    float32 with zeros in row 1 past use, flags (TILE,) bool)."""
+    """The scratch of :func:`capture_tile`: words (2, TILE) uint32 (the measured capture's,
+    the background's), values (2, TILE) float32 (row 0 the background's capture, row 1
+    zeros, never written) and flags (TILE,) bool."""
     return (np.empty((2, TILE), dtype=np.uint32), np.zeros((2, TILE), dtype=np.float32),
             np.empty(TILE, dtype=np.bool_))  # fmt: skip
 
