@@ -169,7 +169,7 @@ class BasisStream(Dataset):
         # a DataLoader worker gets the corpus exposure (noise.background_capture=once) from
         # the parent instead of calibrating it again
         self._sampler = Sampler(self.cfg, self.basis_cache, once=self._once)
-        self._once = self._sampler.once
+        self._once = self._sampler.exposure
         sc = self._sampler.scene
         self.reference_peak = self._sampler.reference_peak()
         self.dtype = str(self.cfg.corpus.dtype)

@@ -237,14 +237,16 @@ class Sampler:
     ``compose``: "basis" (the cached basis, y = sum over lit cells j, in index order, of
     f_j A_j: bitwise the same for any batching or thread count) or "render" (the transport
     per sample). Build it once per process; sampling is read-only. ``once``: the
-    :attr:`once` of a sampler of the same config, passed to workers so that each does not
-    calibrate the corpus exposure again."""
+    :attr:`exposure` of a sampler of the same config, passed to workers so that each does not
+    calibrate the corpus exposure again (each captures the background itself, from the corpus
+    seed: a few milliseconds, where pickling the 13 MB capture to each spawned worker held up
+    the next one's start by its imports, ~0.9 s at 256 px)."""
 
     def __init__(
         self,
         cfg: DictConfig,
         basis_cache: str | Path | None = None,
-        once: tuple[NoiseModel, np.ndarray] | None = None,
+        once: NoiseModel | None = None,
     ):
         self.cfg = cfg
         self.scene = Scene.from_config(cfg, log_warnings=False)
@@ -292,12 +294,21 @@ class Sampler:
         # background capture (L, H, W) float64 radiance, subtracted from every stack
         self.once: tuple[NoiseModel, np.ndarray] | None = None
         if cfg.noise.enabled and cfg.noise.get("background_capture", "per_sample") == "once":
-            self.once = self._corpus_capture() if once is None else once
+            model = self._corpus_exposure() if once is None else once
+            self.once = (
+                model,
+                model.capture(self.background, rng_for(self._seed, STREAM_BACKGROUND)),
+            )
 
-    def _corpus_capture(self) -> tuple[NoiseModel, np.ndarray]:
+    @property
+    def exposure(self) -> NoiseModel | None:
+        """The corpus's one exposure (``noise.background_capture=once``), else None."""
+        return None if self.once is None else self.once[0]
+
+    def _corpus_exposure(self) -> NoiseModel:
         """One exposure for the corpus: k calibrated so that the clean stacks of its first
         ``noise.calibration_stacks`` samples have an average SNR of ``noise.snr_db`` (or the
-        camera's physical k), and the background captured once at it, from the corpus seed."""
+        camera's physical k); the background is captured once at it, from the corpus seed."""
         n, b = self.cfg.noise, self.background
         if n.snr_db is None:
             model = noise_from_config(self.cfg, b, b, self.scene.pixel_area, self._fov)
@@ -314,7 +325,7 @@ class Sampler:
             model = NoiseModel.calibrated_over(
                 float(n.snr_db), stacks, b, threads=calibration_threads(), **self._noise_kw
             )
-        return model, model.capture(b, rng_for(self._seed, STREAM_BACKGROUND))
+        return model
 
     def _calibration_stack(self, index: int, closed=None) -> np.ndarray:
         """Sample ``index``'s clean stack (L, H, W) for the corpus's calibration: A f by the
@@ -685,7 +696,7 @@ def manifest_base(
             f"{cfg.noise.calibration_stacks} samples an average SNR of noise.snr_db "
             "(null: the camera's physical k)",
             "noise": f"numpy.random.default_rng([seed, {STREAM_BACKGROUND}])",
-            "sha256": hashlib.sha256(np.ascontiguousarray(captured).tobytes()).hexdigest(),
+            "sha256": capture_digest(captured),
             "sha256_of": "the capture's float64 radiance (L, H, W), C order",
             "mean": float(np.mean(captured)),
         }
@@ -699,6 +710,21 @@ def manifest_base(
             "transport": meta,
         }
     return m
+
+
+def capture_digest(captured: np.ndarray) -> str:
+    """The manifest's sha256 of the corpus's background capture (L, H, W) float64, C order."""
+    return hashlib.sha256(np.ascontiguousarray(captured, dtype=np.float64)).hexdigest()
+
+
+def check_capture(sampler: Sampler, corpus_dir: Path) -> None:
+    """Raise CorpusError unless ``sampler``'s background capture (if it has one) is the one the
+    manifest of ``corpus_dir`` records (a worker's, drawn again from the corpus seed)."""
+    if sampler.once is None:
+        return
+    want = read_manifest(corpus_dir)["background_capture"]["sha256"]
+    if capture_digest(sampler.once[1]) != want:
+        raise CorpusError(f"{corpus_dir}: this process's background capture is not the manifest's")
 
 
 def _composition(sampler: Sampler) -> dict:
@@ -924,7 +950,7 @@ def generate(
                 _write_shard(group, corpus_dir, cfg, layout, sampler, s, scale)
                 done(s)
         else:
-            _write_shards_in_pool(cfg, corpus_dir, scale, pending, workers, done, sampler.once)
+            _write_shards_in_pool(cfg, corpus_dir, scale, pending, workers, done, sampler.exposure)
         report.written.sort()
     report.complete = finalize(corpus_dir, cfg, layout)
     report.seconds = time.perf_counter() - t0
@@ -938,7 +964,8 @@ def _worker_init(
     cfg: dict, corpus_dir: str, scale: float, parent: int, once=None, verified=None
 ) -> None:
     """A shard worker: its own Sampler (the basis memory-mapped from the cache the parent
-    filled; ``once``: the parent's corpus exposure), zarr group, and one torch thread where
+    filled; ``once``: the parent's corpus exposure, whose background capture the worker
+    draws again and checks against the manifest's), zarr group, and one torch thread where
     it renders (the workers share the cores; from the basis it never imports torch)."""
     import zarr
 
@@ -947,6 +974,7 @@ def _worker_init(
     VERIFIED.update(verified or {})  # the cache files the parent hashed
     c = OmegaConf.create(cfg)
     sampler = Sampler(c, once=once)
+    check_capture(sampler, Path(corpus_dir))
     if "torch" in sys.modules and not c.transport.get("threads"):
         sys.modules["torch"].set_num_threads(1)
     _WORKER.update(

@@ -7,6 +7,7 @@ on a rerun; one-line config errors."""
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -17,7 +18,7 @@ import pytest
 
 from nlos_learn.data import BasisStream, CorpusDataset
 from nlos_render.config import ConfigError
-from nlos_render.corpus import Sampler, generate
+from nlos_render.corpus import CorpusError, Sampler, check_capture, generate
 from nlos_render.corpus_config import compose
 from nlos_render.noise import NoiseModel, model_kwargs
 
@@ -122,6 +123,13 @@ def test_corpus_records_the_capture_and_matches_the_stream(once, tmp_path):
     corpus, stream = CorpusDataset(out, split=None), BasisStream(cfg)
     for i in (0, 5, 11):
         assert np.array_equal(corpus[i][0].numpy(), stream[i][0].numpy())
+    # a worker gets the exposure alone and draws the capture again: the manifest's
+    worker = Sampler(cfg, cfg.corpus.basis_cache, once=model)
+    assert np.array_equal(worker.once[1], captured) and worker.once[0] == model
+    check_capture(worker, out)
+    other_k = Sampler(cfg, cfg.corpus.basis_cache, once=dataclasses.replace(model, k=model.k * 2))
+    with pytest.raises(CorpusError, match="background capture is not the manifest's"):
+        check_capture(other_k, out)
     again = tmp_path / "d" / "corpus"
     generate(cfg, again)
     assert digests(again) == digests(out) and len(digests(out)) > 0  # same bytes
