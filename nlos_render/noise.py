@@ -130,6 +130,23 @@ class NoiseModel:
         extra = self._background_sums(b, y.shape) if extra is None else extra
         return (signal * signal).sum(axes), yb.sum(axes) + extra, y[0].size
 
+    def _stack_terms(self, y, b, extra) -> tuple[np.ndarray, np.ndarray, int, float]:
+        """(:meth:`_sums`, :meth:`saturation_k`) of a stack y (L, ...) with background b and
+        ``extra`` = :meth:`_background_sums`, computed image by image so that each image's
+        float64 values stay in cache (at 256 px ~3x faster than the whole stack's passes):
+        the same values, numpy summing each image's contiguous values alike."""
+        y = np.asarray(y)
+        bb = np.broadcast_to(np.asarray(b, dtype=np.float64), y.shape)
+        s2, s1, peak = np.empty(len(y)), np.empty(len(y)), -math.inf
+        for l in range(len(y)):
+            yl = np.asarray(y[l], dtype=np.float64)
+            ybl = yl + bb[l]
+            signal = ybl if self.snr_image == "raw" else yl
+            s2[l], s1[l] = (signal * signal).sum(), ybl.sum()
+            peak = max(peak, float(ybl.max()))
+        k_sat = (self.full_well - self.dark_current) / peak if peak > 0 else math.inf
+        return s2, s1 + extra, y[0].size, k_sat
+
     def capture(self, radiance: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """One noisy capture of ``radiance`` (any shape), returned in radiance units (binned:
         the mean over the ``pixels`` sensor pixels of a value)."""
@@ -240,11 +257,10 @@ class NoiseModel:
         extra = {}  # the background's sums, one per stack shape (the same for every stack)
 
         def terms(y):
-            y = np.asarray(y() if callable(y) else y, dtype=np.float64)
+            y = np.asarray(y() if callable(y) else y)
             if y.shape not in extra:
                 extra[y.shape] = probe._background_sums(b, y.shape)
-            yb = y + b  # y + b as _sums and saturation_k compute it, once
-            return *probe._sums(y, b, yb, extra[y.shape]), probe.saturation_k(y, b, yb)
+            return probe._stack_terms(y, b, extra[y.shape])
 
         if threads > 1:
             from concurrent.futures import ThreadPoolExecutor

@@ -160,3 +160,22 @@ def test_bad_binning_is_a_config_error():
     cfg.scene.camera.binning = 0
     with pytest.raises(ConfigError, match=r"scene\.camera\.binning=0"):
         validate(cfg)
+
+
+@pytest.mark.parametrize("snr_image", ["subtracted", "raw"])
+@pytest.mark.parametrize("shape", [(3, 16, 16), (25, 64, 48), (2, 7, 5, 3)])
+def test_stack_terms_image_by_image_are_the_whole_stacks(snr_image, shape):
+    """The calibration's per-image sums and saturation (each image in cache) are bitwise the
+    whole-stack reductions', so k, and every corpus byte that depends on it, is unchanged."""
+    rng = np.random.default_rng(shape[1])
+    y = (rng.lognormal(0, 2, shape) * 1e-3).astype(np.float32)
+    for b in (rng.uniform(0, 1e-3, shape), rng.uniform(0, 1e-3, shape[1:]), 0.0):
+        model = NoiseModel(k=1.0, snr_image=snr_image)
+        extra = model._background_sums(b, shape)
+        y64 = y.astype(np.float64)
+        yb = y64 + b
+        s2, s1, n = model._sums(y64, b, yb, extra)
+        got = model._stack_terms(y, b, extra)
+        np.testing.assert_array_equal(got[0], s2)
+        np.testing.assert_array_equal(got[1], s1)
+        assert got[2] == n and got[3] == model.saturation_k(y64, b, yb)
