@@ -23,6 +23,7 @@ how shards are spread over jobs.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import functools
 import hashlib
@@ -43,6 +44,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from nlos_render import io
 from nlos_render.basis_factors import BasisFactors, FactorError, factorise
+from nlos_render.checksums import entry_fails, file_digest, file_entry
 from nlos_render.config import GLYPHS, KERNEL_SAMPLERS, ConfigError
 from nlos_render.corpus_config import config_hash, transport_key
 from nlos_render.half import encode_half_into
@@ -62,7 +64,7 @@ from nlos_render.noise import NoiseModel, background, model_kwargs, noise_from_c
 from nlos_render.pipeline import STREAM_NOISE, STREAM_TARGET, make_transport, rng_for
 from nlos_render.progress import Progress
 from nlos_render.scene import Scene
-from nlos_render.shard_file import ShardBuffer
+from nlos_render.shard_file import ShardStream
 from nlos_render.spot import SpotProfile
 from nlos_render.targets import place_glyph, rasterize, units_target
 
@@ -135,7 +137,7 @@ def basis_columns(cfg: DictConfig, cache_dir: str | Path | None = None) -> tuple
         with io.atomic_path(path) as tmp:
             with open(tmp, "wb") as fh:
                 np.save(fh, cols)
-            digest = _sha256(tmp)
+            digest = file_digest(tmp)
             meta = {
                 "sha256": digest,
                 "shape": [int(v) for v in A.shape],
@@ -175,7 +177,7 @@ def cached_factors(cols: np.ndarray, info: dict, L: int, tol: float) -> tuple[Ba
         with io.atomic_path(path) as tmp:
             with open(tmp, "wb") as fh:
                 np.savez(fh, U=factors.U, V=factors.V, max_error=factors.max_error)
-            digest = _sha256(tmp)
+            digest = file_digest(tmp)
             io.write_json(side, {"sha256": digest, "basis_sha256": info["sha256"]} | factors.meta())
     meta = {"sha256": digest, "cached": cached, "seconds": time.perf_counter() - t0}
     return factors, meta | factors.meta()
@@ -187,11 +189,11 @@ def cached_factors(cols: np.ndarray, info: dict, L: int, tol: float) -> tuple[Ba
 VERIFIED: dict[tuple, str] = {}
 
 
-def _verified_sha256(path: Path) -> str:
+def _verifiedfile_digest(path: Path) -> str:
     st = path.stat()
     key = (str(path.resolve()), st.st_size, st.st_mtime_ns, st.st_ino)
     if key not in VERIFIED:
-        VERIFIED[key] = _sha256(path)
+        VERIFIED[key] = file_digest(path)
     return VERIFIED[key]
 
 
@@ -205,7 +207,7 @@ def _cached_digest(path: Path, side: Path, **expect) -> str | None:
         return None
     if any(sidecar.get(key) != value for key, value in expect.items()):
         return None
-    if not path.is_file() or _verified_sha256(path) != want:
+    if not path.is_file() or _verifiedfile_digest(path) != want:
         log.warning("basis cache %s does not match its checksum: recomputing it", path)
         return None
     return want
@@ -609,14 +611,6 @@ def layout_for(cfg: DictConfig) -> Layout:
     return Layout(int(c.n), int(c.shard_size), (L, H, W), (rows, cols), str(cfg.target.kind))
 
 
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        while block := fh.read(1 << 24):
-            h.update(block)
-    return h.hexdigest()
-
-
 def _shard_files(group, layout: Layout, cfg: DictConfig, shard: int) -> list[str]:
     """Store-relative paths of shard ``shard``'s files, one per per-sample array."""
     out = []
@@ -764,7 +758,7 @@ def _more_versions() -> dict:
     from importlib import metadata
 
     out = {}
-    for name in ("zarr", "numcodecs", "crc32c"):
+    for name in ("zarr", "numcodecs", "crc32c", "blake3"):
         try:
             out[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
@@ -831,7 +825,7 @@ def _create(corpus_dir: Path, cfg: DictConfig, sampler: Sampler, overrides) -> N
             arr[:] = values
         manifest["split"]["counts"] = {s: int(np.sum(codes == i)) for i, s in enumerate(SPLITS)}
         manifest["files"] = {  # written once, with the skeleton: seeds and split
-            rel: {"sha256": _sha256(tmp / rel), "bytes": (tmp / rel).stat().st_size}
+            rel: file_entry(tmp / rel, str(cfg.corpus.checksum))
             for rel in (f"{DATA}/seed/c/0", f"{DATA}/split/c/0")
         }
         group.attrs.update(_attrs(manifest))
@@ -861,13 +855,9 @@ def _check_shard(corpus_dir: Path, shard: int) -> str | None:
     except (OSError, ValueError):
         return "no done-marker"
     for rel, want in marker["files"].items():
-        path = corpus_dir / rel
-        if not path.is_file():
-            return f"{rel} is missing"
-        if path.stat().st_size != want["bytes"]:
-            return f"{rel} has {path.stat().st_size} bytes, its marker says {want['bytes']}"
-        if _sha256(path) != want["sha256"]:
-            return f"{rel} fails its sha256"
+        why = entry_fails(corpus_dir / rel, want)
+        if why is not None:
+            return f"{rel} {why}"
     return None
 
 
@@ -1048,66 +1038,84 @@ def _write_shard(group, corpus_dir, cfg, layout: Layout, sampler: Sampler, s: in
     # their own progress (basis-composed samples take milliseconds: the shard bar suffices)
     per_sample = sampler.compose != "basis" and bool(cfg.get("progress", True))
     dtype = str(cfg.corpus.dtype)
-    # each stored stack encoded into the shard's array as its sample is made (a shard holds
-    # no float32 stacks: 64 x 25 x 256 x 256 of them would be 420 MB per array)
     stacks = ["y", "y_clean"] if cfg.corpus.store_clean else ["y"]
-    # uncompressed stacks go into their shard files' bytes directly (nlos_render/shard_file.py)
-    direct = {
-        name: ShardBuffer(len(idx), layout.stack, dtype, layout.shard_size)
-        for name in stacks
-        if cfg.corpus.compression != "zstd"
-    }
-    data = {
-        name: direct[name].array if name in direct else np.empty((len(idx), *layout.stack), dtype)
-        for name in stacks
-    }
-    data |= {"f": np.empty((len(idx), *layout.cells), dtype=np.float32), "noise_k": []}
-    params = [name for name in layout.arrays(cfg) if name.startswith("params/")]
-    data |= {name: [] for name in params}
-    by_image = sampler.by_image and stacks == ["y"]
-    one_pass = sampler.one_pass and stacks == ["y"]
-    with Progress(len(idx), f"nlos-generate: shard {s}", per_sample, "sample") as bar:
-        for k, i in enumerate(idx):
-            if one_pass:  # the same bytes, composed, captured and encoded tile by tile
-                f, p = sampler.stored(i, scale, data["y"][k])
-                noise_k = sampler.once[0].k
-            elif by_image:  # the same bytes, each image encoded while in cache
-                f, p, images = sampler.noisy_images(i)
-                if isinstance(images, np.ndarray):  # the whole stack at once
-                    encode(images, dtype, scale, out=data["y"][k])
-                else:
-                    for l, y in enumerate(images):
-                        encode(y, dtype, scale, out=data["y"][k, l])
-                noise_k = sampler.once[0].k
-            else:
-                x = sampler.sample(i)
-                for name in stacks:
-                    encode(getattr(x, name), dtype, scale, out=data[name][k])
-                f, p, noise_k = x.f, x.params, x.noise_k
-            data["f"][k] = f
-            data["noise_k"].append(float(noise_k))
-            for name in params:
-                data[name].append(p[name.split("/", 1)[1]])
-            bar.update(1)
-    data |= {name: np.array(data[name]) for name in ["noise_k", *params]}
-    import zarr
-
-    # Every shard file is written, even one of all fill values (e.g. noise_k without noise),
-    # so that a missing file always means a missing shard.
-    with zarr.config.set({"array.write_empty_chunks": True}):
-        for name, values in data.items():
-            if name not in direct:
-                arr = group[name]
-                arr[idx.start : idx.stop] = np.asarray(values, dtype=arr.dtype)
-    files = {}
-    for name, rel in zip(layout.arrays(cfg), _shard_files(group, layout, cfg, s), strict=True):
-        path = corpus_dir / rel
+    rels = dict(zip(layout.arrays(cfg), _shard_files(group, layout, cfg, s), strict=True))
+    paths = {name: corpus_dir / rel for name, rel in rels.items()}
+    for path in paths.values():
         for stale in path.parent.glob(f"{path.name}.*.partial"):  # a killed write's temporary
             stale.unlink(missing_ok=True)
-        if name in direct:
-            files[rel] = direct[name].write(path)
-        else:
-            files[rel] = {"sha256": _sha256(path), "bytes": path.stat().st_size}
+    with contextlib.ExitStack() as open_files:
+        # each stored stack encoded where its shard file's bytes are staged, and streamed to
+        # disk as the samples are made (nlos_render/shard_file.py); compressed ones go
+        # through zarr, from the shard's stacks held in memory
+        direct = {
+            name: open_files.enter_context(
+                ShardStream(
+                    paths[name],
+                    len(idx),
+                    layout.stack,
+                    dtype,
+                    layout.shard_size,
+                    checksum=str(cfg.corpus.checksum),
+                )
+            )
+            for name in stacks
+            if cfg.corpus.compression != "zstd"
+        }
+        data = {
+            name: np.empty((len(idx), *layout.stack), dtype)
+            for name in stacks
+            if name not in direct
+        }
+        data |= {"f": np.empty((len(idx), *layout.cells), dtype=np.float32), "noise_k": []}
+        params = [name for name in layout.arrays(cfg) if name.startswith("params/")]
+        data |= {name: [] for name in params}
+        by_image = sampler.by_image and stacks == ["y"]
+        one_pass = sampler.one_pass and stacks == ["y"]
+        with Progress(len(idx), f"nlos-generate: shard {s}", per_sample, "sample") as bar:
+            for k, i in enumerate(idx):
+                out = {
+                    name: direct[name].slot() if name in direct else data[name][k]
+                    for name in stacks
+                }
+                if one_pass:  # the same bytes, composed, captured and encoded tile by tile
+                    f, p = sampler.stored(i, scale, out["y"])
+                    noise_k = sampler.once[0].k
+                elif by_image:  # the same bytes, each image encoded while in cache
+                    f, p, images = sampler.noisy_images(i)
+                    if isinstance(images, np.ndarray):  # the whole stack at once
+                        encode(images, dtype, scale, out=out["y"])
+                    else:
+                        for l, y in enumerate(images):
+                            encode(y, dtype, scale, out=out["y"][l])
+                    noise_k = sampler.once[0].k
+                else:
+                    x = sampler.sample(i)
+                    for name in stacks:
+                        encode(getattr(x, name), dtype, scale, out=out[name])
+                    f, p, noise_k = x.f, x.params, x.noise_k
+                for stream in direct.values():
+                    stream.commit()
+                data["f"][k] = f
+                data["noise_k"].append(float(noise_k))
+                for name in params:
+                    data[name].append(p[name.split("/", 1)[1]])
+                bar.update(1)
+        data |= {name: np.array(data[name]) for name in ["noise_k", *params]}
+        import zarr
+
+        # Every shard file is written, even one of all fill values (e.g. noise_k without
+        # noise), so that a missing file always means a missing shard.
+        with zarr.config.set({"array.write_empty_chunks": True}):
+            for name, values in data.items():
+                arr = group[name]
+                arr[idx.start : idx.stop] = np.asarray(values, dtype=arr.dtype)
+        files = {
+            rels[name]: direct[name].close()
+            if name in direct
+            else file_entry(path, str(cfg.corpus.checksum))
+            for name, path in paths.items()
+        }
     io.write_json(
         _marker(corpus_dir, s),
         {"shard": s, "samples": [idx.start, idx.stop], "files": files},
@@ -1145,8 +1153,9 @@ class Corpus:
     process, so it is safe to share across DataLoader workers)."""
 
     def __init__(self, corpus_dir: Path | str, check: str = "size"):
-        """``check``: "size" (every shard file present with its recorded size), "sha256"
-        (and its checksum), or "none"."""
+        """``check``: "size" (every shard file present with its recorded size), "checksum"
+        (and its recorded checksum, sha256 or blake3; "sha256" is its older name), or
+        "none"."""
         self.dir = Path(corpus_dir)
         self.manifest = read_manifest(self.dir)
         if not self.manifest.get("complete"):
@@ -1155,8 +1164,10 @@ class Corpus:
                 f"{self.dir}: incomplete ({done} of {self.manifest['n_shards']} shards done): "
                 "rerun the same nlos-generate command to finish it"
             )
+        if check not in ("size", "checksum", "sha256", "none"):
+            raise CorpusError(f"check={check!r}: choose one of ['size', 'checksum', 'none']")
         if check != "none":
-            self.verify(sha256=check == "sha256")
+            self.verify(digest=check in ("checksum", "sha256"))
         self._group = None
         self._pid = None
 
@@ -1179,25 +1190,15 @@ class Corpus:
             self._pid = os.getpid()
         return self._group
 
-    def verify(self, sha256: bool = True) -> None:
+    def verify(self, digest: bool = True) -> None:
         """Raise CorpusError naming the first shard file that is missing, truncated or (with
-        ``sha256``) altered."""
+        ``digest``: its recorded checksum) altered."""
         skeleton = {"shard": "seed/split", "files": self.manifest["files"]}
         for shard in [skeleton, *self.manifest["shards"]]:
             for rel, want in shard["files"].items():
-                path = self.dir / rel
-                if not path.is_file():
-                    raise CorpusError(f"{self.dir}: shard {shard['shard']}: {rel} is missing")
-                size = path.stat().st_size
-                if size != want["bytes"]:
-                    raise CorpusError(
-                        f"{self.dir}: shard {shard['shard']}: {rel} is truncated or altered "
-                        f"({size} bytes, manifest says {want['bytes']})"
-                    )
-                if sha256 and _sha256(path) != want["sha256"]:
-                    raise CorpusError(
-                        f"{self.dir}: shard {shard['shard']}: {rel} fails its sha256 (corrupt)"
-                    )
+                why = entry_fails(self.dir / rel, want, digest)
+                if why is not None:
+                    raise CorpusError(f"{self.dir}: shard {shard['shard']}: {rel} {why}")
 
     def indices(self, split: str | None = None) -> np.ndarray:
         """Sample indices of ``split`` ("train", "val", "test") or all."""

@@ -16,6 +16,7 @@ from typing import Any
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
+from nlos_render.checksums import ALGORITHMS
 from nlos_render.config import (
     CONF_DIR,
     ConfigError,
@@ -35,6 +36,7 @@ EXECUTION_KEYS = (
     "corpus.shards_per_job",
     "corpus.verify",
     "corpus.repair",
+    "corpus.checksum",
     "corpus.basis_cache",
     "transport.threads",
     "render.threads",
@@ -90,8 +92,12 @@ class CorpusConfig:
     # processes writing shards at once (spawned; each one torch thread); the bytes are the
     # same for any count
     workers: int = 1
-    verify: bool = True  # on resume, check done shards' sha256 before skipping them
+    verify: bool = True  # on resume, check done shards' checksums before skipping them
     repair: bool = False  # regenerate shards whose checksum fails instead of stopping
+    # the files' checksums in the done-markers and the manifest: "sha256" (sha256sum checks
+    # them) or "blake3" (b3sum; ~4x faster, ~1.9 ms less a 256 px sample here:
+    # nlos_render/checksums.py)
+    checksum: str = "sha256"
 
 
 @dataclass
@@ -192,6 +198,8 @@ def validate_generate(cfg: DictConfig) -> None:
         raise ConfigError("corpus.dtype", c.dtype, "choose one of ['float16', 'float32']")
     if c.compression not in ("none", "zstd"):
         raise ConfigError("corpus.compression", c.compression, "choose one of ['none', 'zstd']")
+    if c.checksum not in ALGORITHMS:
+        raise ConfigError("corpus.checksum", c.checksum, f"choose one of {list(ALGORITHMS)}")
     if c.compose not in ("auto", "basis", "render"):
         raise ConfigError("corpus.compose", c.compose, "choose one of ['auto', 'basis', 'render']")
     tol = c.get("factor_tol")

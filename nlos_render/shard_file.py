@@ -1,5 +1,5 @@
-"""A corpus's stack shards written directly: one zarr v3 shard file per shard, made in memory
-and written in one pass, byte for byte the file zarr-python writes for the corpus's
+"""A corpus's stack shards written directly: one zarr v3 shard file per shard, streamed to
+disk as its chunks are made, byte for byte the file zarr-python writes for the corpus's
 uncompressed stack arrays (tests/test_shard_file.py compares the two).
 
 The format (zarr v3 ``sharding_indexed``, as corpus._create declares the arrays ``y`` and
@@ -10,88 +10,183 @@ crc32c; a last shard's slots past the array's end are marked missing (2^64 - 1 t
 chunk is written, as corpus._write_shard writes with ``array.write_empty_chunks``.
 
 zarr's path for a 64-sample 256 px shard (210 MB) costs ~25-60 ms a sample here (its codec
-pipeline copies each chunk several times); this one writes the stacks where the samples are
-encoded, and hashes the file from memory instead of reading it back. The file is written with
-O_DIRECT where the file system allows it (else buffered): the bytes go from this buffer to the
-disk, ~0.15 s for 210 MB here, where buffered writes into fresh page-cache pages took 0.06 to
-1.9 s (on this project's VMs a page touched for the first time costs ~5-10 us).
+pipeline copies each chunk several times). Here each sample is encoded into a small staging
+buffer at its place in the file, and a writer thread hashes and writes the buffer's whole pages
+while the next samples are made: two buffers of ~8 MB a file instead of the shard's 210 MB
+(whose first touch cost ~1.4 s a process on this project's VMs, where a page touched for the
+first time costs ~5-10 us), and the disk's time hidden behind the samples'. The file is
+written with O_DIRECT where the file system allows it (else buffered), and hashed from memory
+instead of read back.
 """
 
 from __future__ import annotations
 
 import errno
-import hashlib
 import math
 import os
 import uuid
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
 import crc32c
 import numpy as np
 
+from nlos_render.checksums import hasher
+
 CRC_BYTES, INDEX_ENTRY = 4, 16  # a crc32c; one (offset, length) pair of uint64
 MISSING = np.uint64(2**64 - 1)  # the index entry of a chunk not written
-# bytes a write call: one buffered call of a whole 210 MB shard took ~1.5 s here, 64 MiB ones
-# ~0.15 s; and the alignment of O_DIRECT's buffer address and lengths (a page: any block size)
-WRITE_BLOCK, ALIGN = 64 << 20, 4096
+# the alignment of O_DIRECT's buffer addresses, file offsets and lengths (a page: any block
+# size), and the bytes a staging buffer holds at least (a write call: 64 MiB ones cost as much
+# a byte as one 210 MB call here; a few MB are enough to keep the disk streaming)
+ALIGN, STAGE = 4096, 8 << 20
 
 
-class ShardBuffer:
-    """A shard file in memory: :attr:`array` (count, *shape) of ``dtype``, a strided view of
-    the chunks' slots in the file's bytes, to be filled; :meth:`write` adds the checksums and
-    the index and writes the file. ``slots``: the shard size (>= count: the last shard's)."""
+def _aligned(nbytes: int) -> np.ndarray:
+    """A page-aligned uint8 buffer of ``nbytes`` (a multiple of ALIGN)."""
+    raw = np.empty(nbytes + ALIGN, np.uint8)
+    start = -raw.ctypes.data % ALIGN
+    return raw[start : start + nbytes]
 
-    def __init__(self, count: int, shape: tuple[int, ...], dtype: str, slots: int | None = None):
+
+class ShardStream:
+    """The shard file at ``path`` written as its chunks are made, atomically (a temporary name
+    beside it, as zarr's local store names its own, renamed by :meth:`close`): ``count`` chunks
+    of ``shape`` and ``dtype``, in order; ``slots``: the shard size (>= count: the last shard's);
+    ``direct``: with O_DIRECT where the file system takes it; ``checksum``: the file's
+    (nlos_render/checksums.py).
+
+    For each chunk, :meth:`slot` gives the (shape) array to fill and :meth:`commit` adds its
+    crc32c; :meth:`close` adds the index and returns {checksum, "bytes"} of the file. As a
+    context manager it removes the temporary file if it is left before :meth:`close`."""
+
+    def __init__(
+        self,
+        path: Path,
+        count: int,
+        shape: tuple[int, ...],
+        dtype: str,
+        slots: int | None = None,
+        direct: bool = True,
+        checksum: str = "sha256",
+    ):
         self.count, self.slots = int(count), int(count if slots is None else slots)
         if self.slots < self.count:
             raise ValueError(f"{count} chunks do not fit a shard of {slots}")
+        self.path, self.shape = Path(path), tuple(shape)
         self.dtype = np.dtype(dtype).newbyteorder("<")
         self.chunk_bytes = math.prod(shape) * self.dtype.itemsize
         self.stride = self.chunk_bytes + CRC_BYTES
-        size = self.count * self.stride + self.slots * INDEX_ENTRY + CRC_BYTES
-        padded = -(-size // ALIGN) * ALIGN  # O_DIRECT writes whole blocks; the file is cut
-        raw = np.empty(padded + ALIGN, np.uint8)
-        start = -raw.ctypes.data % ALIGN
-        self._padded = raw[start : start + padded]
-        self._padded[size:] = 0
-        self.bytes = self._padded[:size]
-        inner = self.bytes[: self.chunk_bytes].view(self.dtype).reshape(shape).strides
-        self.array = np.ndarray(
-            (self.count, *shape), self.dtype, self.bytes, 0, (self.stride, *inner)
-        )
+        self._tail = self.slots * INDEX_ENTRY + CRC_BYTES  # the index and its crc32c
+        # a buffer holds a page carried over, then chunks; room for the index at the end
+        need = max(STAGE, ALIGN + self.stride + self._tail)
+        self._buffers = [_aligned(-(-need // ALIGN) * ALIGN) for _ in range(2)]
+        self._pending: list[Future | None] = [None, None]  # each buffer's write in flight
+        self._cur, self._used, self._offset = 0, 0, 0  # buffer, its bytes, its file offset
+        self._written = 0  # chunks committed
+        self._checksum, self._hash = checksum, hasher(checksum)
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix="shard-writer")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._tmp = self.path.with_name(f"{self.path.name}.{uuid.uuid4().hex}.partial")
+        self._fd, self._direct = _open(self._tmp, direct)
+        self._closed = False
 
-    def _seal(self) -> None:
-        """The chunks' crc32c and the index with its own."""
-        buf, n = self.bytes, self.count
-        for k in range(n):
-            _append_crc(buf, k * self.stride, k * self.stride + self.chunk_bytes)
-        start = n * self.stride
+    def __enter__(self) -> ShardStream:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if not self._closed:
+            self.abort()
+
+    def slot(self) -> np.ndarray:
+        """The next chunk's values to fill: (shape) of dtype, a view of its place in the
+        file's bytes (C-contiguous)."""
+        if self._written >= self.count:
+            raise ValueError(f"the shard's {self.count} chunks are all written")
+        buf, at = self._buffers[self._cur], self._used
+        return buf[at : at + self.chunk_bytes].view(self.dtype).reshape(self.shape)
+
+    def commit(self) -> None:
+        """The chunk just filled is done: its crc32c follows it; a full buffer goes to the
+        writer thread."""
+        buf, at = self._buffers[self._cur], self._used
+        _append_crc(buf, at, at + self.chunk_bytes)
+        self._used += self.stride
+        self._written += 1
+        if self._used + self.stride + self._tail > buf.size:
+            self._flush()
+
+    def close(self) -> dict:
+        """The index after the chunks, the file's last page written and cut to its size, the
+        file renamed into place. Returns {checksum: hex digest, "bytes"} of the file."""
+        if self._written != self.count:
+            raise ValueError(f"{self._written} of the shard's {self.count} chunks are written")
+        buf, at, n = self._buffers[self._cur], self._used, self.count
         index = np.full((self.slots, 2), MISSING, "<u8")
         index[:n, 0] = np.arange(n, dtype=np.uint64) * self.stride
         index[:n, 1] = self.stride
-        end = start + self.slots * INDEX_ENTRY
-        buf[start:end] = index.reshape(-1).view(np.uint8)
-        _append_crc(buf, start, end)
+        end = at + self.slots * INDEX_ENTRY
+        buf[at:end] = index.reshape(-1).view(np.uint8)
+        _append_crc(buf, at, end)
+        self._used = end + CRC_BYTES
+        size = self._offset + self._used
+        self._submit(self._cur, self._used, last=True)
+        for future in self._pending:  # every write's error, if one failed
+            if future is not None:
+                future.result()
+        try:
+            os.ftruncate(self._fd, size)  # O_DIRECT wrote the last page whole
+            os.close(self._fd)
+            self._fd = None
+            os.replace(self._tmp, self.path)
+        finally:
+            self.abort()
+        return {self._checksum: self._hash.hexdigest(), "bytes": size}
 
-    def write(self, path: Path, direct: bool = True) -> dict:
-        """Write the shard file at ``path`` atomically (a temporary name beside it, as zarr's
-        local store names its own, then a rename); ``direct``: with O_DIRECT where the file
-        system takes it. Returns {"sha256", "bytes"} of the file."""
-        self._seal()
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f"{path.name}.{uuid.uuid4().hex}.partial")
-        # the file hashed from memory while it is written (hashlib and the writes release the
-        # GIL: the write waits on the disk, ~0.15 s of a shard's ~0.3 s for both)
-        with ThreadPoolExecutor(1) as pool:
-            digest = pool.submit(lambda: hashlib.sha256(self.bytes).hexdigest())
-            try:
-                if not (direct and _write_direct(tmp, self._padded, self.bytes.size)):
-                    _write_buffered(tmp, self.bytes)
-                os.replace(tmp, path)
-            finally:
-                tmp.unlink(missing_ok=True)
-            return {"sha256": digest.result(), "bytes": int(self.bytes.size)}
+    def abort(self) -> None:
+        """Stop: the writes in flight waited for, the temporary file removed (if not renamed
+        into place by :meth:`close`)."""
+        self._closed = True
+        self._pool.shutdown(wait=True)
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+        self._tmp.unlink(missing_ok=True)
+
+    def _flush(self) -> None:
+        """The current buffer's whole pages to the writer; the bytes after them (a chunk's
+        part page) carried to the other buffer, which becomes the current one."""
+        cur, used = self._cur, self._used
+        pages = used // ALIGN * ALIGN
+        self._submit(cur, pages)
+        other = 1 - cur
+        if self._pending[other] is not None:
+            self._pending[other].result()  # its last write is done: it can be refilled
+        self._buffers[other][: used - pages] = self._buffers[cur][pages:used]
+        self._cur, self._used, self._offset = other, used - pages, self._offset + pages
+
+    def _submit(self, which: int, nbytes: int, last: bool = False) -> Future:
+        """Hash and write the first ``nbytes`` of buffer ``which`` at the current file offset
+        in the writer thread (the last write: its page padded with zeros)."""
+        buf = self._buffers[which]
+        whole = -(-nbytes // ALIGN) * ALIGN
+        if last:
+            buf[nbytes:whole] = 0
+        future = self._pool.submit(self._write, buf, nbytes, whole, self._offset)
+        self._pending[which] = future
+        return future
+
+    def _write(self, buf: np.ndarray, nbytes: int, whole: int, offset: int) -> None:
+        """In the writer thread: the file's bytes [offset, offset + nbytes) are buf[:nbytes]
+        (hashlib and the writes release the GIL)."""
+        self._hash.update(buf[:nbytes])
+        try:
+            _write_all(self._fd, buf[:whole] if self._direct else buf[:nbytes], offset)
+        except OSError as err:  # O_DIRECT refused at the first write: buffered from there
+            if not (self._direct and offset == 0 and err.errno == errno.EINVAL):
+                raise
+            os.close(self._fd)
+            self._fd, self._direct = _open(self._tmp, direct=False)
+            _write_all(self._fd, buf[:nbytes], offset)
 
 
 def _append_crc(buf: np.ndarray, lo: int, hi: int) -> None:
@@ -100,41 +195,23 @@ def _append_crc(buf: np.ndarray, lo: int, hi: int) -> None:
     buf[hi : hi + CRC_BYTES] = np.frombuffer(crc.to_bytes(CRC_BYTES, "little"), np.uint8)
 
 
-def _write_blocks(fd: int, data: np.ndarray) -> None:
+def _open(path: Path, direct: bool) -> tuple[int, bool]:
+    """(fd, direct) of ``path`` opened for writing (created, emptied): with O_DIRECT if
+    ``direct`` and the file system takes it at the open."""
+    flags = os.O_WRONLY | os.O_CREAT | os.O_TRUNC
+    flag = getattr(os, "O_DIRECT", 0) if direct else 0
+    if flag:
+        try:
+            return os.open(path, flags | flag, 0o666), True
+        except OSError as err:
+            if err.errno != errno.EINVAL:
+                raise
+    return os.open(path, flags, 0o666), False
+
+
+def _write_all(fd: int, data: np.ndarray, offset: int) -> None:
+    """``data`` written at file offset ``offset``."""
     view = memoryview(data)
     done = 0
     while done < len(view):
-        done += os.write(fd, view[done : done + WRITE_BLOCK])
-
-
-def _write_buffered(path: Path, data: np.ndarray) -> None:
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
-    try:
-        _write_blocks(fd, data)
-    finally:
-        os.close(fd)
-
-
-def _write_direct(path: Path, padded: np.ndarray, size: int) -> bool:
-    """``padded`` (page-aligned, whole pages) written with O_DIRECT and the file cut to
-    ``size`` bytes; False where the file system refuses O_DIRECT (at the open or the first
-    write: the buffered write that follows truncates what was written)."""
-    flag = getattr(os, "O_DIRECT", 0)
-    if not flag:
-        return False
-    try:
-        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | flag, 0o666)
-    except OSError as err:
-        if err.errno != errno.EINVAL:
-            raise
-        return False
-    try:
-        _write_blocks(fd, padded)
-        os.ftruncate(fd, size)
-        return True
-    except OSError as err:
-        if err.errno != errno.EINVAL:
-            raise
-        return False
-    finally:
-        os.close(fd)
+        done += os.pwrite(fd, view[done:], offset + done)

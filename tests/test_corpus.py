@@ -50,10 +50,11 @@ def small(tmp: Path, *extra: str):
     return compose([*SMALL, f"corpus.basis_cache={tmp / 'basis'}", *extra])
 
 
-def shard_digests(corpus_dir: Path) -> dict:
-    """{file: sha256} of every shard file, from the manifest."""
+def shard_digests(corpus_dir: Path, algorithm: str = "sha256") -> dict:
+    """{file: digest} of every shard file the manifest records with ``algorithm``."""
     m = json.loads((corpus_dir / "manifest.json").read_text())
-    return {rel: f["sha256"] for sh in m["shards"] for rel, f in sh["files"].items()}
+    files = (f for sh in m["shards"] for f in sh["files"].items())
+    return {rel: f[algorithm] for rel, f in files if algorithm in f}
 
 
 @pytest.fixture(scope="module")
@@ -290,6 +291,42 @@ def test_truncated_and_corrupt_shards(corpus, tmp_path):
     Corpus(dst, check="sha256")
 
 
+def test_blake3_checksums_and_a_resume_with_sha256(corpus, tmp_path):
+    """corpus.checksum=blake3: the same data bytes as sha256's, every file's entry the blake3
+    of its bytes (blake3 itself, as b3sum prints it); a corrupt byte fails it; a corpus
+    started with blake3 and resumed with sha256 keeps each shard's own entries, all checked."""
+    from blake3 import blake3
+
+    tmp, cfg, path = corpus
+    dst = tmp_path / "b3"
+    generate(small(tmp, "corpus.checksum=blake3"), dst)
+    m = json.loads((dst / "manifest.json").read_text())
+    entries = {rel: f for sh in m["shards"] for rel, f in sh["files"].items()} | m["files"]
+    assert entries and all(set(e) == {"blake3", "bytes"} for e in entries.values())
+    for rel, e in entries.items():
+        data = (dst / rel).read_bytes()
+        assert e == {"blake3": blake3(data).hexdigest(), "bytes": len(data)}
+        assert data == (path / rel).read_bytes()  # sha256's corpus: the same files
+    Corpus(dst, check="checksum")
+    shard = dst / "data.zarr" / "y" / "c" / "1" / "0" / "0" / "0"
+    good = shard.read_bytes()
+    shard.write_bytes(good[:50] + bytes([good[50] ^ 1]) + good[51:])
+    with pytest.raises(CorpusError, match="shard 1: data.zarr/y/c/1/0/0/0 fails its blake3"):
+        Corpus(dst, check="checksum")
+    shard.write_bytes(good)
+    mixed = tmp_path / "mixed"
+    generate(small(tmp, "corpus.checksum=blake3"), mixed, shards=[0, 1, 2])
+    generate(small(tmp, "corpus.checksum=sha256"), mixed)  # verifies 0-2, writes 3-5
+    shards = json.loads((mixed / "manifest.json").read_text())["shards"]
+    kinds = [{next(k for k in f if k != "bytes") for f in sh["files"].values()} for sh in shards]
+    assert kinds == [{"blake3"}] * 3 + [{"sha256"}] * 3
+    Corpus(mixed, check="checksum")
+    resumed = shard_digests(mixed, "sha256")  # shards 3-5: sha256's corpus's digests
+    assert resumed == {rel: d for rel, d in shard_digests(path).items() if rel in resumed}
+    with pytest.raises(ConfigError, match="corpus.checksum='md5': choose one of"):
+        small(tmp, "corpus.checksum=md5")
+
+
 def test_manifest_of_another_config_or_version(corpus, tmp_path):
     tmp, cfg, path = corpus
     dst = _copy(path, tmp_path)
@@ -338,8 +375,8 @@ def test_basis_hashed_once_while_unchanged(corpus, tmp_path, monkeypatch):
     tmp, cfg, _ = corpus
     cache = tmp_path / "basis"
     shutil.copytree(tmp / "basis", cache)
-    hashed, real = [], corpus_module._sha256
-    monkeypatch.setattr(corpus_module, "_sha256", lambda p: hashed.append(p) or real(p))
+    hashed, real = [], corpus_module.file_digest
+    monkeypatch.setattr(corpus_module, "file_digest", lambda p: hashed.append(p) or real(p))
     for _ in range(3):
         assert basis_columns(cfg, cache)[1]["cached"]
     (npy,) = cache.glob("*.npy")

@@ -4,6 +4,7 @@ and float32), and a corpus's stack shards are the files zarr writes for what it 
 
 from __future__ import annotations
 
+import hashlib
 import shutil
 from pathlib import Path
 
@@ -13,8 +14,10 @@ import zarr
 from test_corpus import small
 from zarr.codecs import Crc32cCodec
 
+from nlos_render import shard_file
+from nlos_render.checksums import ALGORITHMS
 from nlos_render.corpus import DATA, Corpus, generate
-from nlos_render.shard_file import ShardBuffer
+from nlos_render.shard_file import ShardStream
 
 
 def zarr_shard_files(where: Path, values: np.ndarray, shard: int, metadata=None) -> list[bytes]:
@@ -42,21 +45,36 @@ def zarr_shard_files(where: Path, values: np.ndarray, shard: int, metadata=None)
     return [(where / "y" / key).read_bytes() for key in keys]
 
 
+def stream_file(path: Path, values: np.ndarray, slots: int, **kw) -> dict:
+    """The shard file of ``values`` (count, *shape) written by a ShardStream, chunk by chunk."""
+    with ShardStream(path, len(values), values.shape[1:], values.dtype.name, slots, **kw) as out:
+        for v in values:
+            out.slot()[...] = v
+            out.commit()
+        return out.close()
+
+
 @pytest.mark.parametrize("dtype", ["float16", "float32"])
-def test_shard_buffer_writes_zarrs_bytes(tmp_path, dtype):
+@pytest.mark.parametrize("stage", [shard_file.STAGE, 1])
+@pytest.mark.parametrize("checksum", ALGORITHMS)
+def test_shard_stream_writes_zarrs_bytes(tmp_path, monkeypatch, dtype, stage, checksum):
+    """Full and partial shards; staged whole (the default stage) and a chunk a write (each
+    write's part page carried to the other buffer); the checksum of the file's bytes."""
+    from blake3 import blake3
+
+    digest = {"sha256": hashlib.sha256, "blake3": blake3}[checksum]
+    monkeypatch.setattr(shard_file, "STAGE", stage)
     rng = np.random.default_rng(0)
-    values = rng.normal(0, 100, (7, 2, 3, 5)).astype(dtype)
+    values = rng.normal(0, 100, (7, 3, 41, 53)).astype(dtype)  # chunks of 13 or 26 kB
     values[1] = 0  # a chunk of fill values: written all the same
     values[2, 0, 0, 0] = -0.0
     want = zarr_shard_files(tmp_path / "zarr", values, 4)
     for s, lo in enumerate((0, 4)):
-        part = values[lo : lo + 4]  # the second shard holds 3 of its 4 samples
-        buffer = ShardBuffer(len(part), part.shape[1:], dtype, slots=4)
-        buffer.array[:] = part
         path = tmp_path / "direct" / str(s)
-        info = buffer.write(path)
-        assert path.read_bytes() == want[s]
-        assert info["bytes"] == len(want[s]) and not list(path.parent.glob("*.partial"))
+        info = stream_file(path, values[lo : lo + 4], slots=4, checksum=checksum)
+        assert path.read_bytes() == want[s]  # the second shard holds 3 of its 4 samples
+        assert info == {checksum: digest(want[s]).hexdigest(), "bytes": len(want[s])}
+        assert not list(path.parent.glob("*.partial"))
 
 
 def test_corpus_stack_shards_are_zarrs(tmp_path):
@@ -77,31 +95,63 @@ def test_buffered_and_refused_direct_writes_give_the_same_file(tmp_path, monkeyp
     """The buffered write, and O_DIRECT refused by the file system (EINVAL at open, or at the
     first write), leave the same file as O_DIRECT, and no temporary."""
     import errno
+    import fcntl
     import os
 
-    values = np.random.default_rng(1).normal(0, 10, (3, 4, 7)).astype("float16")
-    buffer = ShardBuffer(3, (4, 7), "float16", slots=4)
-    buffer.array[:] = values
-    want = buffer.write(tmp_path / "direct")
-    assert buffer.write(tmp_path / "buffered", direct=False) == want
-    real_open, real_write = os.open, os.write
+    monkeypatch.setattr(shard_file, "STAGE", 1)  # several writes a file
+    values = np.random.default_rng(1).normal(0, 10, (3, 40, 70)).astype("float16")
+    want = stream_file(tmp_path / "direct", values, 4)
+    assert stream_file(tmp_path / "buffered", values, 4, direct=False) == want
+    real_open, real_write = os.open, os.pwrite
 
     def refuse_open(path, flags, *a):
         if flags & getattr(os, "O_DIRECT", 0):
             raise OSError(errno.EINVAL, "O_DIRECT refused")
         return real_open(path, flags, *a)
 
-    def refuse_write(fd, data):
-        if len(data) % 4096 == 0:  # the direct write's whole pages (the file: 248 bytes)
+    def refuse_write(fd, data, offset):
+        if fcntl.fcntl(fd, fcntl.F_GETFL) & getattr(os, "O_DIRECT", 0):
             raise OSError(errno.EINVAL, "O_DIRECT refused")
-        return real_write(fd, data)
+        return real_write(fd, data, offset)
 
-    for name, patch in (("open", refuse_open), ("write", refuse_write)):
+    for name, patch in (("open", refuse_open), ("pwrite", refuse_write)):
         with monkeypatch.context() as m:
             m.setattr(os, name, patch)
-            assert buffer.write(tmp_path / name) == want
-    for name in ("direct", "buffered", "open", "write"):
+            assert stream_file(tmp_path / name, values, 4) == want
+    for name in ("direct", "buffered", "open", "pwrite"):
         assert (tmp_path / name).read_bytes() == (tmp_path / "direct").read_bytes()
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["buffered", "direct", "open", "write"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["buffered", "direct", "open", "pwrite"]
     with pytest.raises(ValueError, match="do not fit"):
-        ShardBuffer(5, (2,), "float16", slots=4)
+        ShardStream(tmp_path / "x", 5, (2,), "float16", slots=4)
+
+
+def test_a_failed_shard_leaves_no_file(tmp_path, monkeypatch):
+    """A write that fails past the first (ENOSPC), a sample that raises, and a stream closed
+    short of its chunks leave neither the file nor its temporary."""
+    import errno
+    import os
+
+    monkeypatch.setattr(shard_file, "STAGE", 1)
+    values = np.ones((3, 40, 70), "float16")
+    real_write = os.pwrite
+
+    def disk_full(fd, data, offset):
+        if offset > 0:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_write(fd, data, offset)
+
+    with monkeypatch.context() as m:
+        m.setattr(os, "pwrite", disk_full)
+        with pytest.raises(OSError, match="No space"):
+            stream_file(tmp_path / "full", values, 4)
+    with pytest.raises(RuntimeError, match="a sample failed"):
+        with ShardStream(tmp_path / "raised", 3, values.shape[1:], "float16") as out:
+            out.slot()[...] = 1
+            out.commit()
+            raise RuntimeError("a sample failed")
+    with ShardStream(tmp_path / "short", 3, values.shape[1:], "float16") as out:
+        out.slot()[...] = 1
+        out.commit()
+        with pytest.raises(ValueError, match="1 of the shard's 3 chunks"):
+            out.close()
+    assert list(tmp_path.iterdir()) == []
