@@ -22,7 +22,7 @@ Sections:
    sampler, against writing the same number of bytes with a plain ``write`` + ``fsync`` on the
    same disk, buffered and with O_DIRECT (as nlos-generate writes its shards), each timed in
    the same run just before and just after, the fastest of the four counted: the ratio the
-   issue's goal is stated in;
+   issue's goal is stated in (the fastest settings also with ``corpus.checksum=blake3``);
 4. ``nlos-generate`` of 10^4 samples at the 32 px protocol, the defaults against fast + once
    and the fastest settings with ``fast`` and with ``vector``.
 
@@ -81,10 +81,20 @@ VARIANTS = {
 }
 FAST_FASTEST = "fast from 1 e-, once, factored"
 FASTEST = "vector from 1 e-, once, factored"
+# and the shard files' checksums by blake3 instead of sha256 (nlos_render/checksums.py)
+BLAKE3_FASTEST = "vector from 1 e-, once, factored, blake3"
+VARIANTS[BLAKE3_FASTEST] = [*VARIANTS[FASTEST], "corpus.checksum=blake3"]
 # the 256 px DataLoader rows: the defaults, and the samplers with one exposure
 PAPER_VARIANTS = ("exact", "exact, background once", "fast, background once", FAST_FASTEST, FASTEST)
 # 256 px generation (hybrid: no gain at 256 px, section 1)
-GENERATION_VARIANTS = ("exact", "fast", "fast, background once", FAST_FASTEST, FASTEST)
+GENERATION_VARIANTS = (
+    "exact",
+    "fast",
+    "fast, background once",
+    FAST_FASTEST,
+    FASTEST,
+    BLAKE3_FASTEST,
+)
 GENERATION_COLS = [
     "case",
     "n",
@@ -478,8 +488,8 @@ def main() -> None:
         "--corpus-1e4",
         action="store_true",
         help="only the issue's goal itself: a 10^4-sample 256 px corpus (33 GB) by the fastest "
-        "settings with noise.sampler=fast and =vector, each beside a plain write of its bytes, "
-        "into results/stream_1e4.{md,json} (~15 min)",
+        "settings (noise.sampler=vector) with sha256 and with blake3 checksums, each beside a "
+        "plain write of its bytes, into results/stream_1e4.{md,json} (~20 min)",
     )
     ap.add_argument(
         "--loader-rounds",
@@ -502,7 +512,7 @@ def main() -> None:
         write_results("stream_loader", md, {"rows": rows, "machine": machine()})
         return
     if args.corpus_1e4:
-        rows = generation(10_000, work, (FAST_FASTEST, FASTEST))
+        rows = generation(10_000, work, (FASTEST, BLAKE3_FASTEST))
         cols = GENERATION_COLS[:-1]  # measured, so nothing extrapolated
         md = f"# A 10^4-sample 256 px corpus against a plain write ({machine()})\n\n"
         md += table(rows, cols, {}) + f"\nBenchmark wall time {time.perf_counter() - t0:.0f} s.\n"
