@@ -399,6 +399,7 @@ def generation(n: int, work: Path, variants=GENERATION_VARIANTS) -> list[dict]:
         seconds = _cli(*common, *VARIANTS[name], f"hydra.run.dir={out}")
         size = _du(out / "corpus")
         steady = shard_rate(out / "corpus", workers=2)
+        shutil.rmtree(out, ignore_errors=True)  # a 10^4 corpus and its plain write: 66 GB
         after = plain_writes(size, work)
         disk = min(min(before.values()) * size / stacks, min(after.values()))
         start = seconds - n / steady  # start-up: imports, basis, calibration, workers
