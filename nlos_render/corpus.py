@@ -64,7 +64,7 @@ from nlos_render.noise import NoiseModel, background, model_kwargs, noise_from_c
 from nlos_render.pipeline import STREAM_NOISE, STREAM_TARGET, make_transport, rng_for
 from nlos_render.progress import Progress
 from nlos_render.scene import Scene
-from nlos_render.shard_file import ShardStream
+from nlos_render.shard_file import ShardStream, encoded_chunks, write_shard_file
 from nlos_render.spot import SpotProfile
 from nlos_render.targets import place_glyph, rasterize, units_target
 
@@ -800,8 +800,8 @@ def _create(corpus_dir: Path, cfg: DictConfig, sampler: Sampler, overrides) -> N
         for name, (shape, dtype) in layout.arrays(cfg).items():
             big = name.startswith("y")
             compressors = [Crc32cCodec()]
-            if not big or cfg.corpus.compression == "zstd":
-                compressors.insert(0, ZstdCodec(level=1))
+            if _zstd_level(cfg, name) is not None:
+                compressors.insert(0, ZstdCodec(level=_zstd_level(cfg, name)))
             attrs = {"scale": scale, "units": "W m^-2 sr^-1 x scale"} if big else {}
             group.create_array(
                 name,
@@ -838,6 +838,13 @@ def _create(corpus_dir: Path, cfg: DictConfig, sampler: Sampler, overrides) -> N
                 raise
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _zstd_level(cfg: DictConfig, name: str) -> int | None:
+    """The zstd level of per-sample array ``name``'s chunks (before their crc32c), or None:
+    the stacks are uncompressed unless ``corpus.compression=zstd``, the small arrays are
+    always compressed."""
+    return None if name.startswith("y") and cfg.corpus.compression != "zstd" else 1
 
 
 def _attrs(manifest: dict) -> dict:
@@ -1101,19 +1108,19 @@ def _write_shard(group, corpus_dir, cfg, layout: Layout, sampler: Sampler, s: in
                 for name in params:
                     data[name].append(p[name.split("/", 1)[1]])
                 bar.update(1)
-        data |= {name: np.array(data[name]) for name in ["noise_k", *params]}
-        import zarr
-
-        # Every shard file is written, even one of all fill values (e.g. noise_k without
-        # noise), so that a missing file always means a missing shard.
-        with zarr.config.set({"array.write_empty_chunks": True}):
-            for name, values in data.items():
-                arr = group[name]
-                arr[idx.start : idx.stop] = np.asarray(values, dtype=arr.dtype)
+        # the other arrays' shard files built in memory, as zarr writes them with
+        # array.write_empty_chunks (every chunk, so a missing file always means a missing
+        # shard; ~1 ms instead of ~100 ms a 256 px shard through zarr's codec pipeline)
+        arrays = layout.arrays(cfg)
         files = {
             rels[name]: direct[name].close()
             if name in direct
-            else file_entry(path, str(cfg.corpus.checksum))
+            else write_shard_file(
+                path,
+                encoded_chunks(data[name], arrays[name][1], _zstd_level(cfg, name)),
+                layout.shard_size,
+                str(cfg.corpus.checksum),
+            )
             for name, path in paths.items()
         }
     io.write_json(

@@ -16,7 +16,10 @@ while the next samples are made: two buffers of ~8 MB a file instead of the shar
 (whose first touch cost ~1.4 s a process on this project's VMs, where a page touched for the
 first time costs ~5-10 us), and the disk's time hidden behind the samples'. The file is
 written with O_DIRECT where the file system allows it (else buffered), and hashed from memory
-instead of read back.
+instead of read back. The small per-sample arrays (f, noise_k, params) and zstd-compressed
+stacks are built whole in memory by :func:`write_shard_file`, their chunks encoded by the
+numcodecs zstd codec zarr's own ZstdCodec calls: ~1 ms a shard, where zarr's write path took
+~100 ms a 64-sample shard (~1.5 ms a 256 px sample).
 """
 
 from __future__ import annotations
@@ -187,6 +190,48 @@ class ShardStream:
             os.close(self._fd)
             self._fd, self._direct = _open(self._tmp, direct=False)
             _write_all(self._fd, buf[:nbytes], offset)
+
+
+def encoded_chunks(values: np.ndarray, dtype: str, zstd_level: int | None) -> list[bytes]:
+    """The inner chunks of ``values`` (count, *shape), one per sample, as zarr's codecs encode
+    them before their crc32c: little-endian ``dtype`` bytes, then zstd at ``zstd_level`` (no
+    checksum) unless None, by the numcodecs codec zarr's ZstdCodec calls."""
+    raw = np.ascontiguousarray(values, dtype=np.dtype(dtype).newbyteorder("<"))
+    chunks = [raw[k].tobytes() for k in range(len(raw))]
+    if zstd_level is None:
+        return chunks
+    from numcodecs import Zstd
+
+    codec = Zstd.from_config({"level": zstd_level, "checksum": False})
+    return [bytes(codec.encode(c)) for c in chunks]
+
+
+def write_shard_file(path: Path, chunks: list[bytes], slots: int, checksum: str) -> dict:
+    """The shard file of encoded ``chunks`` (:func:`encoded_chunks`) in ``slots`` slots, each
+    chunk followed by its crc32c, then the index and its crc32c, written atomically (small
+    arrays: built in memory, one buffered write). Returns {checksum: hex digest, "bytes"}."""
+    if len(chunks) > slots:
+        raise ValueError(f"{len(chunks)} chunks do not fit a shard of {slots}")
+    index = np.full((slots, 2), MISSING, "<u8")
+    parts, offset = [], 0
+    for k, chunk in enumerate(chunks):
+        crc = crc32c.crc32c(chunk).to_bytes(CRC_BYTES, "little")
+        parts += [chunk, crc]
+        index[k] = offset, len(chunk) + CRC_BYTES
+        offset += len(chunk) + CRC_BYTES
+    table = index.tobytes()
+    data = b"".join([*parts, table, crc32c.crc32c(table).to_bytes(CRC_BYTES, "little")])
+    h = hasher(checksum)
+    h.update(data)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f"{path.name}.{uuid.uuid4().hex}.partial")
+    try:
+        tmp.write_bytes(data)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return {checksum: h.hexdigest(), "bytes": len(data)}
 
 
 def _append_crc(buf: np.ndarray, lo: int, hi: int) -> None:

@@ -17,6 +17,7 @@ from zarr.codecs import Crc32cCodec
 from nlos_render import shard_file
 from nlos_render.checksums import ALGORITHMS
 from nlos_render.corpus import DATA, Corpus, generate
+from nlos_render.corpus_config import compose
 from nlos_render.shard_file import ShardStream
 
 
@@ -77,18 +78,34 @@ def test_shard_stream_writes_zarrs_bytes(tmp_path, monkeypatch, dtype, stage, ch
         assert not list(path.parent.glob("*.partial"))
 
 
-def test_corpus_stack_shards_are_zarrs(tmp_path):
-    """A corpus (float16, y and y_clean, a last shard part full) against zarr rewriting the
-    stacks it reads back, with the corpus's own array metadata."""
-    over = ["corpus.n=10", "corpus.split.test=2", "corpus.store_clean=true"]
-    generate(small(tmp_path, *over), tmp_path / "c")
-    corpus = Corpus(tmp_path / "c", check="sha256")  # the recorded checksums hold
-    for name in ("y", "y_clean"):
+GLYPHS = ["corpus=glyphs", "scene.camera.resolution=[16,16]", "scene.scan.grid=[3,3]"]
+
+
+@pytest.mark.parametrize(
+    "extra",
+    [
+        ["corpus.store_clean=true"],  # float16 stacks, y and y_clean; units params
+        ["corpus.compression=zstd", "corpus.dtype=float32"],  # zstd stacks
+        GLYPHS,  # glyph params (uint8, float32, (2,) float32)
+    ],
+)
+def test_corpus_shards_are_zarrs(tmp_path, extra):
+    """Every per-sample array's shard files (the stacks streamed, the small arrays built in
+    memory; a last shard part full) against zarr rewriting what it reads back, with the
+    corpus's own array metadata."""
+    over = [*extra, "corpus.n=10", "corpus.shard_size=4", "corpus.split.test=2"]
+    cache = f"corpus.basis_cache={tmp_path / 'basis'}"
+    generate(compose([*over, cache]) if extra is GLYPHS else small(tmp_path, *over), tmp_path / "c")
+    corpus = Corpus(tmp_path / "c", check="checksum")  # the recorded checksums hold
+    names = [n for n in corpus.manifest["arrays"] if n not in ("seed", "split")]
+    assert {"y", "f", "noise_k"} <= set(names) and any(n.startswith("params/") for n in names)
+    for name in names:
         meta = tmp_path / "c" / DATA / name / "zarr.json"
-        want = zarr_shard_files(tmp_path / f"zarr_{name}", corpus.read_array(name), 4, meta)
+        values = corpus.read_array(name)
+        want = zarr_shard_files(tmp_path / f"zarr_{name}", values, 4, meta)
         for s in range(3):
-            got = (tmp_path / "c" / DATA / name / "c" / str(s) / "0" / "0" / "0").read_bytes()
-            assert got == want[s]
+            key = "/".join(["c", str(s)] + ["0"] * (values.ndim - 1))
+            assert (tmp_path / "c" / DATA / name / key).read_bytes() == want[s], (name, s)
 
 
 def test_buffered_and_refused_direct_writes_give_the_same_file(tmp_path, monkeypatch):
