@@ -3,7 +3,7 @@
 
 - ``sha256`` (the default): what ``sha256sum`` prints;
 - ``blake3``: what ``b3sum`` prints; ~4x faster here (5.6 against 1.3 GB/s on one core, with
-  SHA-NI), ~1.9 ms less a 256 px float16 sample, where the shard's hash is the largest cost
+  SHA-NI), ~1.8 ms less a 256 px float16 sample, where the shard's hash is the largest cost
   after the sample itself (nlos_render/shard_file.py).
 
 Both are cryptographic: either detects any change to a file. A corpus resumed with another

@@ -95,7 +95,7 @@ class CorpusConfig:
     verify: bool = True  # on resume, check done shards' checksums before skipping them
     repair: bool = False  # regenerate shards whose checksum fails instead of stopping
     # the files' checksums in the done-markers and the manifest: "sha256" (sha256sum checks
-    # them) or "blake3" (b3sum; ~4x faster, ~1.9 ms less a 256 px sample here:
+    # them) or "blake3" (b3sum; ~4x faster, ~1.8 ms less a 256 px sample here:
     # nlos_render/checksums.py)
     checksum: str = "sha256"
 
