@@ -189,7 +189,7 @@ def cached_factors(cols: np.ndarray, info: dict, L: int, tol: float) -> tuple[Ba
 VERIFIED: dict[tuple, str] = {}
 
 
-def _verifiedfile_digest(path: Path) -> str:
+def _verified_sha256(path: Path) -> str:
     st = path.stat()
     key = (str(path.resolve()), st.st_size, st.st_mtime_ns, st.st_ino)
     if key not in VERIFIED:
@@ -207,7 +207,7 @@ def _cached_digest(path: Path, side: Path, **expect) -> str | None:
         return None
     if any(sidecar.get(key) != value for key, value in expect.items()):
         return None
-    if not path.is_file() or _verifiedfile_digest(path) != want:
+    if not path.is_file() or _verified_sha256(path) != want:
         log.warning("basis cache %s does not match its checksum: recomputing it", path)
         return None
     return want
@@ -1052,9 +1052,9 @@ def _write_shard(group, corpus_dir, cfg, layout: Layout, sampler: Sampler, s: in
         for stale in path.parent.glob(f"{path.name}.*.partial"):  # a killed write's temporary
             stale.unlink(missing_ok=True)
     with contextlib.ExitStack() as open_files:
-        # each stored stack encoded where its shard file's bytes are staged, and streamed to
-        # disk as the samples are made (nlos_render/shard_file.py); compressed ones go
-        # through zarr, from the shard's stacks held in memory
+        # each uncompressed stack encoded where its shard file's bytes are staged, and
+        # streamed to disk as the samples are made (nlos_render/shard_file.py); zstd stacks
+        # are held in memory and written with the small arrays below
         direct = {
             name: open_files.enter_context(
                 ShardStream(
@@ -1067,7 +1067,7 @@ def _write_shard(group, corpus_dir, cfg, layout: Layout, sampler: Sampler, s: in
                 )
             )
             for name in stacks
-            if cfg.corpus.compression != "zstd"
+            if _zstd_level(cfg, name) is None
         }
         data = {
             name: np.empty((len(idx), *layout.stack), dtype)
