@@ -123,14 +123,10 @@ class ShardStream:
         file renamed into place. Returns {checksum: hex digest, "bytes"} of the file."""
         if self._written != self.count:
             raise ValueError(f"{self._written} of the shard's {self.count} chunks are written")
-        buf, at, n = self._buffers[self._cur], self._used, self.count
-        index = np.full((self.slots, 2), MISSING, "<u8")
-        index[:n, 0] = np.arange(n, dtype=np.uint64) * self.stride
-        index[:n, 1] = self.stride
-        end = at + self.slots * INDEX_ENTRY
-        buf[at:end] = index.reshape(-1).view(np.uint8)
-        _append_crc(buf, at, end)
-        self._used = end + CRC_BYTES
+        buf, at = self._buffers[self._cur], self._used
+        tail = _index([self.stride] * self.count, self.slots)
+        buf[at : at + len(tail)] = np.frombuffer(tail, np.uint8)
+        self._used = at + len(tail)
         size = self._offset + self._used
         self._submit(self._cur, self._used, last=True)
         for future in self._pending:  # every write's error, if one failed
@@ -212,15 +208,8 @@ def write_shard_file(path: Path, chunks: list[bytes], slots: int, checksum: str)
     arrays: built in memory, one buffered write). Returns {checksum: hex digest, "bytes"}."""
     if len(chunks) > slots:
         raise ValueError(f"{len(chunks)} chunks do not fit a shard of {slots}")
-    index = np.full((slots, 2), MISSING, "<u8")
-    parts, offset = [], 0
-    for k, chunk in enumerate(chunks):
-        crc = crc32c.crc32c(chunk).to_bytes(CRC_BYTES, "little")
-        parts += [chunk, crc]
-        index[k] = offset, len(chunk) + CRC_BYTES
-        offset += len(chunk) + CRC_BYTES
-    table = index.tobytes()
-    data = b"".join([*parts, table, crc32c.crc32c(table).to_bytes(CRC_BYTES, "little")])
+    parts = [part for chunk in chunks for part in (chunk, _crc(chunk))]
+    data = b"".join([*parts, _index([len(c) + CRC_BYTES for c in chunks], slots)])
     h = hasher(checksum)
     h.update(data)
     path = Path(path)
@@ -234,10 +223,25 @@ def write_shard_file(path: Path, chunks: list[bytes], slots: int, checksum: str)
     return {checksum: h.hexdigest(), "bytes": len(data)}
 
 
+def _crc(data) -> bytes:
+    """The crc32c of ``data``, little endian (zarr's crc32c codec)."""
+    return crc32c.crc32c(data).to_bytes(CRC_BYTES, "little")
+
+
 def _append_crc(buf: np.ndarray, lo: int, hi: int) -> None:
-    """buf[hi : hi + 4] = the crc32c of buf[lo:hi], little endian (zarr's crc32c codec)."""
-    crc = crc32c.crc32c(buf[lo:hi])
-    buf[hi : hi + CRC_BYTES] = np.frombuffer(crc.to_bytes(CRC_BYTES, "little"), np.uint8)
+    """buf[hi : hi + 4] = the crc32c of buf[lo:hi]."""
+    buf[hi : hi + CRC_BYTES] = np.frombuffer(_crc(buf[lo:hi]), np.uint8)
+
+
+def _index(lengths: list[int], slots: int) -> bytes:
+    """The shard index of chunks of ``lengths`` bytes each (crc32c included), in order from
+    the file's start, in ``slots`` slots (those past them missing), then its own crc32c."""
+    index = np.full((slots, 2), MISSING, "<u8")
+    n = len(lengths)
+    index[:n, 1] = lengths
+    index[:n, 0] = np.cumsum([0, *lengths[:-1]]) if n else []
+    table = index.tobytes()
+    return table + _crc(table)
 
 
 def _open(path: Path, direct: bool) -> tuple[int, bool]:
