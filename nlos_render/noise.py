@@ -144,8 +144,7 @@ class NoiseModel:
             signal = ybl if self.snr_image == "raw" else yl
             s2[l], s1[l] = (signal * signal).sum(), ybl.sum()
             peak = max(peak, float(ybl.max()))
-        k_sat = (self.full_well - self.dark_current) / peak if peak > 0 else math.inf
-        return s2, s1 + extra, y[0].size, k_sat
+        return s2, s1 + extra, y[0].size, self._saturation_at(peak)
 
     def capture(self, radiance: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """One noisy capture of ``radiance`` (any shape), returned in radiance units (binned:
@@ -233,7 +232,12 @@ class NoiseModel:
     def saturation_k(self, y: np.ndarray, b: np.ndarray, yb=None) -> float:
         """The largest k at which no expected pixel exceeds the full well (``yb``: y + b,
         where the caller has it)."""
-        peak = float(np.max(np.asarray(y) + np.asarray(b) if yb is None else yb))
+        return self._saturation_at(
+            float(np.max(np.asarray(y) + np.asarray(b) if yb is None else yb))
+        )
+
+    def _saturation_at(self, peak: float) -> float:
+        """The k at which a pixel of expected radiance ``peak`` reaches the full well."""
         return (self.full_well - self.dark_current) / peak if peak > 0 else math.inf
 
     @classmethod
