@@ -611,11 +611,18 @@ def layout_for(cfg: DictConfig) -> Layout:
     return Layout(int(c.n), int(c.shard_size), (L, H, W), (rows, cols), str(cfg.target.kind))
 
 
-def _shard_files(group, layout: Layout, cfg: DictConfig, shard: int) -> list[str]:
-    """Store-relative paths of shard ``shard``'s files, one per per-sample array."""
+def _chunk_keys(group, layout: Layout, cfg: DictConfig) -> dict:
+    """The zarr metadata of each per-sample array of ``group``, whose ``encode_chunk_key``
+    names its shard files (read once: a worker then never calls into zarr)."""
+    return {name: group[name].metadata for name in layout.arrays(cfg)}
+
+
+def _shard_files(keys: dict, layout: Layout, cfg: DictConfig, shard: int) -> list[str]:
+    """Store-relative paths of shard ``shard``'s files, one per per-sample array (``keys``:
+    :func:`_chunk_keys`)."""
     out = []
     for name, (shape, _) in layout.arrays(cfg).items():
-        key = group[name].metadata.encode_chunk_key((shard, *([0] * len(shape))))
+        key = keys[name].encode_chunk_key((shard, *([0] * len(shape))))
         out.append(f"{DATA}/{name}/{key}")
     return out
 
@@ -943,27 +950,29 @@ def generate(
 
         workers = min(int(cfg.corpus.get("workers", 1)), len(pending))
         if workers <= 1:
+            keys = _chunk_keys(group, layout, cfg)
             for s in pending:
-                _write_shard(group, corpus_dir, cfg, layout, sampler, s, scale)
+                _write_shard(keys, corpus_dir, cfg, layout, sampler, s, scale)
                 done(s)
         else:
-            _write_shards_in_pool(cfg, corpus_dir, scale, pending, workers, done, sampler.exposure)
+            _write_shards_in_pool(cfg, corpus_dir, scale, pending, workers, done, sampler, group)
         report.written.sort()
     report.complete = finalize(corpus_dir, cfg, layout)
     report.seconds = time.perf_counter() - t0
     return report
 
 
-_WORKER: dict = {}  # a pool worker's own sampler and open zarr group (_worker_init)
+_WORKER: dict = {}  # a pool worker's sampler and the shard files' chunk keys
 
 
 def _worker_init(
     cfg: dict, corpus_dir: str, scale: float, parent: int, once=None, verified=None
 ) -> None:
-    """A shard worker: its own Sampler (the basis memory-mapped from the cache the parent
-    filled; ``once``: the parent's corpus exposure, whose background capture the worker
-    draws again and checks against the manifest's), zarr group, and one torch thread where
-    it renders (the workers share the cores; from the basis it never imports torch)."""
+    """A spawned shard worker: its own Sampler (the basis memory-mapped from the cache the
+    parent filled; ``once``: the parent's corpus exposure, whose background capture the worker
+    draws again and checks against the manifest's), the arrays' chunk keys, and one torch
+    thread where it renders (the workers share the cores; from the basis it never imports
+    torch)."""
     import zarr
 
     _die_with_parent(parent)
@@ -974,12 +983,14 @@ def _worker_init(
     check_capture(sampler, Path(corpus_dir))
     if "torch" in sys.modules and not c.transport.get("threads"):
         sys.modules["torch"].set_num_threads(1)
+    layout = layout_for(c)
+    group = zarr.open_group(Path(corpus_dir) / DATA, mode="r")
     _WORKER.update(
         cfg=c,
         corpus_dir=Path(corpus_dir),
-        layout=layout_for(c),
+        layout=layout,
         sampler=sampler,
-        group=zarr.open_group(Path(corpus_dir) / DATA, mode="r+"),
+        keys=_chunk_keys(group, layout, c),
         scale=scale,
     )
 
@@ -1002,24 +1013,59 @@ def _die_with_parent(parent: int) -> None:
 
 def _worker_shard(s: int) -> int:
     w = _WORKER
-    _write_shard(w["group"], w["corpus_dir"], w["cfg"], w["layout"], w["sampler"], s, w["scale"])
+    _write_shard(w["keys"], w["corpus_dir"], w["cfg"], w["layout"], w["sampler"], s, w["scale"])
     return s
 
 
+def start_method(cfg: DictConfig, sampler: Sampler) -> str:
+    """How ``corpus.workers`` processes start (``corpus.start_method``): "fork" (a copy of
+    this process: its sampler, calibrated exposure and imports, in ~10 ms) or "spawn" (a
+    fresh interpreter that imports and builds its own sampler, ~2 s at 256 px). ``auto``
+    forks where the platform has fork (Linux) and the sampler composes from the basis (a
+    forked worker then runs numpy and compiled kernels only); a rendering worker would call
+    Dr.Jit and torch, whose thread pools do not survive a fork, so it spawns. Raises
+    ConfigError where ``fork`` is asked for and unsafe or unavailable."""
+    import multiprocessing
+
+    want = str(cfg.corpus.get("start_method", "auto"))
+    can = sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
+    safe = sampler.compose == "basis"
+    if want == "fork" and not (can and safe):
+        why = "this platform has no safe fork" if not can else "a rendering sampler's threads"
+        raise ConfigError("corpus.start_method", want, f"cannot fork here ({why}): use spawn")
+    if want == "auto":
+        return "fork" if can and safe else "spawn"
+    return want
+
+
 def _write_shards_in_pool(
-    cfg, corpus_dir: Path, scale: float, shards, workers: int, done, once=None
+    cfg, corpus_dir: Path, scale: float, shards, workers: int, done, sampler, group
 ) -> None:
-    """``shards`` written by ``workers`` spawned processes; ``done(s)`` in the parent as each
-    finishes (any order). Every sample's bytes depend only on the config and its index, and
-    each shard has its own files, so the corpus is the single process's, byte for byte. An
-    exception (a failed shard, or ``done`` raising) cancels the shards not yet started."""
+    """``shards`` written by ``workers`` processes (:func:`start_method`); ``done(s)`` in the
+    parent as each finishes (any order). Every sample's bytes depend only on the config and
+    its index, and each shard has its own files, so the corpus is the single process's, byte
+    for byte. An exception (a failed shard, or ``done`` raising) cancels the shards not yet
+    started."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    args = (OmegaConf.to_container(cfg, resolve=True), str(corpus_dir), scale, os.getpid(), once)
-    args += (dict(VERIFIED),)
+    method = start_method(cfg, sampler)
+    layout = layout_for(cfg)
+    if method == "fork":  # the workers inherit this process's sampler and chunk keys
+        _WORKER.update(
+            cfg=cfg,
+            corpus_dir=corpus_dir,
+            layout=layout,
+            sampler=sampler,
+            keys=_chunk_keys(group, layout, cfg),
+            scale=scale,
+        )
+        init, args = _die_with_parent, (os.getpid(),)
+    else:
+        init, args = _worker_init, (OmegaConf.to_container(cfg, resolve=True), str(corpus_dir))
+        args += (scale, os.getpid(), sampler.exposure, dict(VERIFIED))
     pool = ProcessPoolExecutor(
-        workers, multiprocessing.get_context("spawn"), initializer=_worker_init, initargs=args
+        workers, multiprocessing.get_context(method), initializer=init, initargs=args
     )
     try:
         futures = [pool.submit(_worker_shard, s) for s in shards]
@@ -1028,6 +1074,8 @@ def _write_shards_in_pool(
     except BaseException:
         pool.shutdown(wait=True, cancel_futures=True)
         raise
+    finally:
+        _WORKER.clear()
     pool.shutdown(wait=True)
 
 
@@ -1039,14 +1087,15 @@ def _job_shards(cfg: DictConfig, layout: Layout) -> list[int]:
     return list(range(lo, min(layout.n_shards, lo + int(c.shards_per_job))))
 
 
-def _write_shard(group, corpus_dir, cfg, layout: Layout, sampler: Sampler, s: int, scale) -> None:
+def _write_shard(keys, corpus_dir, cfg, layout: Layout, sampler: Sampler, s: int, scale) -> None:
+    """Shard ``s``'s files and done-marker (``keys``: :func:`_chunk_keys`)."""
     idx = layout.samples(s)
     # per-sample transport (a Mitsuba render each): a shard takes minutes, so its samples get
     # their own progress (basis-composed samples take milliseconds: the shard bar suffices)
     per_sample = sampler.compose != "basis" and bool(cfg.get("progress", True))
     dtype = str(cfg.corpus.dtype)
     stacks = ["y", "y_clean"] if cfg.corpus.store_clean else ["y"]
-    rels = dict(zip(layout.arrays(cfg), _shard_files(group, layout, cfg, s), strict=True))
+    rels = dict(zip(layout.arrays(cfg), _shard_files(keys, layout, cfg, s), strict=True))
     paths = {name: corpus_dir / rel for name, rel in rels.items()}
     for path in paths.values():
         for stale in path.parent.glob(f"{path.name}.*.partial"):  # a killed write's temporary

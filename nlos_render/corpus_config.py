@@ -28,11 +28,14 @@ from nlos_render.config import (
     validate,
 )
 
+START_METHODS = ("auto", "fork", "spawn")  # corpus.start_method: how shard workers start
+
 # Keys that say how a corpus is produced, not what it holds: excluded from the config hash
 # and from the run directory name, so every shard job of one corpus agrees on both.
 EXECUTION_KEYS = (
     "corpus.job",
     "corpus.workers",
+    "corpus.start_method",
     "corpus.shards_per_job",
     "corpus.verify",
     "corpus.repair",
@@ -89,9 +92,13 @@ class CorpusConfig:
     # Execution (not part of the corpus identity):
     job: int | None = None  # noqa: UP007  this process's job; None: every pending shard
     shards_per_job: int = 1  # shards per job when ``job`` is set
-    # processes writing shards at once (spawned; each one torch thread); the bytes are the
-    # same for any count
+    # processes writing shards at once (each one torch thread); the bytes are the same for
+    # any count
     workers: int = 1
+    # how the workers start: "fork" (copies of this process with its sampler and calibrated
+    # exposure: ~2 s sooner at 256 px), "spawn" (fresh interpreters that build their own) or
+    # "auto" (fork on Linux for a basis-composed corpus, else spawn: corpus.start_method())
+    start_method: str = "auto"
     verify: bool = True  # on resume, check done shards' checksums before skipping them
     repair: bool = False  # regenerate shards whose checksum fails instead of stopping
     # the files' checksums in the done-markers and the manifest: "sha256" (sha256sum checks
@@ -198,6 +205,10 @@ def validate_generate(cfg: DictConfig) -> None:
         raise ConfigError("corpus.dtype", c.dtype, "choose one of ['float16', 'float32']")
     if c.compression not in ("none", "zstd"):
         raise ConfigError("corpus.compression", c.compression, "choose one of ['none', 'zstd']")
+    if c.start_method not in START_METHODS:
+        raise ConfigError(
+            "corpus.start_method", c.start_method, f"choose one of {list(START_METHODS)}"
+        )
     if c.checksum not in ALGORITHMS:
         raise ConfigError("corpus.checksum", c.checksum, f"choose one of {list(ALGORITHMS)}")
     if c.compose not in ("auto", "basis", "render"):

@@ -166,17 +166,38 @@ def test_same_bytes_whatever_the_jobs(corpus, tmp_path):
     assert shard_digests(other) == shard_digests(path)
 
 
-def test_same_bytes_with_a_pool_of_workers(corpus, tmp_path):
-    """corpus.workers=2 (spawned processes, shards in any order): the single process's bytes,
-    the same manifest, and the run directory name is not changed by the execution key."""
+@pytest.mark.parametrize("method", ["fork", "spawn"])
+def test_same_bytes_with_a_pool_of_workers(corpus, tmp_path, method):
+    """corpus.workers=2 (forked or spawned processes, shards in any order): the single
+    process's bytes, the same manifest, and the run directory name is not changed by the
+    execution keys."""
     tmp, _, path = corpus
-    cfg = small(tmp, "corpus.workers=2")
+    cfg = small(tmp, "corpus.workers=2", f"corpus.start_method={method}")
     seen = []
     report = generate(cfg, tmp_path / "corpus", overrides=SMALL, progress=seen.append)
     assert report.complete and report.written == list(range(6)) and sorted(seen) == report.written
     assert shard_digests(tmp_path / "corpus") == shard_digests(path)
     with pytest.raises(ConfigError, match="corpus.workers=0"):
         small(tmp, "corpus.workers=0")
+    with pytest.raises(ConfigError, match="corpus.start_method='forkserver'"):
+        small(tmp, "corpus.start_method=forkserver")
+
+
+def test_start_method_forks_only_a_basis_sampler(corpus):
+    """auto forks a basis-composed corpus on Linux and spawns a rendering one (Dr.Jit's and
+    torch's threads do not survive a fork); fork asked for where it is unsafe fails at once."""
+    from types import SimpleNamespace
+
+    from nlos_render.corpus import start_method
+
+    tmp, cfg, _ = corpus
+    basis, render = SimpleNamespace(compose="basis"), SimpleNamespace(compose="render")
+    linux = sys.platform.startswith("linux")
+    assert start_method(cfg, basis) == ("fork" if linux else "spawn")
+    assert start_method(cfg, render) == "spawn"
+    assert start_method(small(tmp, "corpus.start_method=spawn"), basis) == "spawn"
+    with pytest.raises(ConfigError, match="corpus.start_method='fork'"):
+        start_method(small(tmp, "corpus.start_method=fork"), render)
 
 
 def test_glyph_corpus_analytic(tmp_path):
@@ -406,16 +427,19 @@ KILL = [
 ]
 
 
-@pytest.mark.parametrize("workers", [1, 2])
+@pytest.mark.parametrize("workers", ["1", "2", "2 spawn"])
 def test_kill_mid_way_then_resume(tmp_path, workers):
-    """SIGKILL mid-way (with a worker pool, the workers die with their parent), then the
-    same command resumes: done shards untouched, the bytes of an uninterrupted run."""
+    """SIGKILL mid-way (with a worker pool, forked or spawned, the workers die with their
+    parent), then the same command resumes: done shards untouched, the bytes of an
+    uninterrupted run."""
     run_dir = tmp_path / "run"
     cache = f"corpus.basis_cache={tmp_path / 'basis'}"
+    workers, _, method = workers.partition(" ")
     proc = cli(
         *KILL,
         cache,
         f"corpus.workers={workers}",
+        f"corpus.start_method={method or 'auto'}",
         f"hydra.run.dir={run_dir}",
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
