@@ -132,19 +132,13 @@ class NoiseModel:
 
     def _stack_terms(self, y, b, extra) -> tuple[np.ndarray, np.ndarray, int, float]:
         """(:meth:`_sums`, :meth:`saturation_k`) of a stack y (L, ...) with background b and
-        ``extra`` = :meth:`_background_sums`, computed image by image so that each image's
-        float64 values stay in cache (at 256 px ~3x faster than the whole stack's passes):
-        the same values, numpy summing each image's contiguous values alike."""
-        y = np.asarray(y)
-        bb = np.broadcast_to(np.asarray(b, dtype=np.float64), y.shape)
-        s2, s1, peak = np.empty(len(y)), np.empty(len(y)), -math.inf
-        for l in range(len(y)):
-            yl = np.asarray(y[l], dtype=np.float64)
-            ybl = yl + bb[l]
-            signal = ybl if self.snr_image == "raw" else yl
-            s2[l], s1[l] = (signal * signal).sum(), ybl.sum()
-            peak = max(peak, float(ybl.max()))
-        return s2, s1 + extra, y[0].size, self._saturation_at(peak)
+        ``extra`` = :meth:`_background_sums`, in one compiled pass over the stack (at 256 px
+        ~2.5 ms instead of numpy's ~6 ms): the same values to the bit, each image summed as
+        numpy sums a contiguous float64 array (nlos_render/stack_sums.py)."""
+        from nlos_render.stack_sums import stack_sums
+
+        s2, s1, peak = stack_sums(y, b, self.snr_image == "raw")
+        return s2, s1 + extra, int(np.prod(np.shape(y)[1:])), self._saturation_at(peak)
 
     def capture(self, radiance: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """One noisy capture of ``radiance`` (any shape), returned in radiance units (binned:

@@ -163,10 +163,14 @@ def test_bad_binning_is_a_config_error():
 
 
 @pytest.mark.parametrize("snr_image", ["subtracted", "raw"])
-@pytest.mark.parametrize("shape", [(3, 16, 16), (25, 64, 48), (2, 7, 5, 3)])
+@pytest.mark.parametrize(
+    "shape", [(3, 16, 16), (25, 64, 48), (2, 7, 5, 3), (2, 131, 9), (3, 1, 5), (1, 256, 256)]
+)
 def test_stack_terms_image_by_image_are_the_whole_stacks(snr_image, shape):
-    """The calibration's per-image sums and saturation (each image in cache) are bitwise the
-    whole-stack reductions', so k, and every corpus byte that depends on it, is unchanged."""
+    """The calibration's per-image sums and saturation (one compiled pass, numpy's pairwise
+    summation: images under 8, under 128 and above, not multiples of 8) are bitwise the
+    whole-stack numpy reductions', so k, and every corpus byte that depends on it, is
+    unchanged."""
     rng = np.random.default_rng(shape[1])
     y = (rng.lognormal(0, 2, shape) * 1e-3).astype(np.float32)
     for b in (rng.uniform(0, 1e-3, shape), rng.uniform(0, 1e-3, shape[1:]), 0.0):
@@ -175,7 +179,8 @@ def test_stack_terms_image_by_image_are_the_whole_stacks(snr_image, shape):
         y64 = y.astype(np.float64)
         yb = y64 + b
         s2, s1, n = model._sums(y64, b, yb, extra)
-        got = model._stack_terms(y, b, extra)
-        np.testing.assert_array_equal(got[0], s2)
-        np.testing.assert_array_equal(got[1], s1)
-        assert got[2] == n and got[3] == model.saturation_k(y64, b, yb)
+        for stack in (y, y64):  # the basis's float32 stacks, the closed form's float64
+            got = model._stack_terms(stack, b, extra)
+            np.testing.assert_array_equal(got[0], s2)
+            np.testing.assert_array_equal(got[1], s1)
+            assert got[2] == n and got[3] == model.saturation_k(y64, b, yb)
