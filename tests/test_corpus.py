@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 import torch
 import zarr
+from blake3 import blake3
 from torch.utils.data import DataLoader
 
 from nlos_learn.data import BasisStream, CorpusDataset, spot_subset
@@ -381,10 +382,33 @@ def test_basis_cache_checked(corpus, tmp_path):
     side = npy.with_suffix(".json")
     meta = json.loads(side.read_text())
     meta["sha256"] = hashlib.sha256(npy.read_bytes()).hexdigest()
+    meta["blake3"] = blake3(npy.read_bytes()).hexdigest()
     side.write_text(json.dumps(meta))
     with pytest.raises(CorpusError) as err:
         generate(small(tmp, f"corpus.basis_cache={cache}"), _copy(path, tmp_path))
     assert "not the one the corpus was started with" in _one_line(err)
+
+
+def test_basis_cache_of_sha256_only_is_checked_then_gains_blake3(corpus, tmp_path):
+    """A sidecar written before blake3 (sha256 only) is checked by its sha256, damage found,
+    and gains the file's blake3, which later loads check; both are the file's own digests."""
+    tmp, cfg, _ = corpus
+    cache = tmp_path / "basis"
+    shutil.copytree(tmp / "basis", cache)
+    (npy,) = cache.glob("*.npy")
+    side = npy.with_suffix(".json")
+    meta = json.loads(side.read_text())
+    assert meta["blake3"] == blake3(npy.read_bytes()).hexdigest()
+    assert meta["sha256"] == hashlib.sha256(npy.read_bytes()).hexdigest()
+    old = {k: v for k, v in meta.items() if k != "blake3"}
+    side.write_text(json.dumps(old))
+    assert basis_columns(cfg, cache)[1]["cached"]
+    assert json.loads(side.read_text()) == meta
+    side.write_text(json.dumps(old))
+    good = npy.read_bytes()
+    npy.write_bytes(good[:-4] + b"\0\0\0\0")  # damaged under a sha256-only sidecar
+    _, info = basis_columns(cfg, cache)
+    assert not info["cached"] and npy.read_bytes() == good
 
 
 def test_basis_hashed_once_while_unchanged(corpus, tmp_path, monkeypatch):
@@ -397,7 +421,12 @@ def test_basis_hashed_once_while_unchanged(corpus, tmp_path, monkeypatch):
     cache = tmp_path / "basis"
     shutil.copytree(tmp / "basis", cache)
     hashed, real = [], corpus_module.file_digest
-    monkeypatch.setattr(corpus_module, "file_digest", lambda p: hashed.append(p) or real(p))
+
+    def counted(p, algorithm="sha256"):
+        hashed.append(p)
+        return real(p, algorithm)
+
+    monkeypatch.setattr(corpus_module, "file_digest", counted)
     for _ in range(3):
         assert basis_columns(cfg, cache)[1]["cached"]
     (npy,) = cache.glob("*.npy")
