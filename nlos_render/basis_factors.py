@@ -30,6 +30,7 @@ from numba import njit
 MAX_RANK = 256  # above this a factorisation saves nothing worth its error
 ROWS = 256  # basis rows per block when reading the memory-mapped basis
 TILE = 1024  # pixels per tile of combine: V's tile (r x 4 kB) stays in cache for all L images
+GROUP = 4  # images a tile of V is combined into at once (combine_group)
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
 
@@ -65,21 +66,67 @@ def combine_tile(c, V, p0, a):
             a[p] += cj * v[p]
 
 
+@njit(**_JIT, inline="always")
+def _combine_tile4(c, V, p0, a, b, d, e):
+    """:func:`combine_tile` of four images at once, c (4, r) their coefficients and a, b, d, e
+    their tiles: each V value is loaded once for the four (~1/3 less time than four calls
+    here); every image's sum is combine_tile's, term by term, so the same bits."""
+    n, r = a.size, c.shape[1]
+    ca, cb, cd, ce = c[0], c[1], c[2], c[3]
+    v = V[0, p0 : p0 + n]
+    for p in range(n):
+        x = v[p]
+        a[p], b[p], d[p], e[p] = ca[0] * x, cb[0] * x, cd[0] * x, ce[0] * x
+    k = 1
+    while k + 4 <= r:
+        v1, v2 = V[k, p0 : p0 + n], V[k + 1, p0 : p0 + n]
+        v3, v4 = V[k + 2, p0 : p0 + n], V[k + 3, p0 : p0 + n]
+        a1, a2, a3, a4 = ca[k], ca[k + 1], ca[k + 2], ca[k + 3]
+        b1, b2, b3, b4 = cb[k], cb[k + 1], cb[k + 2], cb[k + 3]
+        d1, d2, d3, d4 = cd[k], cd[k + 1], cd[k + 2], cd[k + 3]
+        e1, e2, e3, e4 = ce[k], ce[k + 1], ce[k + 2], ce[k + 3]
+        for p in range(n):
+            x1, x2, x3, x4 = v1[p], v2[p], v3[p], v4[p]
+            a[p] = (((a[p] + a1 * x1) + a2 * x2) + a3 * x3) + a4 * x4
+            b[p] = (((b[p] + b1 * x1) + b2 * x2) + b3 * x3) + b4 * x4
+            d[p] = (((d[p] + d1 * x1) + d2 * x2) + d3 * x3) + d4 * x4
+            e[p] = (((e[p] + e1 * x1) + e2 * x2) + e3 * x3) + e4 * x4
+        k += 4
+    for j in range(k, r):
+        v = V[j, p0 : p0 + n]
+        for p in range(n):
+            x = v[p]
+            a[p] += ca[j] * x
+            b[p] += cb[j] * x
+            d[p] += cd[j] * x
+            e[p] += ce[j] * x
+
+
+@njit(**_JIT, inline="always")
+def combine_group(c, V, p0, l0, rows):
+    """The tiles from pixel p0 of images l0, l0 + 1, ... (up to GROUP, while l0 + i < L) into
+    rows[i] (rows (>= GROUP, n) float32), by :func:`combine_tile`'s sums; returns how many."""
+    g = min(GROUP, c.shape[0] - l0)
+    if g == GROUP:
+        _combine_tile4(c[l0 : l0 + GROUP], V, p0, rows[0], rows[1], rows[2], rows[3])
+    else:
+        for i in range(g):
+            combine_tile(c[l0 + i], V, p0, rows[i])
+    return g
+
+
 @njit(**_JIT)
 def combine(c, V, out):
-    """out[l] = sum_k c[l, k] V[k] by :func:`combine_tile`, tile by tile (V's tile, r x 4 kB,
-    stays in cache for all L images). c (L, r), V (r, P), out (L, P) float32."""
-    L, r = c.shape
-    P = V.shape[1]
-    acc = np.empty(TILE, dtype=np.float32)
+    """out[l] = sum_k c[l, k] V[k] by :func:`combine_tile`'s sums, tile by tile and GROUP
+    images at once (V's tile, r x 4 kB, stays in cache for all L images). c (L, r), V (r, P),
+    out (L, P) float32."""
+    L, P = c.shape[0], V.shape[1]
+    ys = np.empty((GROUP, min(TILE, P)), dtype=np.float32)  # contiguous tiles: vectorised
     for p0 in range(0, P, TILE):
         n = min(TILE, P - p0)
-        a = acc[:n]
-        for l in range(L):
-            combine_tile(c[l], V, p0, a)
-            o = out[l, p0 : p0 + n]
-            for p in range(n):
-                o[p] = a[p]
+        for l0 in range(0, L, GROUP):
+            for i in range(combine_group(c, V, p0, l0, ys[:, :n])):
+                out[l0 + i, p0 : p0 + n] = ys[i, :n]
 
 
 @njit(**_JIT)

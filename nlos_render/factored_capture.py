@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit
 
 from nlos_render import vector_capture as vc
-from nlos_render.basis_factors import TILE, combine_tile
+from nlos_render.basis_factors import GROUP, TILE, combine_group
 from nlos_render.fast_capture import (
     SUBTRACT_CAPTURE,
     camera_args,
@@ -43,20 +43,21 @@ def _stored_half_stack(
     :func:`capture_run`'s; image l drawn from ``seeds[l]``. True if a value overflows."""
     L, P = out.shape
     states = seeded(seeds)
-    a = np.empty(min(TILE, P), dtype=np.float32)
-    v = np.empty(a.size)
-    work, flags = scratch(a.size)
+    ys = np.empty((GROUP, min(TILE, P)), dtype=np.float32)
+    v = np.empty(ys.shape[1])
+    work, flags = scratch(v.size)
     top = 0
     for p0 in range(0, P, TILE):
         m = min(TILE, P - p0)
-        y, r = a[:m], v[:m]
-        for l in range(L):
-            combine_tile(c[l], V, p0, y)
-            capture_run(
-                y, b, given, l * P + p0, subtract, k, dark, n, read, full, step, exact_below,
-                states[l], r, work, flags,
-            )  # fmt: skip
-            top = max(top, _halves_into(r, scale, out[l, p0 : p0 + m]))
+        r = v[:m]
+        for l0 in range(0, L, GROUP):
+            for i in range(combine_group(c, V, p0, l0, ys[:, :m])):
+                l = l0 + i
+                capture_run(
+                    ys[i, :m], b, given, l * P + p0, subtract, k, dark, n, read, full, step,
+                    exact_below, states[l], r, work, flags,
+                )  # fmt: skip
+                top = max(top, _halves_into(r, scale, out[l, p0 : p0 + m]))
     return top >= 0x7C00  # an inf or NaN
 
 
@@ -77,20 +78,21 @@ def _stored_half_stack_vector(c, V, b, given, subtract, cam, seeds, scale, out):
     float32; image l drawn from ``seeds[l]`` (STATE,) uint64."""
     L, P = out.shape
     states = vc.seeded(seeds)
-    y, r = np.empty(min(TILE, P), dtype=np.float32), np.empty(min(TILE, P), dtype=np.float32)
+    ys = np.empty((GROUP, min(TILE, P)), dtype=np.float32)
+    r = np.empty(ys.shape[1], dtype=np.float32)
     words, values, flags = vc.scratch()
     two = subtract == SUBTRACT_CAPTURE
     top = 0
     for p0 in range(0, P, TILE):
         m = min(TILE, P - p0)
-        for l in range(L):
-            o = l * P + p0
-            minus = vc.tile_minus(subtract, b, given, values, o, m)
-            combine_tile(c[l], V, p0, y[:m])
-            vc.capture_tile(
-                y[:m], b[o : o + m], minus, two, cam, states[l], words, values, flags, r[:m]
-            )
-            top = max(top, _halves_into(r[:m], scale, out[l, p0 : p0 + m]))
+        for l0 in range(0, L, GROUP):
+            for i in range(combine_group(c, V, p0, l0, ys[:, :m])):
+                l, o = l0 + i, (l0 + i) * P + p0
+                minus = vc.tile_minus(subtract, b, given, values, o, m)
+                vc.capture_tile(
+                    ys[i, :m], b[o : o + m], minus, two, cam, states[l], words, values, flags, r[:m]
+                )
+                top = max(top, _halves_into(r[:m], scale, out[l, p0 : p0 + m]))
     return top >= 0x7C00
 
 

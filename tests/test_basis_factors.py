@@ -144,13 +144,15 @@ def test_config_errors(overrides, message):
     assert "\n" not in str(err.value)
 
 
+@pytest.mark.parametrize("images", [3, 9])
 @pytest.mark.parametrize("rank", [1, 2, 4, 5, 8, 11])
-def test_combine_sums_in_k_order_in_float32(rank):
+def test_combine_sums_in_k_order_in_float32(rank, images):
     """combine against numpy's float32 sum term by term (k order, each product rounded, then
-    the addition): the same bits for every rank (its four-term passes and the rest) and a
-    pixel count that no tile divides."""
+    the addition): the same bits for every rank (its four-term passes and the rest), images
+    combined four at once and one by one (9 = two groups and one), and a pixel count that no
+    tile divides."""
     rng = np.random.default_rng(rank)
-    c = rng.normal(size=(3, rank)).astype(np.float32)
+    c = rng.normal(size=(images, rank)).astype(np.float32)
     V = rng.normal(size=(rank, 2 * 1024 + 37)).astype(np.float32)
     want = c[:, :1] * V[0]
     for k in range(1, rank):
