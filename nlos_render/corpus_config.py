@@ -95,9 +95,9 @@ class CorpusConfig:
     # processes writing shards at once (each one torch thread); the bytes are the same for
     # any count
     workers: int = 1
-    # how the workers start: "fork" (copies of this process with its sampler and calibrated
-    # exposure: ~2 s sooner at 256 px), "spawn" (fresh interpreters that build their own) or
-    # "auto" (fork on Linux for a basis-composed corpus, else spawn: corpus.start_method())
+    # how the workers start: "fork" (copies of this process, its sampler and calibrated
+    # exposure inherited: ~2.5 s sooner at 256 px), "spawn" (fresh interpreters that build
+    # their own) or "auto" (fork on Linux for a basis-composed corpus, else spawn)
     start_method: str = "auto"
     verify: bool = True  # on resume, check done shards' checksums before skipping them
     repair: bool = False  # regenerate shards whose checksum fails instead of stopping
