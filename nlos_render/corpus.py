@@ -994,15 +994,16 @@ def _worker_init(
     check_capture(sampler, Path(corpus_dir))
     if "torch" in sys.modules and not c.transport.get("threads"):
         sys.modules["torch"].set_num_threads(1)
-    layout = layout_for(c)
-    group = zarr.open_group(Path(corpus_dir) / DATA, mode="r")
+    _set_worker(c, corpus_dir, sampler, zarr.open_group(Path(corpus_dir) / DATA, mode="r"), scale)
+
+
+def _set_worker(cfg: DictConfig, corpus_dir, sampler: Sampler, group, scale: float) -> None:
+    """What :func:`_worker_shard` writes shards with: in a spawned worker its own, in the
+    parent of forked workers the parent's (they inherit it)."""
+    layout = layout_for(cfg)
+    keys = _chunk_keys(group, layout, cfg)
     _WORKER.update(
-        cfg=c,
-        corpus_dir=Path(corpus_dir),
-        layout=layout,
-        sampler=sampler,
-        keys=_chunk_keys(group, layout, c),
-        scale=scale,
+        cfg=cfg, corpus_dir=Path(corpus_dir), layout=layout, sampler=sampler, keys=keys, scale=scale
     )
 
 
@@ -1061,16 +1062,8 @@ def _write_shards_in_pool(
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     method = start_method(cfg, sampler)
-    layout = layout_for(cfg)
     if method == "fork":  # the workers inherit this process's sampler and chunk keys
-        _WORKER.update(
-            cfg=cfg,
-            corpus_dir=corpus_dir,
-            layout=layout,
-            sampler=sampler,
-            keys=_chunk_keys(group, layout, cfg),
-            scale=scale,
-        )
+        _set_worker(cfg, corpus_dir, sampler, group, scale)
         init, args = _die_with_parent, (os.getpid(),)
     else:
         init, args = _worker_init, (OmegaConf.to_container(cfg, resolve=True), str(corpus_dir))

@@ -247,20 +247,19 @@ def test_stream_by_image_is_the_corpus(tmp_path, dtype, factors, monkeypatch):
 
 @pytest.mark.parametrize("sampler", KERNELS)
 def test_worker_pool_takes_the_parent_exposure(tmp_path, sampler):
-    """fast (or vector) + once with corpus.workers=2: the workers receive the parent's
-    calibrated gain and background capture, and the corpus is the single process's, byte for
-    byte."""
+    """fast (or vector) + once with corpus.workers=2: the workers inherit (forked) or receive
+    (spawned, which draw the background capture again and check it) the parent's calibrated
+    gain and background capture, and the corpus is the single process's, byte for byte."""
     import json
 
     from nlos_render.corpus import generate
 
     cache = f"corpus.basis_cache={tmp_path / 'b'}"
     digests = []
-    for workers in (1, 2):
-        out = tmp_path / f"w{workers}" / "corpus"
-        generate(
-            compose([*SMALL, cache, f"corpus.workers={workers}", f"noise.sampler={sampler}"]), out
-        )
+    for workers, method in ((1, "auto"), (2, "fork"), (2, "spawn")):
+        out = tmp_path / f"w{workers}{method}" / "corpus"
+        over = [f"corpus.workers={workers}", f"corpus.start_method={method}"]
+        generate(compose([*SMALL, cache, *over, f"noise.sampler={sampler}"]), out)
         m = json.loads((out / "manifest.json").read_text())
         digests.append({r: f["sha256"] for sh in m["shards"] for r, f in sh["files"].items()})
-    assert digests[0] == digests[1] and len(digests[0]) > 0
+    assert digests[0] == digests[1] == digests[2] and len(digests[0]) > 0
