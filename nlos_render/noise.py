@@ -132,9 +132,10 @@ class NoiseModel:
 
     def _stack_terms(self, y, b, extra) -> tuple[np.ndarray, np.ndarray, int, float]:
         """(:meth:`_sums`, :meth:`saturation_k`) of a stack y (L, ...) with background b and
-        ``extra`` = :meth:`_background_sums`, in one compiled pass over the stack (at 256 px
-        ~2.5 ms instead of numpy's ~6 ms): the same values to the bit, each image summed as
-        numpy sums a contiguous float64 array (nlos_render/stack_sums.py)."""
+        ``extra`` = :meth:`_background_sums`, in one compiled pass over the stack, with no
+        float64 temporaries (at 256 px ~2.5 ms; numpy's passes took ~2.5-6 ms, the most when
+        fresh pages fault slowly): the same values to the bit, each image summed as numpy
+        sums a contiguous float64 array (nlos_render/stack_sums.py)."""
         from nlos_render.stack_sums import stack_sums
 
         s2, s1, peak = stack_sums(y, b, self.snr_image == "raw")

@@ -2,7 +2,8 @@
 
 For each image l of a stack y (L, P) with background b: s2[l] = sum of s^2 and s1[l] = sum of
 (y + b), s = y + b (``raw``) or y, in float64, and the largest y + b; numpy makes each of them
-a pass over a float64 copy of the image (~10 ms a 256 px stack here), this one pass ~1 ms.
+a pass over a float64 copy of the image (2.5-6 ms a 256 px stack here, the most when fresh
+pages fault slowly), this one pass ~2.5 ms with no temporaries.
 
 Each sum is numpy's pairwise summation of a contiguous float64 array (numpy's
 ``pairwise_sum``, which ``np.add.reduce`` runs on such an array in one call): below 8 values
@@ -30,37 +31,38 @@ def _values(y, b, i, raw):
     return s * s, yb
 
 
+@njit(**_JIT, inline="always")
+def _eight(y, b, j, raw):
+    """(s^2 of values j..j+7, y + b of them, their largest y + b): 8 + 8 + 1 floats."""
+    a0, w0 = _values(y, b, j, raw)
+    a1, w1 = _values(y, b, j + 1, raw)
+    a2, w2 = _values(y, b, j + 2, raw)
+    a3, w3 = _values(y, b, j + 3, raw)
+    a4, w4 = _values(y, b, j + 4, raw)
+    a5, w5 = _values(y, b, j + 5, raw)
+    a6, w6 = _values(y, b, j + 6, raw)
+    a7, w7 = _values(y, b, j + 7, raw)
+    top = max(max(max(w0, w1), max(w2, w3)), max(max(w4, w5), max(w6, w7)))
+    return a0, a1, a2, a3, a4, a5, a6, a7, w0, w1, w2, w3, w4, w5, w6, w7, top
+
+
 @njit(**_JIT)
 def _block(y, b, lo, n, raw):
     """(sum s^2, sum y + b, max y + b) of the n <= BLOCK values from lo, as numpy sums them."""
     top = -np.inf
     s2 = s1 = 0.0
     i = 0
-    if n >= 8:  # eight running sums (of s^2: q0..q7, of y + b: v0..v7)
-        q0, v0 = _values(y, b, lo, raw)
-        q1, v1 = _values(y, b, lo + 1, raw)
-        q2, v2 = _values(y, b, lo + 2, raw)
-        q3, v3 = _values(y, b, lo + 3, raw)
-        q4, v4 = _values(y, b, lo + 4, raw)
-        q5, v5 = _values(y, b, lo + 5, raw)
-        q6, v6 = _values(y, b, lo + 6, raw)
-        q7, v7 = _values(y, b, lo + 7, raw)
-        top = max(max(max(v0, v1), max(v2, v3)), max(max(v4, v5), max(v6, v7)))
+    if n >= 8:  # eight running sums (of s^2: q0..q7, of y + b: v0..v7), numpy's first 8 values
+        q0, q1, q2, q3, q4, q5, q6, q7, v0, v1, v2, v3, v4, v5, v6, v7, top = _eight(y, b, lo, raw)
         for i in range(8, n - n % 8, 8):
-            j = lo + i
-            a0, w0 = _values(y, b, j, raw)
-            a1, w1 = _values(y, b, j + 1, raw)
-            a2, w2 = _values(y, b, j + 2, raw)
-            a3, w3 = _values(y, b, j + 3, raw)
-            a4, w4 = _values(y, b, j + 4, raw)
-            a5, w5 = _values(y, b, j + 5, raw)
-            a6, w6 = _values(y, b, j + 6, raw)
-            a7, w7 = _values(y, b, j + 7, raw)
+            a0, a1, a2, a3, a4, a5, a6, a7, w0, w1, w2, w3, w4, w5, w6, w7, t = _eight(
+                y, b, lo + i, raw
+            )
             q0, q1, q2, q3 = q0 + a0, q1 + a1, q2 + a2, q3 + a3
             q4, q5, q6, q7 = q4 + a4, q5 + a5, q6 + a6, q7 + a7
             v0, v1, v2, v3 = v0 + w0, v1 + w1, v2 + w2, v3 + w3
             v4, v5, v6, v7 = v4 + w4, v5 + w5, v6 + w6, v7 + w7
-            top = max(top, max(max(max(w0, w1), max(w2, w3)), max(max(w4, w5), max(w6, w7))))
+            top = max(top, t)
         s2 = ((q0 + q1) + (q2 + q3)) + ((q4 + q5) + (q6 + q7))
         s1 = ((v0 + v1) + (v2 + v3)) + ((v4 + v5) + (v6 + v7))
         i = n - n % 8
