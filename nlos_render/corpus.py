@@ -220,7 +220,10 @@ def _cached_digest(path: Path, side: Path, **expect) -> str | None:
         log.warning("basis cache %s does not match its checksum: recomputing it", path)
         return None
     if algorithm == "sha256":  # a sidecar of before blake3: checked the slow way once
-        io.write_json(side, sidecar | {"blake3": _verified(path, "blake3")})
+        try:
+            io.write_json(side, sidecar | {"blake3": _verified(path, "blake3")})
+        except OSError:  # a read-only cache stays as it is, checked by its sha256
+            pass
     return want
 
 

@@ -389,9 +389,12 @@ def test_basis_cache_checked(corpus, tmp_path):
     assert "not the one the corpus was started with" in _one_line(err)
 
 
-def test_basis_cache_of_sha256_only_is_checked_then_gains_blake3(corpus, tmp_path):
+def test_basis_cache_of_sha256_only_is_checked_then_gains_blake3(corpus, tmp_path, monkeypatch):
     """A sidecar written before blake3 (sha256 only) is checked by its sha256, damage found,
-    and gains the file's blake3, which later loads check; both are the file's own digests."""
+    and gains the file's blake3, which later loads check (a cache it may not write to keeps
+    its sidecar); both are the file's own digests."""
+    import nlos_render.corpus as corpus_module
+
     tmp, cfg, _ = corpus
     cache = tmp_path / "basis"
     shutil.copytree(tmp / "basis", cache)
@@ -405,10 +408,18 @@ def test_basis_cache_of_sha256_only_is_checked_then_gains_blake3(corpus, tmp_pat
     assert basis_columns(cfg, cache)[1]["cached"]
     assert json.loads(side.read_text()) == meta
     side.write_text(json.dumps(old))
+    with monkeypatch.context() as m:  # a cache it may not write to is read as it is
+        m.setattr(corpus_module.io, "write_json", _read_only)
+        assert basis_columns(cfg, cache)[1]["cached"]
+    assert json.loads(side.read_text()) == old
     good = npy.read_bytes()
     npy.write_bytes(good[:-4] + b"\0\0\0\0")  # damaged under a sha256-only sidecar
     _, info = basis_columns(cfg, cache)
     assert not info["cached"] and npy.read_bytes() == good
+
+
+def _read_only(path, *args, **kw):
+    raise PermissionError(13, "Permission denied", str(path))
 
 
 def test_basis_hashed_once_while_unchanged(corpus, tmp_path, monkeypatch):
