@@ -10,7 +10,7 @@ TORCH_SPEC ?= torch==2.13.0
 PIP_EXTRA  ?=
 export OMP_NUM_THREADS ?= 2
 
-.PHONY: all demo test bench docs scenes lint format llvm clean
+.PHONY: all demo test test-all bench docs scenes lint format llvm clean
 
 all: $(STAMP)
 
@@ -29,14 +29,18 @@ demo: $(STAMP) llvm
 test: $(STAMP) llvm
 	$(BIN)/python -m pytest -q
 
+# every test, the `slow` ones too (what `make test` leaves to benchmarks)
+test-all: $(STAMP) llvm
+	$(BIN)/python -m pytest -q -m ''
+
 bench: $(STAMP) llvm
 	$(BIN)/python benchmarks/bench_analytic.py
 
 # scenes/: the default (paper) and close-range scenes as Mitsuba 3 XML (tests/test_scene_xml.py
 # checks they are current)
 scenes: $(STAMP)
-	$(BIN)/python -m nlos_render.scene_xml scenes/paper scene=paper
-	$(BIN)/python -m nlos_render.scene_xml scenes/close_range scene=close_range
+	$(BIN)/python -m nlos_render.mitsuba.scene_xml scenes/paper scene=paper
+	$(BIN)/python -m nlos_render.mitsuba.scene_xml scenes/close_range scene=close_range
 
 # The documentation site (mkdocs.yml) into site/. No -q: mkdocs 1.6's --quiet hides the
 # warnings from --strict too (mkdocs/mkdocs#4126), so a broken link would pass.

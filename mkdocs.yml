@@ -5,6 +5,7 @@ site_name: nlos
 docs_dir: docs
 nav:
   - Getting started: index.md
+  - Where things live: layout.md
   - Physics and geometry: physics.md
   - Path tracing: path-tracing.md
   - Corpora: corpora.md

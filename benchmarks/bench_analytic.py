@@ -36,7 +36,7 @@ def case(name: str) -> dict:
     """One timing case, run inside a child process."""
     import torch
 
-    from nlos_render.transport import AnalyticTransport
+    from nlos_render.transport.analytic import AnalyticTransport
 
     torch.set_num_threads(2)
     base = _rss_mb()
@@ -50,7 +50,7 @@ def case(name: str) -> dict:
     elif name == "glyph32":
         cfg = _cfg(**{"target.kind": "glyph", "target.glyph": "K", "scene.target.cells": [32, 32]})
         from nlos_render.pipeline import STREAM_TARGET, rng_for
-        from nlos_render.targets import make_target
+        from nlos_render.scene.targets import make_target
 
         tr = AnalyticTransport.from_config(cfg)
         f = make_target(cfg, rng_for(0, STREAM_TARGET))
@@ -138,14 +138,14 @@ def quadrature_study(quick: bool) -> list[dict]:
 
 
 def _rebuilt(cfg, **kw):
-    from nlos_render.transport import AnalyticTransport
+    from nlos_render.transport.analytic import AnalyticTransport
 
     return AnalyticTransport.from_config(cfg, **kw)
 
 
 def spot_model_study() -> list[dict]:
     """Relative L2 difference of the point spot from the diffraction spot vs range."""
-    from nlos_render.spot import SpotProfile
+    from nlos_render.scene.spot import SpotProfile
 
     rows = []
     for rng_m in (1.0, 10.0, 53.9, 200.0, 500.0, 1500.0):

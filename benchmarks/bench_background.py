@@ -30,8 +30,8 @@ from omegaconf import OmegaConf
 
 from nlos_learn.config import compose
 from nlos_learn.datasets import generate_config, split_indices
-from nlos_render.corpus import Sampler
-from nlos_render.noise import NoiseModel, model_kwargs
+from nlos_render.camera.noise import NoiseModel, model_kwargs
+from nlos_render.corpus.sampler import Sampler
 
 SCENES = {"attainable (board 0.1 m)": "best_cpu", "default (board 0.5 m)": "best_cpu_paper"}
 

@@ -7,7 +7,7 @@ binned from the 256 px sensor, SNR 15.76 dB, 5-20 of 8x8 units), scored at 256 p
 
 Writes benchmarks/results/bound.{md,json} and bound_sweep.png (SSIM and PSNR of the linear
 MMSE, the posterior mean and the MAP, against the distance). The lattice engine
-(nlos_learn/lattice.py) proves the MAP where its search finishes (``certified_rate``);
+(nlos_learn/decoders/lattice.py) proves the MAP where its search finishes (``certified_rate``);
 elsewhere the MAP column is the best state found, and ``better_than_truth_rate`` counts
 states found more probable than the truth (a fact, certified or not). The posterior mean sums
 the states within ``bound.spread`` nats of the MAP.

@@ -62,8 +62,8 @@ def _corpus_args(n: int, dtype: str, cache: Path, extra=()) -> list[str]:
 def generation(n: int, work: Path, jobs: int) -> list[dict]:
     rows = []
     cache = work / "basis"
-    from nlos_render.corpus import basis_columns
-    from nlos_render.corpus_config import compose
+    from nlos_render.corpus.basis import basis_columns
+    from nlos_render.corpus.config import compose
 
     cfg = compose(_corpus_args(8, "float16", cache))
     t0 = time.perf_counter()

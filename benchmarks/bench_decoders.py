@@ -8,7 +8,7 @@ the ``experiment=best_cpu`` / ``best_cpu_paper`` streams), scored at 256 px like
     .venv/bin/python benchmarks/bench_decoders.py --main-only # only the two main tables
 
 Rows per scene:
-- the Bayes reference (nlos_learn/bound.py, lattice engine): the posterior mean over every
+- the Bayes reference (nlos_learn/bayes/bound.py, lattice engine): the posterior mean over every
   state within 12 nats of the MAP, and the MAP itself, with the noise model's variance at the
   sample's recorded gain (what the simulator knows);
 - the lattice decoder (``nlos-eval method=lattice``): each stack alone, its noise scale
@@ -43,27 +43,25 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 from pathlib import Path
 
 import numpy as np
 import torch
 from _common import RESULTS, quiet, table
+from _scoring import PAPER, bayes_rows, hand_made, method_row
 from bench_rivals import SCENES as RIVAL_SCENES
-from bench_table1 import PAPER, hand_made
 from omegaconf import OmegaConf
 
-from nlos_learn.bound import problem, sampler_from, score
-from nlos_learn.config import SamplerConfig, compose
+from nlos_learn.bayes.bound import score
+from nlos_learn.bayes.posterior import sharp_mean
+from nlos_learn.config import compose
 from nlos_learn.datasets import split_datasets
-from nlos_learn.evaluate import DecoderMethod, SolverMethod, figure, prepare
-from nlos_learn.metrics import cell_values
-from nlos_learn.posterior import GaussianPosterior, sharp_mean
-from nlos_learn.refine import GeometrySearch, LatticeDecoder, LikelihoodSearch
-from nlos_learn.solvers import Tikhonov
+from nlos_learn.decoders.refine import GeometrySearch, LatticeDecoder, LikelihoodSearch
+from nlos_learn.decoders.solvers import Tikhonov
+from nlos_learn.evaluate import figure, prepare
+from nlos_learn.methods import DecoderMethod, SolverMethod
 from nlos_render import io
 from nlos_render.errors import ConfigError
-from nlos_render.progress import Progress
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = {"attainable (board 0.1 m)": "best_cpu", "default (board 0.5 m)": "best_cpu_paper"}
@@ -76,64 +74,6 @@ FMT = {
     "certified": "{}",
     "fps": "{}",
 }
-
-
-def bayes_rows(stream, idx, cells) -> list[dict]:
-    """The Bayes reference on the test targets ``idx`` of ``stream`` (its own corpus config)."""
-    b = OmegaConf.structured(SamplerConfig())  # the defaults: lattice engine, 12 nats
-    p = problem(stream.cfg, idx, basis_cache=stream.basis_cache)
-    post = GaussianPosterior.from_stacks(p["A"], p["y"], p["var"], p["prior"])
-    t0 = time.perf_counter()
-    with Progress(len(idx), "bayes reference: targets") as bar:
-        res = sampler_from(b).run(post, p["truth"], progress=lambda *_: bar.update(1))
-    dt = (time.perf_counter() - t0) / len(idx)
-    v = p["prior"].value
-    rows = []
-    named = (
-        ("Bayes posterior mean", res.mean),
-        ("Bayes MAP", res.map),
-        ("Bayes sharp mean (cells of P(lit) < 0.5 dark)", sharp_mean(res.mean, v)),
-    )
-    for name, est in named:
-        sc = score(est, v * p["truth"], cells, (256, 256))
-        exact = np.all((est > 0.5 * v) == (p["truth"] > 0.5), axis=1)
-        rows.append(
-            {
-                "method": name,
-                "ssim": sc["ssim"],
-                "psnr": sc["psnr"],
-                "dataset_psnr": sc["dataset_psnr"],
-                "exact": float(np.mean(exact)),
-                "certified": f"{np.mean(res.certified):.3f}",
-                "fps": f"({1 / dt:.1f}/s, 2 threads)",
-                "better_than_truth": float(np.mean(res.better_than_truth)),
-            }
-        )
-    return rows
-
-
-def method_row(name: str, method, items, cells, extra=None) -> tuple[dict, list]:
-    """Score ``method`` (x (1, C, H, W) -> image) on ``items`` [(x, f)], timing every call."""
-    preds, truth = [], []
-    t0 = time.perf_counter()
-    with Progress(len(items), f"{name}: stacks") as bar:
-        for x, f in items:
-            preds.append(cell_values(np.clip(method(x[None]), 0, 1), cells).reshape(-1))
-            truth.append(f.numpy().reshape(-1))
-            bar.update(1)
-    fps = len(items) / (time.perf_counter() - t0)
-    P, T = np.stack(preds), np.stack(truth)
-    sc = score(P, T, cells, (256, 256))
-    row = {
-        "method": name,
-        "ssim": sc["ssim"],
-        "psnr": sc["psnr"],
-        "dataset_psnr": sc["dataset_psnr"],
-        "exact": float(np.mean(np.all((P > 0.5) == (T > 0.5), axis=1))),
-        "certified": "-",
-        "fps": f"{fps:.1f}",
-    }
-    return row | (extra or {}), list(P)
 
 
 def learned_runs(experiment: str) -> list[tuple[Path, str]]:

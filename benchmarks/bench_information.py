@@ -23,9 +23,9 @@ from __future__ import annotations
 import numpy as np
 from _common import quiet, table, write_results
 
-from nlos_render.corpus import Sampler
-from nlos_render.corpus_config import compose
-from nlos_render.targets import make_target
+from nlos_render.corpus.config import compose
+from nlos_render.corpus.sampler import Sampler
+from nlos_render.scene.targets import make_target
 
 BASE = ["corpus=units_paper", "corpus.n=64", "corpus.split.test=16"]
 CASES = {

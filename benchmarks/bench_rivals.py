@@ -17,7 +17,7 @@ recoveries, FPS at batch 1). Rows:
 - Chen et al. 2019 (unet_ss_cpu, its loss) and NLOS-OT with the lmmse front;
 - the UNet with the front as a learned proposal refined against its stack's likelihood
   (``nlos-eval refine=search``: iterated local search from the output's ranked cells,
-  nlos_learn/refine.py).
+  nlos_learn/decoders/refine.py).
 
 Writes benchmarks/results/rivals.{md,json}; runs under outputs/bench/rivals/ (finished runs are
 reused).

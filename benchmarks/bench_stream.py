@@ -63,7 +63,7 @@ VARIANTS = {
     "exact, background once": ["noise.sampler=exact", "noise.background_capture=once"],
     "hybrid, background once": ["noise.sampler=hybrid", "noise.background_capture=once"],
     "fast, background once": ["noise.sampler=fast", "noise.background_capture=once"],
-    # and y_clean from the basis's factors (corpus.factor_tol, nlos_render/basis_factors.py),
+    # and y_clean from the basis's factors (corpus.factor_tol, transport/basis_factors.py),
     # the Cornish-Fisher branch from 1 e- (at the camera's 2 e- read noise within 8.3e-5)
     "fast from 1 e-, once, factored": [
         "noise.sampler=fast",
@@ -71,7 +71,7 @@ VARIANTS = {
         "noise.background_capture=once",
         "corpus.factor_tol=1e-6",
     ],
-    # the same law by the vectorised float32 kernel (nlos_render/vector_capture.py)
+    # the same law by the vectorised float32 kernel (nlos_render/camera/vector_capture.py)
     "vector from 1 e-, once, factored": [
         "noise.sampler=vector",
         "noise.exact_below=1",
@@ -81,7 +81,7 @@ VARIANTS = {
 }
 FAST_FASTEST = "fast from 1 e-, once, factored"
 FASTEST = "vector from 1 e-, once, factored"
-# and the shard files' checksums by blake3 instead of sha256 (nlos_render/checksums.py)
+# and the shard files' checksums by blake3 instead of sha256 (nlos_render/corpus/checksums.py)
 BLAKE3_FASTEST = "vector from 1 e-, once, factored, blake3"
 VARIANTS[BLAKE3_FASTEST] = [*VARIANTS[FASTEST], "corpus.checksum=blake3"]
 # the 256 px DataLoader rows: the defaults, and the samplers with one exposure
@@ -111,7 +111,7 @@ GENERATION_COLS = [
 
 def stream(extra: list[str]):
     from nlos_learn.data import BasisStream
-    from nlos_render.corpus_config import compose
+    from nlos_render.corpus.config import compose
 
     return BasisStream(compose([*PROTOCOL, *extra]))
 
@@ -158,7 +158,7 @@ def _in_fresh_process(fn, *args):
 def _as_nlos_train() -> None:
     """This process set up for a loader row: freed memory kept, as nlos-train keeps it, and
     one torch thread (the row trains nothing)."""
-    from nlos_render.memory import keep_freed_memory
+    from nlos_render.corpus.memory import keep_freed_memory
 
     keep_freed_memory()
     torch.set_num_threads(1)
@@ -372,8 +372,7 @@ def plain_writes(nbytes: int, where: Path) -> dict[str, float]:
 def shard_rate(corpus_dir: Path, workers: int) -> float:
     """Samples/s of a corpus's generation once its workers run: the samples of the shards
     done after the first ``workers`` (from the done-markers' times) over the time between."""
-    from nlos_render.corpus import read_manifest
-    from nlos_render.manifest import MARKERS, SHARDS
+    from nlos_render.corpus.manifest import MARKERS, SHARDS, read_manifest
 
     times = sorted(p.stat().st_mtime for p in (corpus_dir / SHARDS).glob(MARKERS))
     size = int(read_manifest(corpus_dir)["config"]["corpus"]["shard_size"])
@@ -394,7 +393,7 @@ def generation(n: int, work: Path, variants=GENERATION_VARIANTS) -> list[dict]:
         out = work / "".join(c if c.isalnum() else "_" for c in name)
         # the plain write timed before and after the generation, the faster one counted: a
         # page this VM touches for the first time costs ~5-10 us, so whichever writes first
-        # into fresh memory pays for the other (nlos_render/memory.py)
+        # into fresh memory pays for the other (nlos_render/corpus/memory.py)
         before = plain_writes(stacks, work)
         seconds = _cli(*common, *VARIANTS[name], f"hydra.run.dir={out}")
         size = _du(out / "corpus")

@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from _common import RESULTS, quiet, table
+from _scoring import PAPER, hand_made
 from omegaconf import OmegaConf
 
 from nlos_learn.config import compose
@@ -49,19 +50,14 @@ from nlos_learn.metrics import floored_psnr
 from nlos_learn.models.unet import target_images
 from nlos_learn.train import train
 from nlos_render import io
-from nlos_render.corpus import generate
-from nlos_render.corpus_config import compose as compose_corpus
+from nlos_render.corpus.config import compose as compose_corpus
+from nlos_render.corpus.writer import generate
 
 ROOT = Path(__file__).resolve().parents[1]
 WORK = ROOT / "outputs" / "bench" / "table1"
 METRIC = "metric_size=[256,256]"
 CPU_STACKS = ["scene.camera.resolution=[32,32]", "scene.camera.binning=8"]
 PROTOCOL = ["corpus=units_paper", *CPU_STACKS]
-PAPER = {  # Table 1 of the paper (simulated data): SSIM, PSNR dB, FPS
-    "Ours (paper UNet)": (0.9193, 18.77, 14.16),
-    "Chen et al. 2019": (0.8802, 17.89, 14.18),
-    "NLOS-OT": (0.725, 17.29, 8.14),
-}
 # label, nlos-train overrides (experiment presets), uses the train limit
 LEARNED = [
     ("Ours (paper UNet)", ["experiment=units_cpu"], True),
@@ -88,12 +84,6 @@ SOLVERS = [
 ]
 # --scene: overrides of the protocol's corpus config
 SCENES = {"default": [], "attainable": ["scene=attainable"]}
-# the paper's F and T and four more, 8x8, row 0 at the top (nlos-eval targets=<json> format)
-HAND_MADE = ROOT / "conf" / "handmade_targets.json"
-
-
-def hand_made() -> dict[str, np.ndarray]:
-    return {k: np.array(v, dtype=np.float64) for k, v in json.loads(HAND_MADE.read_text()).items()}
 
 
 def corpus(name: str, overrides: list[str]) -> Path:
@@ -252,12 +242,12 @@ PHYSICS_COLUMNS = ["method", "ssim", "psnr", "dataset_psnr", "exact", "hm_ssim",
 
 def section_physics(args) -> list[dict]:
     """The Bayes reference and the lattice decoder on the table's test targets."""
-    from bench_decoders import bayes_rows, method_row  # here: bench_decoders imports this module
+    from _scoring import bayes_rows, method_row
 
-    from nlos_learn.bound import test_indices
+    from nlos_learn.bayes.bound import test_indices
     from nlos_learn.data import BasisStream
-    from nlos_learn.evaluate import DecoderMethod
-    from nlos_learn.refine import LatticeDecoder, LikelihoodSearch
+    from nlos_learn.decoders.refine import LatticeDecoder, LikelihoodSearch
+    from nlos_learn.methods import DecoderMethod
 
     cache = str(WORK / "basis")
     cfg = compose_corpus([*table_corpus(args), f"corpus.basis_cache={cache}"])
@@ -282,7 +272,7 @@ def section_physics(args) -> list[dict]:
 def trivial_rows(corpus_dir: Path) -> list[dict]:
     """Two references no method should lose to: all zeros, and the training targets' mean
     image, scored like the methods (test split, 256 px); FPS and training time do not apply."""
-    from nlos_render.corpus import Corpus
+    from nlos_render.corpus.reader import Corpus
 
     c = Corpus(corpus_dir)
     F = c.read_array("f").astype(np.float64)

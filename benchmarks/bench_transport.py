@@ -29,10 +29,10 @@ import torch
 from _common import RESULTS, quiet, table
 
 from nlos_render.config import load
-from nlos_render.crosscheck import agreement
 from nlos_render.pipeline import STREAM_TARGET, rng_for
-from nlos_render.targets import make_target
-from nlos_render.transport import AnalyticTransport
+from nlos_render.scene.targets import make_target
+from nlos_render.transport.analytic import AnalyticTransport
+from nlos_render.transport.crosscheck import agreement
 
 THREADS = 2
 
@@ -72,7 +72,7 @@ def analytic_rows(cfg, f, ref) -> list[dict]:
 
 
 def mitsuba_rows(cfg, f, ref, estimator, sampler, spps, **kw) -> list[dict]:
-    from nlos_render.mitsuba_transport import MitsubaTransport
+    from nlos_render.mitsuba.transport import MitsubaTransport
 
     H, W = cfg.scene.camera.resolution
     L = len(ref)
@@ -107,7 +107,7 @@ def mitsuba_rows(cfg, f, ref, estimator, sampler, spps, **kw) -> list[dict]:
 
 
 def basis_rows(cfg, ref_basis, spps, sampler) -> list[dict]:
-    from nlos_render.mitsuba_transport import MitsubaTransport
+    from nlos_render.mitsuba.transport import MitsubaTransport
 
     rows = []
     for spp in spps:
@@ -130,11 +130,11 @@ def basis_rows(cfg, ref_basis, spps, sampler) -> list[dict]:
 
 def by_design_rows(res: int) -> list[dict]:
     """Differences between models that are there by design, at res x res (seed 0 target)."""
-    from nlos_render.choice import interreflection_estimate, occluder_relay_estimate
-    from nlos_render.meshes import glyph_mesh
-    from nlos_render.mitsuba_transport import MitsubaTransport
-    from nlos_render.scene import Scene
-    from nlos_render.spot import SpotProfile
+    from nlos_render.mitsuba.transport import MitsubaTransport
+    from nlos_render.scene.geometry import Scene
+    from nlos_render.scene.meshes import glyph_mesh
+    from nlos_render.scene.spot import SpotProfile
+    from nlos_render.transport.auto import interreflection_estimate, occluder_relay_estimate
 
     base = {"scene.camera.resolution": [res, res], "noise.enabled": False}
     cfg = load(**base)
@@ -264,7 +264,7 @@ def speed_section(cfg, f, ref) -> dict:
         if r["method"].startswith("targeted")
     ]
     # Monte Carlo agreement at full resolution: 4 seeds of the targeted estimator
-    from nlos_render.mitsuba_transport import MitsubaTransport
+    from nlos_render.mitsuba.transport import MitsubaTransport
 
     mt = MitsubaTransport.from_config(cfg, spp=16, threads=THREADS)
     agree = agreement(np.stack([mt.render(f, seed=50 + k) for k in range(4)]), ref)
@@ -332,7 +332,7 @@ def main() -> None:
     torch.set_num_threads(THREADS)
     import drjit as dr
 
-    from nlos_render.mitsuba_variant import mitsuba as _mi
+    from nlos_render.mitsuba.variant import mitsuba as _mi
 
     dr.set_thread_count(THREADS)
     out = RESULTS / "transport.json"

@@ -1,5 +1,5 @@
 # nlos-generate: the primary config. The render groups (scene, target, noise, transport) as in
-# render.yaml, plus a corpus preset. Every value is typed (nlos_render/corpus_config.py) and
+# render.yaml, plus a corpus preset. Every value is typed (nlos_render/corpus/config.py) and
 # validated before anything is written.
 defaults:
   - generate_schema

@@ -1,5 +1,5 @@
 # nlos-render: the primary config. Every value is typed by the dataclasses in
-# nlos_render/config.py (units in their comments) and validated before anything is written.
+# nlos_render/config/schema.py (units in their comments) and validated before anything is written.
 defaults:
   - render_schema
   - scene: paper

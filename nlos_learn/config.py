@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf, open_dict
@@ -17,7 +18,7 @@ from omegaconf import MISSING, DictConfig, OmegaConf, open_dict
 from nlos_learn.models.front import FRONTS
 from nlos_learn.models.unet import HEADS, N_SCALES, NLOS_OT, SUBSPACE
 from nlos_render.config import ConfigError, plain
-from nlos_render.corpus_config import GenerateConfig, register_generate_configs
+from nlos_render.corpus.config import GenerateConfig, register_generate_configs
 
 CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")
 
@@ -132,7 +133,7 @@ class TrainConfig:
 @dataclass
 class GeometryConfig:
     """method=lattice: candidate values of one scene key; per stack the decoder takes the value
-    whose least-squares residual is smallest (nlos_learn/refine.py, GeometrySearch)."""
+    whose least-squares residual is smallest (nlos_learn/decoders/refine.py, GeometrySearch)."""
 
     key: str = "scene.target.distance"  # a numeric key of the run's corpus config
     candidates: list[float] = field(default_factory=list)  # []: the run's own value only
@@ -140,7 +141,7 @@ class GeometryConfig:
 
 @dataclass
 class SolverConfig:
-    """Parameters of the numerical baselines (nlos_learn/solvers.py)."""
+    """Parameters of the numerical baselines (nlos_learn/decoders/solvers.py)."""
 
     rel_lambda: float = 1.0e-6  # tikhonov: lambda / s_max^2
     rtol: float = 1.0e-6  # tsvd: keep s_i > rtol s_max
@@ -153,9 +154,9 @@ class SolverConfig:
 @dataclass
 class SamplerConfig:
     """The Bayes reference's engine: ``lattice`` (exact MAP and the states within ``spread``
-    nats of it by lattice decoding, :class:`nlos_learn.lattice.LatticeSearch`) or
+    nats of it by lattice decoding, :class:`nlos_learn.decoders.lattice.LatticeSearch`) or
     ``tempering`` (the parallel-tempering sampler,
-    :class:`nlos_learn.posterior.ParallelTempering`, with the keys after ``max_states``)."""
+    :class:`nlos_learn.bayes.tempering.ParallelTempering`, with the keys after ``max_states``)."""
 
     engine: str = "lattice"
     lam: float = 15.0  # nats per off-binary entry (exact for any > 0; 6-30 search fastest)
@@ -205,7 +206,7 @@ class EvalConfig:
     # an SSIM comparable with the paper's Table 1).
     metric_size: list[int] = field(default_factory=list)
     # "search": refine the method's output by local search on its stack's posterior
-    # (nlos_learn/refine.py; unit targets of a basis-composed corpus)
+    # (nlos_learn/decoders/refine.py; unit targets of a basis-composed corpus)
     refine: str = "none"
     solver: SolverConfig = field(default_factory=SolverConfig)
     # method=posterior: the Bayes reference on the run's own prior and protocol; its image is
@@ -218,6 +219,11 @@ class EvalConfig:
     estimate: str = "auto"
     sharp_threshold: float = 0.5  # estimate=sharp, in (0, 1): 0.5 keeps the marginal MAP's cells
     geometry: GeometryConfig = field(default_factory=GeometryConfig)
+    # the scene every physics-based method assumes: the run's own corpus config changed by
+    # these keys only, e.g. assume.scene.target.distance=0.102 (nlos_learn/assumption.py);
+    # a corpus_dir= corpus supplies stacks and truths, and summary.json's "mismatch" lists
+    # every scene/target/noise/transport key where it differs from the assumption
+    assume: dict[str, Any] = field(default_factory=dict)
     progress: bool = True  # a bar on a terminal, a line per 10% otherwise
 
 
@@ -299,6 +305,10 @@ def compose(overrides: list[str] | tuple[str, ...] = (), config_name: str = "tra
     register_train_configs()
     GlobalHydra.instance().clear()
     with initialize_config_dir(version_base="1.3", config_dir=CONF_DIR):
+        if config_name == "eval":
+            from nlos_learn.assumption import assume_overrides
+
+            overrides = assume_overrides(overrides)
         cfg = hydra_compose(config_name=config_name, overrides=list(overrides))
     with open_dict(cfg):
         cfg.pop("hydra", None)
@@ -427,7 +437,7 @@ def validate_sampler(cfg: DictConfig, node: str, cells=None) -> None:
 
 def validate_bound(cfg: DictConfig) -> None:
     """Check a bound config: the corpus part as nlos-generate does, then the bound node."""
-    from nlos_render.corpus_config import validate_generate
+    from nlos_render.corpus.config import validate_generate
 
     validate_generate(cfg)
     _positive(cfg, "bound.targets")

@@ -25,8 +25,10 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from torch.utils.data import DataLoader, Dataset, Subset
 
-from nlos_render.corpus import Corpus, CorpusError, Sampler, encode, storage_scale
-from nlos_render.half import decode_half_into, round_trip_into
+from nlos_render.corpus.half import decode_half_into, round_trip_into
+from nlos_render.corpus.manifest import CorpusError
+from nlos_render.corpus.reader import Corpus
+from nlos_render.corpus.sampler import Sampler, encode, storage_scale
 
 LAYOUTS = ("paper", "stack")
 
@@ -69,7 +71,7 @@ class _Layout:
 
     def __call__(self, stored: np.ndarray) -> torch.Tensor:
         """x = stored x 1 / (scale x reference_peak) in one float32 pass, plus the planes
-        (float16 stacks decoded compiled: nlos_render/half.py)."""
+        (float16 stacks decoded compiled: nlos_render/corpus/half.py)."""
         out = self.empty(stored.shape[1:])
         dst = self.images(out)
         if stored.dtype == np.float16 and stored.flags.c_contiguous:
@@ -161,7 +163,7 @@ class BasisStream(Dataset):
     @classmethod
     def from_corpus(cls, corpus_dir, **kw) -> BasisStream:
         """The stream of an existing corpus's config (its manifest)."""
-        from nlos_render.corpus import read_manifest
+        from nlos_render.corpus.manifest import read_manifest
 
         return cls(OmegaConf.create(read_manifest(corpus_dir)["config"]), **kw)
 

@@ -12,7 +12,7 @@ from torch.utils.data import Dataset, Subset
 
 from nlos_learn.data import BasisStream, CorpusDataset, spot_subset
 from nlos_render.config import GLYPHS, ConfigError, plain
-from nlos_render.corpus import SPLITS, split_codes
+from nlos_render.corpus.seeds import SPLITS, split_codes
 
 
 @dataclass
@@ -23,18 +23,19 @@ class DataInfo:
     cells: tuple[int, int]  # (rows, cols) of the target f
     source: str  # the corpus directory, or "stream: <nlos-generate overrides>"
     corpus_config: dict  # the corpus's resolved config (manifest / composed)
+    reference_peak: float = 1.0  # W m^-2 sr^-1 that x's images are divided by
 
 
 def generate_config(d: DictConfig) -> DictConfig:
     """The corpus config ``nlos-generate <d.generate>`` composes (validated)."""
-    from nlos_render.corpus_config import compose
+    from nlos_render.corpus.config import compose
 
     return compose([*plain(d.generate), f"corpus.basis_cache='{d.basis_cache}'"])
 
 
 def split_indices(corpus_cfg: DictConfig, split: str) -> np.ndarray:
     """Ascending sample indices of ``split`` ("train", "val", "test") of a corpus config
-    (:func:`nlos_render.corpus.split_codes`; glyph corpora split every glyph alike)."""
+    (:func:`nlos_render.corpus.seeds.split_codes`; glyph corpora split every glyph alike)."""
     c = corpus_cfg.corpus
     classes = len(GLYPHS) if corpus_cfg.target.kind == "glyph" else 0
     codes = split_codes(
@@ -49,13 +50,16 @@ def split_datasets(d: DictConfig) -> tuple[dict[str, Dataset], DataInfo]:
         parts = {
             s: CorpusDataset(d.corpus_dir, split=s, spots=d.spots, clean=d.clean) for s in SPLITS
         }
-        source, ccfg = str(d.corpus_dir), parts["train"].corpus.manifest["config"]
+        manifest = parts["train"].corpus.manifest
+        source, ccfg = str(d.corpus_dir), manifest["config"]
+        peak = float(manifest["normalisation"]["reference_peak"])
     else:
         gcfg = generate_config(d)
         stream = BasisStream(gcfg, spots=d.spots, clean=d.clean, basis_cache=d.basis_cache)
         parts = {s: Subset(stream, split_indices(gcfg, s).tolist()) for s in SPLITS}
         source = "stream: " + " ".join(plain(d.generate))
         ccfg = OmegaConf.to_container(gcfg, resolve=True)
+        peak = float(stream.reference_peak)
     for split, limit in (("train", d.limit_train), ("val", d.limit_val)):
         if limit and limit < len(parts[split]):
             parts[split] = Subset(parts[split], range(int(limit)))
@@ -67,7 +71,7 @@ def split_datasets(d: DictConfig) -> tuple[dict[str, Dataset], DataInfo]:
         parts = {s: Backprojection(p, A, cells) for s, p in parts.items()}
     x, f = parts["train"][0]
     info = DataInfo(
-        x.shape[0], x.shape[0] // 3, tuple(x.shape[1:]), tuple(f.shape[1:]), source, ccfg
+        x.shape[0], x.shape[0] // 3, tuple(x.shape[1:]), tuple(f.shape[1:]), source, ccfg, peak
     )
     return parts, info
 
@@ -75,7 +79,7 @@ def split_datasets(d: DictConfig) -> tuple[dict[str, Dataset], DataInfo]:
 def analytic_matrix(corpus_config: dict, spots="all", basis_cache=None) -> np.ndarray:
     """A (L' H W, J) float64 of a basis-composed corpus config, scaled like the network input
     (radiance / reference peak), rows in the order of x's images (spot, row, col)."""
-    from nlos_render.corpus import Sampler
+    from nlos_render.corpus.sampler import Sampler
 
     return sampler_matrix(Sampler(OmegaConf.create(corpus_config), basis_cache), spots)
 

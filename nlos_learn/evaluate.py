@@ -11,6 +11,7 @@ sigmoid head never leaves it; least-squares solvers do). SSIM: Gaussian window s
 from __future__ import annotations
 
 import csv
+import dataclasses
 import functools
 import hashlib
 import time
@@ -20,158 +21,25 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from nlos_learn.datasets import analytic_matrix
+from nlos_learn.assumption import (
+    InAssumedUnits,
+    assumed_config,
+    mismatch,
+    reference_peak,
+    run_corpus_config,
+)
+from nlos_learn.methods import (
+    DecoderMethod,
+    ModelMethod,
+    PosteriorMethod,
+    RefinedMethod,
+    SolverMethod,
+)
 from nlos_learn.metrics import cell_values, image_metrics, summary_scores, upsample
 from nlos_learn.models.unet import target_images
 from nlos_render import io
 from nlos_render.config import ConfigError, plain
 from nlos_render.progress import Progress
-
-
-def stack_of(x: torch.Tensor, n_images: int) -> np.ndarray:
-    """The stack y (n_images H W,) float64 of a paper-layout input x (1, 3 L, H, W): every
-    third channel (the images; the others are spot coordinates), peak-normalised as x is."""
-    return x[0, 0 : 3 * n_images : 3].double().numpy().reshape(-1)
-
-
-class ModelMethod:
-    """x (1, C, H, W) -> image (H, W) with a trained UNet."""
-
-    def __init__(self, model, device):
-        self.model, self.device = model, device
-
-    @torch.no_grad()
-    def __call__(self, x: torch.Tensor) -> np.ndarray:
-        return self.model.reconstruct(x.to(self.device))[0, 0].float().cpu().numpy()
-
-
-class SolverMethod:
-    """x (1, C, H, W) (paper layout) -> image (H, W) by a solver on the analytic basis, A
-    scaled like x (radiance / reference peak), rows in the order of x's images."""
-
-    def __init__(self, solver_cls, corpus_config: dict, spots, size, cells, basis_cache=None, **kw):
-        A = analytic_matrix(corpus_config, spots, basis_cache)
-        self.n_images = A.shape[0] // (size[0] * size[1])
-        self.solver = solver_cls(A, **kw)
-        self.size, self.cells = tuple(size), tuple(cells)
-
-    def __call__(self, x: torch.Tensor) -> np.ndarray:
-        y = stack_of(x, self.n_images)
-        f = torch.from_numpy(self.solver(y).reshape(1, 1, *self.cells))
-        return target_images(f, [self.size])[0][0, 0].numpy()
-
-
-class RefinedMethod:
-    """A method's image refined by :class:`nlos_learn.refine.LikelihoodSearch` on its stack
-    (x's images, peak-normalised): image -> cell values -> searched f -> image."""
-
-    def __init__(self, method, search, size, cells):
-        self.method, self.search = method, search
-        self.size, self.cells = tuple(size), tuple(cells)
-        self.n_images = search.A.shape[0] // (self.size[0] * self.size[1])
-
-    def __call__(self, x: torch.Tensor) -> np.ndarray:
-        proposal = cell_values(np.clip(self.method(x), 0.0, 1.0), self.cells)
-        y = stack_of(x, self.n_images)
-        f = torch.from_numpy(self.search(y, proposal).reshape(1, 1, *self.cells))
-        return target_images(f, [self.size])[0][0, 0].numpy()
-
-
-class DecoderMethod:
-    """x (1, C, H, W) -> image (H, W) by :class:`nlos_learn.refine.LatticeDecoder` on its
-    stack (x's images, peak-normalised)."""
-
-    def __init__(self, decoder, size, cells):
-        self.decoder = decoder
-        self.size, self.cells = tuple(size), tuple(cells)
-        self.n_images = decoder.likelihood.A.shape[0] // (self.size[0] * self.size[1])
-        self.calls = self.certified = 0
-        self.seconds = 0.0
-
-    def __call__(self, x: torch.Tensor) -> np.ndarray:
-        t0 = time.perf_counter()
-        y = stack_of(x, self.n_images)
-        f = torch.from_numpy(self.decoder(y).reshape(1, 1, *self.cells))
-        self.seconds += time.perf_counter() - t0
-        self.calls += 1
-        self.certified += bool(self.decoder.last.complete)
-        return target_images(f, [self.size])[0][0, 0].numpy()
-
-    @property
-    def diagnostics(self) -> dict:
-        """Over every decode so far (the split's and the FPS loop's): the share certified,
-        and decodes per second (the search's time varies per stack: ``fps`` times one)."""
-        n = max(self.calls, 1)
-        out = {"certified_rate": self.certified / n, "decodes_per_second": n / self.seconds}
-        chosen = getattr(self.decoder, "chosen", None)
-        if chosen:  # GeometrySearch: how often each candidate value was picked
-            values, counts = np.unique(chosen, return_counts=True)
-            out["geometry_chosen"] = {f"{v:g}": int(c) for v, c in zip(values, counts, strict=True)}
-        return out
-
-
-def stream_indices(data):
-    """(the BasisStream, its sample indices) under a split's Subset layers; ConfigError for
-    data that are not streamed."""
-    from torch.utils.data import Subset
-
-    from nlos_learn.data import BasisStream
-
-    idx = None
-    while isinstance(data, Subset):  # outer first: item k -> inner[outer[k]]
-        inner = list(data.indices)
-        idx = inner if idx is None else [inner[i] for i in idx]
-        data = data.dataset
-    if not isinstance(data, BasisStream):
-        raise ConfigError("method", "posterior", "needs a streamed run (data.source=stream)")
-    return data, np.arange(len(data)) if idx is None else np.asarray(idx)
-
-
-class PosteriorMethod:
-    """The Bayes reference (:mod:`nlos_learn.bound`, :mod:`nlos_learn.posterior`) on a
-    split: every sample's posterior at once (``batch``), its mean or most probable state
-    found as the image; ``diagnostics`` holds R-hat, swap acceptance, better-than-truth."""
-
-    def __init__(
-        self,
-        sampler_cfg,
-        estimate: str,
-        size,
-        cells,
-        metric_size=None,
-        progress=True,
-        threshold: float = 0.5,
-    ):
-        self.sampler_cfg, self.estimate, self.threshold = sampler_cfg, estimate, float(threshold)
-        self.size, self.cells = tuple(size), tuple(cells)
-        self.metric_size = tuple(metric_size or size)
-        self.progress = bool(progress)
-        self.diagnostics: dict = {}
-
-    def batch(self, data) -> list[np.ndarray]:
-        from nlos_learn.bound import problem, run_engine, score
-        from nlos_learn.posterior import GaussianPosterior, sharp_mean
-
-        stream, idx = stream_indices(data)
-        if stream.spots != "all":
-            raise ConfigError("data.spots", stream.spots, "method=posterior uses every spot")
-        p = problem(stream.cfg, idx, basis_cache=stream.basis_cache)
-        post = GaussianPosterior.from_stacks(p["A"], p["y"], p["var"], p["prior"])
-        res = run_engine(self.sampler_cfg, post, p["truth"], "nlos-eval: posterior", self.progress)
-        v = p["prior"].value
-        estimates = {
-            "mean": res.mean,
-            "map": res.map,
-            "sharp": sharp_mean(res.mean, v, self.threshold),
-        }
-        est = estimates[self.estimate]
-        self.diagnostics = res.diagnostics() | {"engine": str(self.sampler_cfg.engine)}
-        for name, e in estimates.items():  # every estimate, scored alike
-            sc = score(e, v * p["truth"], self.cells, self.metric_size)
-            self.diagnostics |= {f"{name}_ssim": sc["ssim"], f"{name}_psnr": sc["psnr"]}
-            self.diagnostics[f"{name}_dataset_psnr"] = sc["dataset_psnr"]
-        f = torch.from_numpy(est.reshape(-1, 1, *self.cells))
-        return list(target_images(f, [self.size])[0][:, 0].numpy())
 
 
 def frames_per_second(method, x: torch.Tensor, warmup: int, iters: int) -> float:
@@ -301,24 +169,35 @@ def prepare(cfg: DictConfig):
 
     from torch.utils.data import Subset
 
-    from nlos_learn.datasets import check_fits, split_datasets
-    from nlos_learn.solvers import FISTA, JanssonVanCittert, Tikhonov, TruncatedSVD
+    from nlos_learn.datasets import Backprojection, analytic_matrix, check_fits, split_datasets
+    from nlos_learn.decoders.solvers import FISTA, JanssonVanCittert, Tikhonov, TruncatedSVD
     from nlos_learn.train import load_model
 
     run_dir = Path(cfg.run_dir)
     prov = json.loads((run_dir / "provenance.json").read_text())
     train_cfg = OmegaConf.create(prov["config"])
     data_cfg = train_cfg.data
+    # what the user assumes: the run's own corpus config and the explicit assume.* overrides
+    assumed = assumed_config(run_corpus_config(train_cfg), cfg.assume)
     if cfg.corpus_dir:  # another materialised corpus, read like the run's data
         data_cfg = OmegaConf.merge(
             data_cfg, {"source": "corpus", "corpus_dir": cfg.corpus_dir, "limit_train": 0}
         )
-    parts, info = split_datasets(data_cfg)
+    # the data: stacks and truths only (data.physics' channel is added below, from the assumption)
+    parts, info = split_datasets(OmegaConf.merge(data_cfg, {"physics": False}))
     data = parts[cfg.split]
     if cfg.targets or cfg.seed is not None:
         data = other_targets(cfg, data_cfg, info)
     if cfg.limit and cfg.limit < len(data):
         data = Subset(data, range(int(cfg.limit)))
+    differs = mismatch(assumed, info.corpus_config)
+    peak = reference_peak(assumed, data_cfg.basis_cache) if differs else info.reference_peak
+    data = InAssumedUnits(data, info.reference_peak / peak)
+    if data_cfg.physics:
+        A = analytic_matrix(assumed, data_cfg.spots, data_cfg.basis_cache)
+        data = Backprojection(data, A, info.cells)
+        info = dataclasses.replace(info, channels=info.channels + 1)
+    assumption = {"mismatch": differs, "assume": plain(cfg.assume) or {}, "peak_ratio": data.factor}
     device = torch.device(cfg.device)
     if cfg.method == "model":
         ckpt = run_dir / "checkpoints" / f"{cfg.checkpoint}.pt"
@@ -345,10 +224,11 @@ def prepare(cfg: DictConfig):
             size,
             bool(cfg.progress),
             cfg.sharp_threshold,
+            assumed,
         )
         provenance = {"posterior": OmegaConf.to_container(cfg.posterior), "estimate": estimate}
     elif cfg.method == "lattice":
-        from nlos_learn.refine import GeometrySearch, LatticeDecoder, LikelihoodSearch
+        from nlos_learn.decoders.refine import GeometrySearch, LatticeDecoder, LikelihoodSearch
 
         p = cfg.posterior
         estimate = "map" if cfg.estimate == "auto" else str(cfg.estimate)
@@ -363,13 +243,13 @@ def prepare(cfg: DictConfig):
         )
         geo = cfg.geometry
         if geo.candidates:
-            key_value = OmegaConf.select(OmegaConf.create(info.corpus_config), geo.key)
+            key_value = OmegaConf.select(OmegaConf.create(assumed), geo.key)
             if not isinstance(key_value, (int, float)):
                 raise ConfigError(
                     "geometry.key", geo.key, "is no number of the run's corpus config"
                 )
             decoder = GeometrySearch(
-                info.corpus_config,
+                assumed,
                 geo.key,
                 plain(geo.candidates),
                 data_cfg.spots,
@@ -377,7 +257,7 @@ def prepare(cfg: DictConfig):
                 **kw,
             )
         else:
-            likelihood = LikelihoodSearch(info.corpus_config, data_cfg.spots, data_cfg.basis_cache)
+            likelihood = LikelihoodSearch(assumed, data_cfg.spots, data_cfg.basis_cache)
             decoder = LatticeDecoder(likelihood, **kw)
         method = DecoderMethod(decoder, info.size, info.cells)
         keys = ("lam", "max_nodes", "counts") + (("spread", "max_states") * (estimate != "map"))
@@ -398,7 +278,7 @@ def prepare(cfg: DictConfig):
         }[cfg.method]
         method = SolverMethod(
             cls,
-            info.corpus_config,
+            assumed,
             data_cfg.spots,
             info.size,
             info.cells,
@@ -409,12 +289,12 @@ def prepare(cfg: DictConfig):
     if provenance.get("estimate") == "sharp":  # method=posterior or lattice
         provenance["sharp_threshold"] = float(cfg.sharp_threshold)
     if cfg.refine == "search":
-        from nlos_learn.refine import LikelihoodSearch
+        from nlos_learn.decoders.refine import LikelihoodSearch
 
-        search = LikelihoodSearch(info.corpus_config, data_cfg.spots, data_cfg.basis_cache)
+        search = LikelihoodSearch(assumed, data_cfg.spots, data_cfg.basis_cache)
         method = RefinedMethod(method, search, info.size, info.cells)
         provenance["refine"] = "search: local search on the stack's posterior (refine.py)"
-    return data, info, method, provenance
+    return data, info, method, provenance | assumption
 
 
 def _evaluate(cfg: DictConfig) -> dict:
@@ -434,6 +314,7 @@ def _evaluate(cfg: DictConfig) -> dict:
         t0 = time.perf_counter()
         batched = method.batch(data)
         fps = len(data) / (time.perf_counter() - t0)
+    names = getattr(data, "names", None)  # targets=: the hand-made targets' names
     bar = Progress(len(data), f"nlos-eval: {cfg.method}", bool(cfg.progress), "sample")
     for k in range(len(data)):
         x, f = data[k]
@@ -441,7 +322,7 @@ def _evaluate(cfg: DictConfig) -> dict:
         target = target_images(f[None], [info.size])[0][0, 0].numpy()
         scored = (upsample(v.astype(np.float64), metric_size) for v in (pred, target))
         exact = np.array_equal(cell_values(pred, info.cells) > 0.5, f[0].numpy() > 0.5)
-        name = data.names[k] if isinstance(data, TargetItems) else k
+        name = names[k] if names else k
         rows.append({"index": name, **image_metrics(*scored), "exact": int(exact)})
         bar.update(1)
         if k < cfg.figure:

@@ -13,13 +13,13 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from nlos_render import io
-from nlos_render.noise import NoiseModel, background, noise_from_config
-from nlos_render.scene import Scene
-from nlos_render.spot import SpotProfile
-from nlos_render.targets import make_target
+from nlos_render.camera.noise import NoiseModel, background, noise_from_config
+from nlos_render.scene.geometry import Scene
+from nlos_render.scene.spot import SpotProfile
+from nlos_render.scene.targets import make_target
 
 if TYPE_CHECKING:  # torch is imported where a transport is made
-    from nlos_render.transport import AnalyticTransport
+    from nlos_render.transport.analytic import AnalyticTransport
 
 log = logging.getLogger(__name__)
 
@@ -52,12 +52,12 @@ class Rendered:
 def make_transport(cfg: DictConfig, scene: Scene):
     """The transport named by ``cfg.transport.kind``: AnalyticTransport or MitsubaTransport."""
     if cfg.transport.kind == "mitsuba":
-        from nlos_render.mitsuba_transport import MitsubaTransport
+        from nlos_render.mitsuba.transport import MitsubaTransport
 
         return MitsubaTransport.from_config(cfg, scene)
     import torch  # here: a corpus composed from the cached basis never needs torch
 
-    from nlos_render.transport import AnalyticTransport
+    from nlos_render.transport.analytic import AnalyticTransport
 
     if cfg.transport.threads:
         torch.set_num_threads(int(cfg.transport.threads))
@@ -66,7 +66,7 @@ def make_transport(cfg: DictConfig, scene: Scene):
 
 def glyph_mesh_for(cfg: DictConfig, scene: Scene):
     """The foam-board mesh a path-traced glyph target uses (None: the target is cells f)."""
-    from nlos_render.meshes import glyph_mesh, renders_glyph_mesh
+    from nlos_render.scene.meshes import glyph_mesh, renders_glyph_mesh
 
     if renders_glyph_mesh(cfg):
         return glyph_mesh(cfg, scene)
@@ -82,7 +82,7 @@ def render(cfg: DictConfig) -> Rendered:
     f = make_target(cfg, rng_for(cfg.seed, STREAM_TARGET))
     choice = None
     if t.kind == "auto":
-        from nlos_render.choice import resolve
+        from nlos_render.transport.auto import resolve
 
         cfg_used, choice = resolve(cfg, scene, f)
     else:

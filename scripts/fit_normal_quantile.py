@@ -1,4 +1,4 @@
-"""Fit the polynomials of ``noise.sampler=vector``'s normals (nlos_render/vector_capture.py)
+"""Fit the polynomials of ``noise.sampler=vector``'s normals (nlos_render/camera/vector_capture.py)
 and print them as the module's literals.
 
 |z| = sqrt(2) x g(w) with x = 1 - q, q the two-sided tail probability of |z| and

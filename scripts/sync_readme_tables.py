@@ -93,7 +93,12 @@ def stale(text: str, results_dir: Path) -> list[str]:
 
 # --------------------------------------------------------------------------------------------
 # docs/configuration.md: the configuration reference
-MODULES = ("nlos_render/config.py", "nlos_render/corpus_config.py", "nlos_learn/config.py")
+MODULES = (
+    "nlos_render/config/schema.py",
+    "nlos_render/config/__init__.py",
+    "nlos_render/corpus/config.py",
+    "nlos_learn/config.py",
+)
 APPS = ("render", "generate", "train", "eval", "bound")  # nlos-<app> reads conf/<app>.yaml
 
 

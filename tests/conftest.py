@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from nlos_render.config import load
-from nlos_render.transport import AnalyticTransport
+from nlos_render.transport.analytic import AnalyticTransport
 
 SMALL = {
     "scene.camera.resolution": [16, 16],

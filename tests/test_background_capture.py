@@ -17,10 +17,13 @@ import numpy as np
 import pytest
 
 from nlos_learn.data import BasisStream, CorpusDataset
+from nlos_render.camera.noise import NoiseModel, model_kwargs
 from nlos_render.config import ConfigError
-from nlos_render.corpus import CorpusError, Sampler, check_capture, generate
-from nlos_render.corpus_config import compose
-from nlos_render.noise import NoiseModel, model_kwargs
+from nlos_render.corpus.config import compose
+from nlos_render.corpus.layout import check_capture
+from nlos_render.corpus.manifest import CorpusError
+from nlos_render.corpus.sampler import Sampler
+from nlos_render.corpus.writer import generate
 
 SMALL = [
     "corpus=units_small",
@@ -74,7 +77,7 @@ def test_calibration_in_threads_is_the_same_gain(once):
 
 
 def seeds(cfg, n: int) -> list[int]:
-    from nlos_render.corpus import sample_seed
+    from nlos_render.corpus.seeds import sample_seed
 
     return [sample_seed(cfg.seed, i) for i in range(n)]
 

@@ -1,4 +1,4 @@
-"""corpus.factor_tol: y_clean from the basis's low-rank factors (nlos_render/basis_factors.py).
+"""corpus.factor_tol: y_clean from the basis's low-rank factors (transport/basis_factors.py).
 Checked against the float64 basis sum (linearity: every stack within n_lit x tol of it), the
 rank is the least that passes, a full-rank basis is refused, the factors are deterministic and
 cached beside the basis (a corrupt cache is recomputed), the corpus records them and equals
@@ -12,10 +12,12 @@ import numpy as np
 import pytest
 from test_background_capture import SMALL
 
-from nlos_render.basis_factors import FactorError, combine, factorise
 from nlos_render.config import ConfigError
-from nlos_render.corpus import Corpus, Sampler, generate
-from nlos_render.corpus_config import compose, config_hash, identity, validate_generate
+from nlos_render.corpus.config import compose, config_hash, identity, validate_generate
+from nlos_render.corpus.reader import Corpus
+from nlos_render.corpus.sampler import Sampler
+from nlos_render.corpus.writer import generate
+from nlos_render.transport.basis_factors import FactorError, combine, factorise
 
 TOL = 1e-5
 

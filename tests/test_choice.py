@@ -6,7 +6,10 @@ import numpy as np
 import pytest
 from conftest import small_cfg
 
-from nlos_render.choice import (
+from nlos_render.config import load
+from nlos_render.scene.geometry import Rectangle, Scene
+from nlos_render.scene.spot import SpotProfile
+from nlos_render.transport.auto import (
     choose,
     depth_for,
     hull_meets_rectangle,
@@ -14,9 +17,6 @@ from nlos_render.choice import (
     occluder_in_light_paths,
     occluder_relay_estimate,
 )
-from nlos_render.config import load
-from nlos_render.scene import Rectangle, Scene
-from nlos_render.spot import SpotProfile
 
 F = np.zeros(16)
 F[[1, 6, 11]] = 1.0
@@ -101,7 +101,7 @@ def test_interreflection_estimate_matches_path_traced_higher_bounces(occluder):
     """eta against Mitsuba: (depth 5 - depth 3) / depth 3, same seeds (the difference is the
     five-bounce light: the wall-target round trip, and with the occluder its relay and the
     target lit by the occluder's light), background subtracted, 2x2 spots."""
-    from nlos_render.mitsuba_transport import MitsubaTransport
+    from nlos_render.mitsuba.transport import MitsubaTransport
 
     cfg = small_cfg(
         **{

@@ -23,19 +23,14 @@ from torch.utils.data import DataLoader
 
 from nlos_learn.data import BasisStream, CorpusDataset, spot_subset
 from nlos_render.config import GLYPHS, ConfigError
-from nlos_render.corpus import (
-    FLOAT16_PEAK,
-    Corpus,
-    CorpusError,
-    Sampler,
-    basis_columns,
-    generate,
-    regenerate,
-    split_codes,
-)
-from nlos_render.corpus_config import compose, config_hash
-from nlos_render.manifest import MARKERS
-from nlos_render.transport import AnalyticTransport
+from nlos_render.corpus.basis import basis_columns
+from nlos_render.corpus.config import compose, config_hash
+from nlos_render.corpus.manifest import MARKERS, CorpusError
+from nlos_render.corpus.reader import Corpus, regenerate
+from nlos_render.corpus.sampler import FLOAT16_PEAK, Sampler
+from nlos_render.corpus.seeds import split_codes
+from nlos_render.corpus.writer import generate
+from nlos_render.transport.analytic import AnalyticTransport
 
 SMALL = [
     "corpus=units_small",
@@ -189,7 +184,7 @@ def test_start_method_forks_only_a_basis_sampler(corpus):
     torch's threads do not survive a fork); fork asked for where it is unsafe fails at once."""
     from types import SimpleNamespace
 
-    from nlos_render.corpus import start_method
+    from nlos_render.corpus.writer import start_method
 
     tmp, cfg, _ = corpus
     basis, render = SimpleNamespace(compose="basis"), SimpleNamespace(compose="render")
@@ -393,7 +388,7 @@ def test_basis_cache_of_sha256_only_is_checked_then_gains_blake3(corpus, tmp_pat
     """A sidecar written before blake3 (sha256 only) is checked by its sha256, damage found,
     and gains the file's blake3, which later loads check (a cache it may not write to keeps
     its sidecar); both are the file's own digests."""
-    import nlos_render.corpus as corpus_module
+    import nlos_render.corpus.basis as corpus_module
 
     tmp, cfg, _ = corpus
     cache = tmp_path / "basis"
@@ -426,7 +421,7 @@ def test_basis_hashed_once_while_unchanged(corpus, tmp_path, monkeypatch):
     """A cache file verified once (in this process, or by the parent that started a worker:
     corpus.VERIFIED) is not hashed again while unchanged; one rewritten in place, the same
     size, is hashed anew and its damage found."""
-    import nlos_render.corpus as corpus_module
+    import nlos_render.corpus.basis as corpus_module
 
     tmp, cfg, _ = corpus
     cache = tmp_path / "basis"
@@ -586,7 +581,7 @@ def test_slurm_launcher_config_composes():
     from hydra import initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
-    from nlos_render.corpus_config import CONF_DIR, register_generate_configs
+    from nlos_render.corpus.config import CONF_DIR, register_generate_configs
 
     register_generate_configs()
     GlobalHydra.instance().clear()

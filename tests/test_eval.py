@@ -127,8 +127,8 @@ def test_refine_search_never_scores_below_a_crude_solver(run):
 def test_eval_on_a_materialised_corpus(run):
     """The same samples materialised give the same scores; a corpus of another spot count is
     refused in one line."""
-    from nlos_render.corpus import generate
-    from nlos_render.corpus_config import compose as compose_corpus
+    from nlos_render.corpus.config import compose as compose_corpus
+    from nlos_render.corpus.writer import generate
 
     run_dir, _ = run
     tmp = run_dir.parent
@@ -229,8 +229,8 @@ def test_posterior_method_matches_the_bound_on_the_same_targets(noisy_run, tmp_p
     as nlos-bound's (the test split's first samples); tempering puts R-hat and the
     better-than-truth rate in the summary, the lattice engine its certified rate, and its
     exact MAP is at least as exact as the sampler's best state."""
-    from nlos_learn.bound import test_indices
-    from nlos_learn.evaluate import stream_indices
+    from nlos_learn.bayes.bound import test_indices
+    from nlos_learn.methods import stream_indices
 
     run_dir, cfg = noisy_run
     common = [f"run_dir={run_dir}", "method=posterior", "figure=0"]
@@ -297,8 +297,8 @@ def test_lattice_decoder_mean_is_its_posterior_mean(noisy_run, tmp_path):
     compete) equals the mean over all 2^16 states of its own posterior within that spread."""
     import itertools
 
-    from nlos_learn.evaluate import stack_of
-    from nlos_learn.refine import LatticeDecoder, LikelihoodSearch
+    from nlos_learn.decoders.refine import LatticeDecoder, LikelihoodSearch
+    from nlos_learn.methods import stack_of
 
     run_dir, cfg = noisy_run
     parts, info = split_datasets(cfg.data)
@@ -366,8 +366,8 @@ def test_geometry_search_finds_the_board_distance(noisy_run, tmp_path):
     from omegaconf import OmegaConf
 
     from nlos_learn.data import BasisStream
-    from nlos_learn.evaluate import stack_of
-    from nlos_learn.refine import GeometrySearch, LatticeDecoder, LikelihoodSearch
+    from nlos_learn.decoders.refine import GeometrySearch, LatticeDecoder, LikelihoodSearch
+    from nlos_learn.methods import stack_of
 
     run_dir, cfg = noisy_run
     parts, info = split_datasets(cfg.data)
@@ -443,3 +443,48 @@ def test_eval_on_hand_made_targets_and_a_fresh_seed(run, tmp_path):
     path.write_text(json.dumps({"bad": [[1, 2], [0, 0]]}))
     with pytest.raises(ConfigError, match=r"^targets=.*needs \{name: 4x4 0/1 rows\}"):
         evaluate(compose([*common, f"targets={path}"], config_name="eval"))
+
+
+def test_eval_builds_decoders_from_the_assumed_scene(noisy_run, tmp_path):
+    """A test corpus made with the board 10 cm further than the run's: nlos-eval builds the
+    lattice decoder from the run's config (what its user assumes), never from the corpus's
+    truth, says so in ``mismatch`` and recovers fewer targets; the same corpus with
+    ``assume.scene.target.distance`` set to its value has no mismatch and recovers every
+    target. A key outside the run's physics config is refused in one line."""
+    from nlos_render.corpus.config import compose as compose_corpus
+    from nlos_render.corpus.writer import generate
+
+    run_dir, cfg = noisy_run
+    d0 = float(split_datasets(cfg.data)[1].corpus_config["scene"]["target"]["distance"])
+    d1 = round(d0 + 0.1, 6)
+    moved = [*GEN4_LIST, "noise.snr_db=30", f"scene.target.distance={d1}"]
+    corpus_dir = tmp_path / "moved"
+    generate(compose_corpus([*moved, f"corpus.basis_cache={cfg.data.basis_cache}"]), corpus_dir)
+    common = [f"run_dir={run_dir}", "method=lattice", "figure=0", "fps_iters=1", "warmup=0"]
+    common += [f"corpus_dir={corpus_dir}"]
+    nominal = evaluate(compose([*common, f"out_dir={tmp_path / 'a'}"], config_name="eval"))
+    assert nominal["mismatch"] == {"scene.target.distance": [d0, d1]}
+    assert nominal["peak_ratio"] < 1.0  # the further board's stacks are dimmer, and seen so
+    assert nominal["exact_rate"] < 1.0
+    told = evaluate(
+        compose(
+            [*common, f"assume.scene.target.distance={d1}", f"out_dir={tmp_path / 'b'}"],
+            config_name="eval",
+        )
+    )
+    assert told["mismatch"] == {} and told["peak_ratio"] == 1.0 and told["exact_rate"] == 1.0
+    assert json.loads((tmp_path / "b" / "summary.json").read_text())["mismatch"] == {}
+    for key in ("scene.target.distanc", "corpus.n"):
+        with pytest.raises(ConfigError, match=rf"^assume\.{key}=5: is no key of the run's"):
+            evaluate(compose([*common, f"assume.{key}=5"], config_name="eval"))
+
+
+def test_mismatch_lists_every_physics_key_that_differs():
+    from nlos_learn.assumption import mismatch
+
+    a = {"scene": {"target": {"distance": 0.1}, "laser": {"power": 1.0}}, "corpus": {"n": 5}}
+    b = {"scene": {"target": {"distance": 0.1}, "laser": {"power": 0.95}}, "corpus": {"n": 9}}
+    assert mismatch(a, a) == {}
+    assert mismatch(a, b) == {"scene.laser.power": [1.0, 0.95]}  # corpus.n is bookkeeping
+    b["noise"] = {"snr_db": 20.0}
+    assert mismatch(a, b)["noise.snr_db"] == [None, 20.0]

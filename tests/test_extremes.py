@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from conftest import small_cfg, transport_for
 
+from nlos_render.camera.noise import NoiseModel
 from nlos_render.config import ConfigError
-from nlos_render.noise import NoiseModel
 
 F32_TOL = 1e-4
 

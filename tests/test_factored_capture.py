@@ -1,4 +1,4 @@
-"""nlos_render/factored_capture.py: the one-pass stored stack is, byte for byte, the three
+"""nlos_render/camera/factored_capture.py: the one-pass stored stack is, byte for byte, the three
 steps one after another (the factored clean stack, the fast or vector capture, the float16
 encode) for
 every background subtraction, tiles that do not divide the image (40 x 40 px: 1024 + 576),
@@ -15,10 +15,11 @@ import torch
 from test_background_capture import SMALL
 
 from nlos_learn.data import BasisStream
-from nlos_render.basis_factors import TILE
-from nlos_render.corpus import CorpusError, Sampler, encode, storage_scale
-from nlos_render.corpus_config import compose
-from nlos_render.factored_capture import stored_half_stack
+from nlos_render.camera.factored_capture import stored_half_stack
+from nlos_render.corpus.config import compose
+from nlos_render.corpus.manifest import CorpusError
+from nlos_render.corpus.sampler import Sampler, encode, storage_scale
+from nlos_render.transport.basis_factors import TILE
 
 ONE_PASS = [
     "scene.camera.resolution=[40,40]",

@@ -1,4 +1,4 @@
-"""noise.sampler=fast (nlos_render/fast_capture.py) and vector (nlos_render/vector_capture.py,
+"""noise.sampler=fast (camera/fast_capture.py) and vector (camera/vector_capture.py,
 the same law by a vectorised float32 kernel): exact below ``exact_below`` electrons, the
 second-order Cornish-Fisher quantile above. Both kernels are checked against the exact sampler
 (per-pixel mean, variance and skewness, a two-sample KS test on pooled standardised values)
@@ -18,9 +18,9 @@ from scipy import stats
 from test_background_capture import ONCE
 from test_background_capture import SMALL as BACKGROUND_SMALL
 
+from nlos_render.camera.noise import NoiseModel
 from nlos_render.config import ConfigError
-from nlos_render.corpus_config import compose
-from nlos_render.noise import NoiseModel
+from nlos_render.corpus.config import compose
 
 N = 40_000  # draws per pixel value and sampler
 # summed mean electrons: below and above the switch at 3, up to near 8 full wells
@@ -132,7 +132,7 @@ def test_ziggurat_normals():
     against N(0, 1), and z-tests of the rates past the base strip's edge R (the tail path),
     past 4.5 and inside the top layers (the wedge path), on 2 million draws; the states
     drawn together equal those drawn one at a time."""
-    from nlos_render.fast_capture import ZIG_R, ZIG_X, generator_states, normals_into
+    from nlos_render.camera.fast_capture import ZIG_R, ZIG_X, generator_states, normals_into
 
     z = np.empty(2_000_000)
     normals_into(z, generator_states(np.random.default_rng(7), 1)[0])
@@ -211,8 +211,10 @@ def test_stream_by_image_is_the_corpus(tmp_path, dtype, factors, monkeypatch):
     from torch.utils.data import DataLoader
 
     from nlos_learn.data import BasisStream, CorpusDataset
-    from nlos_render import corpus as corpus_module
-    from nlos_render.corpus import Corpus, Sampler, encode, generate
+    from nlos_render.corpus import sampler as corpus_module
+    from nlos_render.corpus.reader import Corpus
+    from nlos_render.corpus.sampler import Sampler, encode
+    from nlos_render.corpus.writer import generate
 
     assert not Sampler(compose([*SMALL, f"corpus.basis_cache={tmp_path / 'b'}"])).by_image
     monkeypatch.setattr(corpus_module, "BY_IMAGE_VALUES", 0)
@@ -252,7 +254,7 @@ def test_worker_pool_takes_the_parent_exposure(tmp_path, sampler):
     gain and background capture, and the corpus is the single process's, byte for byte."""
     import json
 
-    from nlos_render.corpus import generate
+    from nlos_render.corpus.writer import generate
 
     cache = f"corpus.basis_cache={tmp_path / 'b'}"
     digests = []

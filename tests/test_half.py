@@ -1,4 +1,4 @@
-"""nlos_render/half.py against numpy's float16 cast: every rounding boundary of the half grid
+"""nlos_render/corpus/half.py against numpy's float16 cast: every rounding boundary of the half grid
 (each float32 mantissa pattern at, next to and between the half midpoints, over all exponents
 and both signs), random bit patterns, overflow, the stream's use of it (the round trip), the
 corpus writer's (encode) and the readers' (decode), each by the CPU's conversion where it has
@@ -13,8 +13,9 @@ import sys
 import numpy as np
 import pytest
 
-from nlos_render.corpus import CorpusError, encode
-from nlos_render.half import HARDWARE, decode_half_into, encode_half_into, round_trip_into
+from nlos_render.corpus.half import HARDWARE, decode_half_into, encode_half_into, round_trip_into
+from nlos_render.corpus.manifest import CorpusError
+from nlos_render.corpus.sampler import encode
 
 
 def reference(v: np.ndarray, factor: np.float32) -> np.ndarray:
@@ -101,7 +102,7 @@ def test_without_the_cpus_conversion_the_same_halves(tmp_path):
     """A target without F16C (numba told the CPU is "generic", as a portable cache would be)
     compiles the integer rounding alone, and it still links and rounds as numpy does."""
     code = (
-        "import numpy as np; from nlos_render import half; assert not half.HARDWARE;"
+        "import numpy as np; from nlos_render.corpus import half; assert not half.HARDWARE;"
         "v = np.random.default_rng(1).normal(0, 3e4, 20000).astype(np.float32);"
         "out = np.empty(v.shape, np.float16); over = half.encode_half_into(v, np.float32(2), out);"
         "want = (v * np.float32(2)).astype(np.float16); assert over;"
@@ -122,7 +123,7 @@ def test_the_cpus_conversion_is_used_where_present():
 
     from numba import njit
 
-    from nlos_render.half import to_half
+    from nlos_render.corpus.half import to_half
 
     @njit
     def cast(x, out):

@@ -1,4 +1,4 @@
-"""Lattice decoding (nlos_learn/lattice.py) against exhaustive enumeration: the LLL basis is
+"""Lattice decoding (decoders/lattice.py) against exhaustive enumeration: the LLL basis is
 a reduced basis of the same lattice, the closest point is the closest, and the MAP, the
 states within ``spread`` nats and their posterior mean are those of all 2^J binary states."""
 
@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from nlos_learn.lattice import _search, lattice_map, lll_reduce
-from nlos_learn.posterior import UnitsPrior
+from nlos_learn.bayes.posterior import UnitsPrior
+from nlos_learn.decoders.lattice import _search, lattice_map, lll_reduce
 
 
 def ill_conditioned(J, rng, cond=1e6, scale=1e4):

@@ -7,11 +7,11 @@ import pytest
 import trimesh
 
 from nlos_render.config import load
-from nlos_render.crosscheck import agreement
-from nlos_render.meshes import faces_seeing, glyph_mesh
-from nlos_render.scene import Scene
-from nlos_render.targets import make_target, place_glyph
-from nlos_render.transport import AnalyticTransport
+from nlos_render.scene.geometry import Scene
+from nlos_render.scene.meshes import faces_seeing, glyph_mesh
+from nlos_render.scene.targets import make_target, place_glyph
+from nlos_render.transport.analytic import AnalyticTransport
+from nlos_render.transport.crosscheck import agreement
 
 GLYPH = {
     "target.kind": "glyph",
@@ -83,7 +83,7 @@ def test_meshes_are_cached_by_content(tmp_path):
 
 @pytest.fixture(scope="module")
 def glyph_renders(tmp_path_factory):
-    from nlos_render.mitsuba_transport import MitsubaTransport
+    from nlos_render.mitsuba.transport import MitsubaTransport
 
     out = {}
     for thickness in (1e-5, 0.01):
@@ -113,7 +113,7 @@ def test_glyph_edges_add_light_beyond_monte_carlo_noise(glyph_renders):
 def test_path_traced_glyph_with_background_subtraction(tmp_path):
     """The stock path tracer on the mesh, minus the board alone at the same depth: positive
     light where the closed form has it, and zero for a black glyph."""
-    from nlos_render.mitsuba_transport import MitsubaTransport
+    from nlos_render.mitsuba.transport import MitsubaTransport
 
     cfg, _, m = built(tmp_path)
     mt = MitsubaTransport.from_config(cfg, estimator="path", background="subtract", spp=64)

@@ -7,9 +7,9 @@ import pytest
 from conftest import small_cfg
 
 from nlos_render.config import ConfigError
-from nlos_render.crosscheck import agreement
-from nlos_render.mitsuba_transport import MitsubaTransport
-from nlos_render.transport import AnalyticTransport
+from nlos_render.mitsuba.transport import MitsubaTransport
+from nlos_render.transport.analytic import AnalyticTransport
+from nlos_render.transport.crosscheck import agreement
 
 SCENE = {"scene.scan.grid": [2, 2], "scene.camera.resolution": [32, 32]}
 F = np.zeros(16)

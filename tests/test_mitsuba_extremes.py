@@ -8,9 +8,9 @@ import pytest
 from conftest import small_cfg
 from test_extremes import EXTREMES
 
-from nlos_render.crosscheck import agreement
-from nlos_render.mitsuba_transport import MitsubaTransport
-from nlos_render.transport import AnalyticTransport
+from nlos_render.mitsuba.transport import MitsubaTransport
+from nlos_render.transport.analytic import AnalyticTransport
+from nlos_render.transport.crosscheck import agreement
 
 SMALL = {"scene.scan.grid": [2, 2], "scene.camera.resolution": [24, 24]}
 F = np.linspace(0.2, 1.0, 16)

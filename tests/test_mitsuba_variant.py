@@ -10,7 +10,7 @@ import sys
 
 import pytest
 
-from nlos_render import mitsuba_variant
+from nlos_render.mitsuba import variant as mitsuba_variant
 
 
 def test_selected_variant_runs_in_mitsuba():
@@ -46,7 +46,7 @@ def test_targeted_estimator_refuses_the_scalar_fallback_in_one_line():
         "import mitsuba as mi; mi.set_variant('scalar_rgb')\n"
         "import numpy as np\n"
         "from nlos_render.config import ConfigError, load\n"
-        "from nlos_render.mitsuba_transport import MitsubaTransport\n"
+        "from nlos_render.mitsuba.transport import MitsubaTransport\n"
         "cfg = load(**{'scene.scan.grid': [1, 1], 'scene.camera.resolution': [4, 4],"
         " 'scene.laser.profile': 'point', 'noise.enabled': False})\n"
         "f = np.zeros(64); f[0] = 1\n"

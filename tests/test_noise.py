@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from conftest import small_cfg
 
+from nlos_render.camera.noise import NoiseModel, electrons_per_radiance
 from nlos_render.config import ConfigError
-from nlos_render.noise import NoiseModel, electrons_per_radiance
 
 N = 200_000
 
@@ -135,7 +135,7 @@ def test_binned_value_is_the_mean_of_its_sensor_pixels(sub, rng):
 def test_binning_keeps_the_sensor_snr_and_gain():
     """Calibration and the physical gain refer to sensor pixels: binning b at resolution r
     has the k of resolution r b unbinned, and the same calibrated k."""
-    from nlos_render.noise import noise_from_config
+    from nlos_render.camera.noise import noise_from_config
 
     y = np.abs(np.random.default_rng(1).normal(1.0, 0.5, size=(2, 8, 8))) * 1e-5
     b = np.full_like(y, 2e-6)

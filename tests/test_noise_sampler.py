@@ -1,4 +1,4 @@
-"""noise.sampler=hybrid against the exact sampler (nlos_render/noise.py): per-pixel mean,
+"""noise.sampler=hybrid against the exact sampler (nlos_render/camera/noise.py): per-pixel mean,
 variance and skewness, and a two-sample KS test on pooled standardised values, at mean
 electron counts below, at and far above the switch to the normal limit, binned and not; then
 determinism and the config errors."""
@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from nlos_render.camera.noise import NoiseModel
 from nlos_render.config import ConfigError
-from nlos_render.noise import NoiseModel
 
 N = 40_000  # draws per pixel value and sampler
 
@@ -86,7 +86,7 @@ def test_hybrid_is_deterministic_and_differs_from_exact():
     ],
 )
 def test_sampler_config_errors(override, message):
-    from nlos_render.corpus_config import compose
+    from nlos_render.corpus.config import compose
 
     with pytest.raises(ConfigError) as err:
         compose(["corpus=units_small", override])

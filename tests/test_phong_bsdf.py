@@ -7,14 +7,14 @@ import functools
 import numpy as np
 import pytest
 
-from nlos_render.mitsuba_variant import mitsuba as _mi
-from nlos_render.phong_bsdf import (
+from nlos_render.mitsuba.phong_bsdf import (
     PLUGIN,
     load_phong,
     phong_brdf,
     phong_dict,
     validate_phong_params,
 )
+from nlos_render.mitsuba.variant import mitsuba as _mi
 
 
 @pytest.fixture(scope="module")

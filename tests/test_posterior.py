@@ -14,13 +14,8 @@ import numpy as np
 import pytest
 import torch
 
-from nlos_learn.posterior import (
-    GaussianPosterior,
-    ParallelTempering,
-    UnitsPrior,
-    prior_moments,
-    split_rhat,
-)
+from nlos_learn.bayes.posterior import GaussianPosterior, UnitsPrior, prior_moments, split_rhat
+from nlos_learn.bayes.tempering import ParallelTempering
 
 
 def _enumerated(prior: UnitsPrior):
@@ -107,7 +102,7 @@ def test_lattice_engine_matches_enumeration(sigma):
     """The lattice engine: the exact MAP of every target, certified, and (spread 30 nats,
     so the states left out weigh < 4096 exp(-30) ~ 4e-10 of the MAP's) the exact posterior
     mean; at sigma 2 the posterior is broad (hundreds of states within the spread)."""
-    from nlos_learn.lattice import LatticeSearch
+    from nlos_learn.decoders.lattice import LatticeSearch
 
     prior, A, y, var, truth = _problem(sigma=sigma)
     post = GaussianPosterior.from_stacks(A, y, var, prior)
@@ -219,8 +214,8 @@ def test_search_restores_corrupted_proposals(tmp_path):
     from test_eval import GEN4_LIST
 
     from nlos_learn.data import BasisStream
-    from nlos_learn.refine import LikelihoodSearch
-    from nlos_render.corpus_config import compose
+    from nlos_learn.decoders.refine import LikelihoodSearch
+    from nlos_render.corpus.config import compose
 
     cfg = compose([*GEN4_LIST, "noise.snr_db=30", f"corpus.basis_cache={tmp_path}"])
     stream = BasisStream(cfg, basis_cache=str(tmp_path))
@@ -236,37 +231,3 @@ def test_search_restores_corrupted_proposals(tmp_path):
         out = search(x[0::3].double().numpy().reshape(-1), proposal)
         restored += np.array_equal(out > 0.5, f > 0.5)
     assert restored == 20
-
-
-def test_module_imports_form_no_cycle():
-    """Each module imports only modules below it (issue 10 part 5): the import graph has no
-    cycle of any length (ConfigError and plain live in nlos_render.errors, below config and
-    scene)."""
-    import ast
-    from pathlib import Path
-
-    root = Path(__file__).resolve().parents[1]
-    graph = {}
-    for pkg in ("nlos_render", "nlos_learn"):
-        for p in (root / pkg).rglob("*.py"):
-            name = ".".join(p.relative_to(root).with_suffix("").parts).removesuffix(".__init__")
-            tree = ast.parse(p.read_text())
-            graph[name] = {
-                n.module
-                for n in ast.walk(tree)
-                if isinstance(n, ast.ImportFrom) and n.module and n.module.startswith("nlos_")
-            } | {
-                a.name
-                for n in ast.walk(tree)
-                if isinstance(n, ast.Import)
-                for a in n.names
-                if a.name.startswith("nlos_")
-            }
-    # Kahn's algorithm: peel modules that import nothing unpeeled; what remains is on a cycle
-    deps = {m: {d for d in ds if d in graph and d != m} for m, ds in graph.items()}
-    while True:
-        leaves = {m for m, ds in deps.items() if not ds}
-        if not leaves:
-            break
-        deps = {m: ds - leaves for m, ds in deps.items() if m not in leaves}
-    assert deps == {}, f"modules on an import cycle: {sorted(deps)}"

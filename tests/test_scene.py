@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from nlos_render.config import load
-from nlos_render.scene import Scene
+from nlos_render.scene.geometry import Scene
 
 
 @pytest.fixture(scope="module")

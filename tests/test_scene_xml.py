@@ -15,15 +15,16 @@ import pytest
 from conftest import small_cfg
 
 from nlos_render.config import ConfigError
-from nlos_render.crosscheck import paired_agreement
-from nlos_render.mitsuba_transport import MitsubaTransport
-from nlos_render.mitsuba_variant import mitsuba
+from nlos_render.mitsuba.scene_xml import export
+from nlos_render.mitsuba.transport import MitsubaTransport
+from nlos_render.mitsuba.variant import mitsuba
 from nlos_render.pipeline import STREAM_TARGET, rng_for
-from nlos_render.scene_xml import export
-from nlos_render.targets import make_target
+from nlos_render.scene.targets import make_target
+from nlos_render.transport.crosscheck import paired_agreement
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENE = {"scene.scan.grid": [2, 2], "scene.camera.resolution": [16, 16]}
+EXPORT = "nlos_render.mitsuba.scene_xml"  # the exporter module
 SCENES = {"paper": ["scene=paper"], "close_range": ["scene=close_range"]}  # make scenes
 
 
@@ -134,7 +135,13 @@ def same_content(a: Path, b: Path) -> bool:
 @pytest.mark.parametrize("name", sorted(SCENES))
 def test_scenes_directory_is_current(name, tmp_path):
     """scenes/<name> holds what a fresh export writes (`make scenes` rewrites it)."""
-    cmd = [sys.executable, "-m", "nlos_render.scene_xml", str(tmp_path / name), *SCENES[name]]
+    cmd = [
+        sys.executable,
+        "-m",
+        "nlos_render.mitsuba.scene_xml",
+        str(tmp_path / name),
+        *SCENES[name],
+    ]
     subprocess.run(cmd, check=True, capture_output=True)
     shipped = ROOT / "scenes" / name
     fresh = tmp_path / name
@@ -148,7 +155,13 @@ def test_scenes_directory_is_current(name, tmp_path):
 
 def test_stale_scene_files_are_told_apart(tmp_path):
     """same_content fails a changed number, a changed word and a changed bitmap."""
-    cmd = [sys.executable, "-m", "nlos_render.scene_xml", str(tmp_path / "a"), "scene=paper"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "nlos_render.mitsuba.scene_xml",
+        str(tmp_path / "a"),
+        "scene=paper",
+    ]
     subprocess.run(cmd, check=True, capture_output=True)
     common = tmp_path / "a" / "common.xml"
     text = common.read_text()

@@ -1,4 +1,4 @@
-"""nlos_render/shard_file.py against zarr-python: the shard files written directly are byte for
+"""corpus/shard_file.py against zarr-python: the shard files written directly are byte for
 byte those zarr writes for the same values (full and partial shards, an all-zero chunk, float16
 and float32), and a corpus's stack shards are the files zarr writes for what it reads back."""
 
@@ -14,11 +14,13 @@ import zarr
 from test_corpus import small
 from zarr.codecs import Crc32cCodec
 
-from nlos_render import shard_file
-from nlos_render.checksums import ALGORITHMS
-from nlos_render.corpus import DATA, Corpus, generate
-from nlos_render.corpus_config import compose
-from nlos_render.shard_file import ShardStream
+from nlos_render.corpus import shard_file
+from nlos_render.corpus.checksums import ALGORITHMS
+from nlos_render.corpus.config import compose
+from nlos_render.corpus.manifest import DATA
+from nlos_render.corpus.reader import Corpus
+from nlos_render.corpus.shard_file import ShardStream
+from nlos_render.corpus.writer import generate
 
 
 def zarr_shard_files(where: Path, values: np.ndarray, shard: int, metadata=None) -> list[bytes]:

@@ -7,7 +7,7 @@ import pytest
 from conftest import small_cfg, transport_for
 from scipy.optimize import minimize
 
-from nlos_learn.solvers import (
+from nlos_learn.decoders.solvers import (
     FISTA,
     JanssonVanCittert,
     Tikhonov,

@@ -7,7 +7,7 @@ import pytest
 from conftest import small_cfg, transport_for
 from scipy.special import j1
 
-from nlos_render.spot import SpotProfile
+from nlos_render.scene.spot import SpotProfile
 
 LAM = 532e-9
 

@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 
 from nlos_render.config import GLYPHS, ConfigError, load
-from nlos_render.targets import glyph_outline, make_target, place_glyph, rasterize, units_target
+from nlos_render.scene.targets import (
+    glyph_outline,
+    make_target,
+    place_glyph,
+    rasterize,
+    units_target,
+)
 
 
 def test_units_protocol(rng):

@@ -259,7 +259,7 @@ def test_overfits_a_few_samples(tmp_path):
 def test_physics_aware_input(tmp_path):
     """data.physics adds A^T y / diag(A^T A), checked against the transport's own A_adjoint."""
     from nlos_learn.datasets import generate_config
-    from nlos_render.transport import AnalyticTransport
+    from nlos_render.transport.analytic import AnalyticTransport
 
     cfg = tiny(tmp_path, "data.physics=true", "data.clean=true", "train.epochs=1")
     parts, info = split_datasets(cfg.data)

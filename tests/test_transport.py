@@ -7,7 +7,7 @@ import pytest
 import torch
 from conftest import small_cfg, transport_for
 
-from nlos_render.scene import Scene
+from nlos_render.scene.geometry import Scene
 
 
 def brute_force_radiometric(

@@ -1,4 +1,4 @@
-"""noise.sampler=vector (nlos_render/vector_capture.py): its generator (64 xoshiro256++ lanes,
+"""noise.sampler=vector (camera/vector_capture.py): its generator (64 xoshiro256++ lanes,
 checked word for word against a plain-Python xoshiro256++), its normals (the polynomial
 quantile against scipy's erfinv over the words, and KS, moment, tail-rate and correlation
 tests of the kernel's draws), that no byte depends on the tiling, the vector width or the
@@ -20,9 +20,9 @@ import pytest
 from numba import njit
 from scipy import special, stats
 
-from nlos_render import vector_capture as vc
-from nlos_render.fast_capture import SUBTRACT_CAPTURE, SUBTRACT_GIVEN, SUBTRACT_NONE
-from nlos_render.noise import NoiseModel
+from nlos_render.camera import vector_capture as vc
+from nlos_render.camera.fast_capture import SUBTRACT_CAPTURE, SUBTRACT_GIVEN, SUBTRACT_NONE
+from nlos_render.camera.noise import NoiseModel
 
 ROOT = Path(__file__).resolve().parents[1]
 MASK = (1 << 64) - 1
@@ -180,9 +180,9 @@ def test_no_byte_depends_on_the_tiling(two):
 
 GENERIC_SCRIPT = """
 import hashlib, numpy as np, re
-from nlos_render import vector_capture as vc
-from nlos_render.fast_capture import SUBTRACT_CAPTURE, SUBTRACT_GIVEN, SUBTRACT_NONE
-from nlos_render.noise import NoiseModel
+from nlos_render.camera import vector_capture as vc
+from nlos_render.camera.fast_capture import SUBTRACT_CAPTURE, SUBTRACT_GIVEN, SUBTRACT_NONE
+from nlos_render.camera.noise import NoiseModel
 h = hashlib.sha256()
 rng = np.random.default_rng(0)
 y = rng.uniform(0.0, 8.0, (3, 40, 40)) * rng.uniform(0.0, 1.0, (3, 1, 1)) ** 2

@@ -1,0 +1,1 @@
+"""Command-line apps of reconstruction (Hydra): ``nlos-train``, ``nlos-eval`` and ``nlos-bound``."""

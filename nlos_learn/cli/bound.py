@@ -1,4 +1,4 @@
-"""``nlos-bound``: the linear and Bayes bounds of a scene (:mod:`nlos_learn.bound`); writes
+"""``nlos-bound``: the linear and Bayes bounds of a scene (:mod:`nlos_learn.bayes.bound`); writes
 ``bound.json`` (the numbers, the resolved config, provenance) and ``bound.png`` (per-target
 posterior-mean and MAP SSIM, the whitened singular values) to the run directory. ``-m``
 sweeps; each point has its own directory and ``outputs/bound/sweep/summary.json`` collects
@@ -64,7 +64,7 @@ class ValidateBound(ValidatingCallback):
 
 def run(task: DictConfig, out_dir: Path, overrides=()) -> dict:
     """Measure, then write bound.json and bound.png into ``out_dir`` (atomically)."""
-    from nlos_learn.bound import measure
+    from nlos_learn.bayes.bound import measure
     from nlos_render import io
 
     result = measure(task)

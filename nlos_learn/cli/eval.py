@@ -25,7 +25,7 @@ class ValidateEval(ValidatingCallback):
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="eval")
 def app(cfg: DictConfig) -> None:
     from nlos_learn.evaluate import evaluate
-    from nlos_render.corpus import CorpusError
+    from nlos_render.corpus.manifest import CorpusError
     from nlos_render.progress import configure
 
     configure(cfg.progress)
@@ -48,11 +48,18 @@ def app(cfg: DictConfig) -> None:
         print(f"  MAP certified (search finished) for {s['certified_rate']:.1%}")
     if "decodes_per_second" in s:
         print(f"  {s['decodes_per_second']:.1f} decodes/s over every stack decoded")
+    for key, (assumed, actual) in s["mismatch"].items():
+        print(f"  mismatch: {key} assumed {assumed!r}, the data's {actual!r}")
     print(f"  outputs: {s['out_dir']} (metrics.csv, summary.json, figure.png)")
 
 
 def main() -> None:
+    import sys
+
+    from nlos_learn.assumption import assume_overrides
+
     register_train_configs()
+    sys.argv[1:] = assume_overrides(sys.argv[1:])  # assume.<key>=v adds to an empty node
     app()
 
 

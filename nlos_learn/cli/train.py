@@ -33,8 +33,8 @@ class ValidateTrain(ValidatingCallback):
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="train")
 def app(cfg: DictConfig) -> None:
     from nlos_learn.train import train
-    from nlos_render.corpus import CorpusError
-    from nlos_render.memory import keep_freed_memory
+    from nlos_render.corpus.manifest import CorpusError
+    from nlos_render.corpus.memory import keep_freed_memory
     from nlos_render.progress import configure
 
     keep_freed_memory()  # batches reuse freed pages: no page faults per 256 px batch

@@ -19,13 +19,13 @@ from omegaconf import DictConfig, OmegaConf
 
 from nlos_render.cli import ValidatingCallback, fail
 from nlos_render.config import ConfigError, without_hydra
-from nlos_render.corpus_config import (
+from nlos_render.corpus.config import (
     CONF_DIR,
     EXECUTION_KEYS,
     register_generate_configs,
     validate_generate,
 )
-from nlos_render.manifest import CorpusError
+from nlos_render.corpus.manifest import CorpusError
 from nlos_render.progress import configure
 
 CORPUS = "corpus"  # the corpus directory inside a run directory
@@ -45,7 +45,7 @@ OmegaConf.register_new_resolver("nlos_hydra_subdir", _hydra_subdir, replace=True
 
 
 def _check_existing(config: DictConfig, run_dir: str) -> None:
-    from nlos_render.manifest import MANIFEST, check_matches
+    from nlos_render.corpus.manifest import MANIFEST, check_matches
 
     corpus_dir = Path(run_dir) / CORPUS
     if (corpus_dir / MANIFEST).exists():
@@ -75,7 +75,7 @@ class SweepSummary(Callback):
 
 def write_summary(sweep_dir: Path) -> dict:
     from nlos_render import io
-    from nlos_render.manifest import MANIFEST, MARKERS, SHARDS
+    from nlos_render.corpus.manifest import MANIFEST, MARKERS, SHARDS
 
     corpora, configs = [], {}
     for manifest_path in sorted(sweep_dir.glob(f"**/{CORPUS}/{MANIFEST}")):
@@ -118,8 +118,8 @@ def _flatten(node, prefix: str = "") -> dict:
 
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="generate")
 def app(cfg: DictConfig) -> None:
-    from nlos_render.corpus import generate
-    from nlos_render.memory import keep_freed_memory
+    from nlos_render.corpus.memory import keep_freed_memory
+    from nlos_render.corpus.writer import generate
 
     keep_freed_memory()  # each shard's buffers reuse the last shard's pages
     hc = HydraConfig.get()

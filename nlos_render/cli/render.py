@@ -40,7 +40,7 @@ def app(cfg: DictConfig) -> None:
         fail("nlos-render", err, str(outdir))
     pipeline.write(rendered, outdir)
     if cfg.export == "xml":
-        from nlos_render.scene_xml import export
+        from nlos_render.mitsuba.scene_xml import export
 
         try:
             export(cfg, outdir / "mitsuba")

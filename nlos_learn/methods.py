@@ -1,0 +1,167 @@
+"""The reconstruction methods ``nlos-eval`` scores, each a callable x (1, C, H, W) (paper
+layout) -> image (H, W): a trained model, a solver on the analytic basis, the lattice decoder,
+a refinement by local search, and the Bayes reference (``batch``: a whole split at once)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import torch
+
+from nlos_learn.datasets import analytic_matrix
+from nlos_learn.metrics import cell_values
+from nlos_learn.models.unet import target_images
+from nlos_render.config import ConfigError
+
+
+def stack_of(x: torch.Tensor, n_images: int) -> np.ndarray:
+    """The stack y (n_images H W,) float64 of a paper-layout input x (1, 3 L, H, W): every
+    third channel (the images; the others are spot coordinates), peak-normalised as x is."""
+    return x[0, 0 : 3 * n_images : 3].double().numpy().reshape(-1)
+
+
+class ModelMethod:
+    """x (1, C, H, W) -> image (H, W) with a trained UNet."""
+
+    def __init__(self, model, device):
+        self.model, self.device = model, device
+
+    @torch.no_grad()
+    def __call__(self, x: torch.Tensor) -> np.ndarray:
+        return self.model.reconstruct(x.to(self.device))[0, 0].float().cpu().numpy()
+
+
+class SolverMethod:
+    """x (1, C, H, W) (paper layout) -> image (H, W) by a solver on the analytic basis, A
+    scaled like x (radiance / reference peak), rows in the order of x's images."""
+
+    def __init__(self, solver_cls, corpus_config: dict, spots, size, cells, basis_cache=None, **kw):
+        A = analytic_matrix(corpus_config, spots, basis_cache)
+        self.n_images = A.shape[0] // (size[0] * size[1])
+        self.solver = solver_cls(A, **kw)
+        self.size, self.cells = tuple(size), tuple(cells)
+
+    def __call__(self, x: torch.Tensor) -> np.ndarray:
+        y = stack_of(x, self.n_images)
+        f = torch.from_numpy(self.solver(y).reshape(1, 1, *self.cells))
+        return target_images(f, [self.size])[0][0, 0].numpy()
+
+
+class RefinedMethod:
+    """A method's image refined by :class:`nlos_learn.decoders.refine.LikelihoodSearch` on its stack
+    (x's images, peak-normalised): image -> cell values -> searched f -> image."""
+
+    def __init__(self, method, search, size, cells):
+        self.method, self.search = method, search
+        self.size, self.cells = tuple(size), tuple(cells)
+        self.n_images = search.A.shape[0] // (self.size[0] * self.size[1])
+
+    def __call__(self, x: torch.Tensor) -> np.ndarray:
+        proposal = cell_values(np.clip(self.method(x), 0.0, 1.0), self.cells)
+        y = stack_of(x, self.n_images)
+        f = torch.from_numpy(self.search(y, proposal).reshape(1, 1, *self.cells))
+        return target_images(f, [self.size])[0][0, 0].numpy()
+
+
+class DecoderMethod:
+    """x (1, C, H, W) -> image (H, W) by :class:`nlos_learn.decoders.refine.LatticeDecoder` on its
+    stack (x's images, peak-normalised)."""
+
+    def __init__(self, decoder, size, cells):
+        self.decoder = decoder
+        self.size, self.cells = tuple(size), tuple(cells)
+        self.n_images = decoder.likelihood.A.shape[0] // (self.size[0] * self.size[1])
+        self.calls = self.certified = 0
+        self.seconds = 0.0
+
+    def __call__(self, x: torch.Tensor) -> np.ndarray:
+        t0 = time.perf_counter()
+        y = stack_of(x, self.n_images)
+        f = torch.from_numpy(self.decoder(y).reshape(1, 1, *self.cells))
+        self.seconds += time.perf_counter() - t0
+        self.calls += 1
+        self.certified += bool(self.decoder.last.complete)
+        return target_images(f, [self.size])[0][0, 0].numpy()
+
+    @property
+    def diagnostics(self) -> dict:
+        """Over every decode so far (the split's and the FPS loop's): the share certified,
+        and decodes per second (the search's time varies per stack: ``fps`` times one)."""
+        n = max(self.calls, 1)
+        out = {"certified_rate": self.certified / n, "decodes_per_second": n / self.seconds}
+        chosen = getattr(self.decoder, "chosen", None)
+        if chosen:  # GeometrySearch: how often each candidate value was picked
+            values, counts = np.unique(chosen, return_counts=True)
+            out["geometry_chosen"] = {f"{v:g}": int(c) for v, c in zip(values, counts, strict=True)}
+        return out
+
+
+def stream_indices(data):
+    """(the BasisStream, its sample indices) under a split's Subset layers; ConfigError for
+    data that are not streamed."""
+    from torch.utils.data import Subset
+
+    from nlos_learn.assumption import InAssumedUnits
+    from nlos_learn.data import BasisStream
+
+    idx = None
+    while isinstance(data, (Subset, InAssumedUnits)):  # outer first: item k -> inner[outer[k]]
+        if isinstance(data, InAssumedUnits):  # the posterior reads radiance, not x
+            data = data.base
+            continue
+        inner = list(data.indices)
+        idx = inner if idx is None else [inner[i] for i in idx]
+        data = data.dataset
+    if not isinstance(data, BasisStream):
+        raise ConfigError("method", "posterior", "needs a streamed run (data.source=stream)")
+    return data, np.arange(len(data)) if idx is None else np.asarray(idx)
+
+
+class PosteriorMethod:
+    """The Bayes reference (:mod:`nlos_learn.bayes.bound`, :mod:`nlos_learn.bayes.posterior`) on a
+    split: every sample's posterior at once (``batch``), its mean or most probable state
+    found as the image; ``diagnostics`` holds R-hat, swap acceptance, better-than-truth."""
+
+    def __init__(
+        self,
+        sampler_cfg,
+        estimate: str,
+        size,
+        cells,
+        metric_size=None,
+        progress=True,
+        threshold: float = 0.5,
+        assumed: dict | None = None,
+    ):
+        self.sampler_cfg, self.estimate, self.threshold = sampler_cfg, estimate, float(threshold)
+        self.assumed = assumed  # the corpus config the model (A, noise, prior) comes from
+        self.size, self.cells = tuple(size), tuple(cells)
+        self.metric_size = tuple(metric_size or size)
+        self.progress = bool(progress)
+        self.diagnostics: dict = {}
+
+    def batch(self, data) -> list[np.ndarray]:
+        from nlos_learn.bayes.bound import problem, run_engine, score
+        from nlos_learn.bayes.posterior import GaussianPosterior, sharp_mean
+
+        stream, idx = stream_indices(data)
+        if stream.spots != "all":
+            raise ConfigError("data.spots", stream.spots, "method=posterior uses every spot")
+        p = problem(stream.cfg, idx, basis_cache=stream.basis_cache, assumed=self.assumed)
+        post = GaussianPosterior.from_stacks(p["A"], p["y"], p["var"], p["prior"])
+        res = run_engine(self.sampler_cfg, post, p["truth"], "nlos-eval: posterior", self.progress)
+        v = p["prior"].value
+        estimates = {
+            "mean": res.mean,
+            "map": res.map,
+            "sharp": sharp_mean(res.mean, v, self.threshold),
+        }
+        est = estimates[self.estimate]
+        self.diagnostics = res.diagnostics() | {"engine": str(self.sampler_cfg.engine)}
+        for name, e in estimates.items():  # every estimate, scored alike
+            sc = score(e, v * p["truth"], self.cells, self.metric_size)
+            self.diagnostics |= {f"{name}_ssim": sc["ssim"], f"{name}_psnr": sc["psnr"]}
+            self.diagnostics[f"{name}_dataset_psnr"] = sc["dataset_psnr"]
+        f = torch.from_numpy(est.reshape(-1, 1, *self.cells))
+        return list(target_images(f, [self.size])[0][:, 0].numpy())

@@ -1,0 +1,287 @@
+"""Hydra structured configs of a render: scene, target, noise, transport (typed dataclasses).
+
+Every length is in metres, powers in watts, times in seconds, angles in degrees. Defaults are
+the paper's long-range scene (Chen et al. 2023, Sec. 2.1 and 3.1); the geometry the paper leaves
+open is chosen here and documented in docs/physics.md ("Default geometry")."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from omegaconf import MISSING
+
+CONF_DIR = str(Path(__file__).resolve().parents[2] / "conf")  # the Hydra config groups
+GLYPHS = tuple("0123456789AHVXFLKZ")
+# noise.sampler values drawn by a compiled kernel, each image from its own generator
+# (nlos_render/camera/fast_capture.py, nlos_render/camera/vector_capture.py)
+KERNEL_SAMPLERS = ("fast", "vector")
+
+
+# --------------------------------------------------------------------------------------------
+# scene group
+@dataclass
+class WallConfig:
+    """The relay wall: the plane z = 0, normal +z, a Lambertian rectangle centred at the origin."""
+
+    width: float = 3.0  # m, along x
+    height: float = 2.0  # m, along y
+    albedo: float = 0.8  # white foam board
+
+
+@dataclass
+class CameraConfig:
+    """Telephoto camera whose sensor is parallel to the wall (shifted lens).
+
+    Pixel (r, c) sees the wall point ``origin + (c + 0.5) du + (r + 0.5) dv`` exactly; row 0 is the
+    top of the field of view (largest y), column 0 its left (smallest x).
+    """
+
+    position: list[float] = field(default_factory=lambda: [0.7, 0.0, 53.9])  # m; z = range
+    fov_center: list[float] = field(default_factory=lambda: [0.7, 0.0])  # m, (x, y) on the wall
+    fov_size: list[float] = field(default_factory=lambda: [0.6, 0.6])  # m, (width, height)
+    resolution: list[int] = field(default_factory=lambda: [256, 256])  # (H, W) pixels
+    # Sensor pixels per stack pixel along each axis, summed on read-out (hardware binning): a
+    # stack pixel collects the light and the noise of binning^2 sensor pixels; noise.snr_db
+    # refers to the sensor's pixels, so binning 8 at resolution 32 carries the information of
+    # a 256 px capture in a 32 px stack.
+    binning: int = 1
+    aperture_diameter: float = 0.05  # m, entrance pupil of the telescope lens
+    exposure: float = 1.0  # s (paper: 1000 ms)
+    quantum_efficiency: float = 0.6  # e- per photon at the laser wavelength (CS235MU class)
+    transmission: float = 0.5  # optics x 525/55 nm band-pass filter
+
+
+@dataclass
+class LaserConfig:
+    """CW laser behind a galvanometer scanner; the spot profile is computed from these."""
+
+    position: list[float] = field(default_factory=lambda: [0.5, -0.2, 53.9])  # m, scanner
+    power: float = 0.1  # W leaving the laser (paper: 200 mW max, run at 0.6 A)
+    wavelength: float = 532e-9  # m
+    waist_radius: float = 1.0e-3  # m, 1/e^2 intensity radius of the beam waist at the scanner
+    aperture_diameter: float = 5.0e-3  # m, galvanometer mirror clear aperture
+    profile: str = "diffraction"  # "diffraction" (Gaussian beam through the aperture) or "point"
+    spot_window: float = 3.0  # window half-width for spot quadrature, in 1/e^2 spot radii
+
+
+@dataclass
+class ScanConfig:
+    """The laser scan grid on the wall; spots are numbered in ``order``."""
+
+    grid: list[int] = field(default_factory=lambda: [5, 5])  # (rows, cols)
+    spacing: list[float] = field(default_factory=lambda: [0.1, 0.1])  # m, (dx, dy)
+    center: list[float] = field(default_factory=lambda: [-0.6, 0.0])  # m, (x, y) on the wall
+    # "paper": bottom to top, then right to left (Sec. 2.1); "raster": left to right, top to bottom
+    order: str = "paper"
+
+
+@dataclass
+class BoardConfig:
+    """The hidden foam board carrying the target, split into a grid of cells."""
+
+    center: list[float] = field(default_factory=lambda: [0.0, 0.0])  # m, (x, y)
+    distance: float = 0.5  # m, board centre to the wall (z of the centre)
+    size: list[float] = field(default_factory=lambda: [0.4, 0.4])  # m, (width, height)
+    cells: list[int] = field(default_factory=lambda: [8, 8])  # (rows, cols)
+    albedo: float = 0.8  # white foam; a cell's reflectance is albedo * f_j
+    # Radiometric form and Mitsuba: a normalised Phong lobe on top of the Lambertian albedo,
+    # f_r = f_j (albedo / pi + specular (shininess + 2) / (2 pi) cos^shininess(mirror, out)),
+    # sr^-1; albedo + specular <= 1 conserves energy. (The paper form has its own target_phong.)
+    specular: float = 0.0
+    shininess: float = 1.0
+    # Rotation of the board about its vertical axis and then its horizontal axis, degrees.
+    # (0, 0): the board is parallel to the wall and faces it (normal -z).
+    yaw: float = 0.0
+    pitch: float = 0.0
+
+
+@dataclass
+class OccluderConfig:
+    """An opaque panel between the camera and the target, parallel to the wall.
+
+    The analytic transport does not model it (it is checked to block no wall-target path); the
+    path tracer does.
+    """
+
+    enabled: bool = True
+    center: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.6])  # m
+    size: list[float] = field(default_factory=lambda: [0.5, 0.5])  # m, (width, height)
+    albedo: float = 0.5
+
+
+@dataclass
+class SceneConfig:
+    wall: WallConfig = field(default_factory=WallConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    laser: LaserConfig = field(default_factory=LaserConfig)
+    scan: ScanConfig = field(default_factory=ScanConfig)
+    target: BoardConfig = field(default_factory=BoardConfig)
+    occluder: OccluderConfig = field(default_factory=OccluderConfig)
+
+
+# --------------------------------------------------------------------------------------------
+# target group: what the board shows, f (rows, cols) in [0, 1]
+@dataclass
+class UnitsTargetConfig:
+    """The paper's random targets: 5-20 of the board's cells switched on (Sec. 3.1)."""
+
+    kind: str = "units"
+    min_units: int = 5
+    max_units: int = 20
+    value: float = 1.0
+
+
+@dataclass
+class GlyphTargetConfig:
+    """A glyph (0-9, A H V X F L K Z) from a font outline, area-rasterised onto the cell grid."""
+
+    kind: str = "glyph"
+    glyph: str = "H"
+    font: str = "DejaVu Sans:bold"  # matplotlib font spec; the outline is reused for meshes
+    height: float = 0.8  # glyph height as a fraction of the board height
+    rotation: float = 0.0  # degrees, counter-clockwise as seen from the camera
+    shift: list[float] = field(default_factory=lambda: [0.0, 0.0])  # fraction of board (x, y)
+    value: float = 1.0
+    # Path tracing only: the glyph as a foam-board cut-out (front, back and edge faces) instead
+    # of its rasterised cells. The analytic transport always uses the rasterised cells.
+    mesh: bool = True
+    thickness: float = 0.005  # m, foam-board thickness (extrusion depth, away from the wall)
+    standoff: float = 0.001  # m, gap between the glyph's back face and the black board
+
+
+@dataclass
+class PatternTargetConfig:
+    """An explicit pattern: rows of cell values in [0, 1], row 0 at the top."""
+
+    kind: str = "pattern"
+    rows: list[list[Any]] = MISSING  # numbers; Any so that 0 and 1 need no decimal point
+
+
+# --------------------------------------------------------------------------------------------
+# noise group
+@dataclass
+class NoiseConfig:
+    """Poisson-Gaussian sensor noise on electrons (Sec. 2.2.1: b = Poisson(kappa) + N(0, sigma)).
+
+    Electrons per pixel = radiance x ``electrons_per_radiance``; that factor comes from the camera
+    (aperture, exposure, QE, pixel footprint, range) unless ``snr_db`` is set, in which case it is
+    calibrated so the average SNR of a projected image is ``snr_db`` (paper: 15.76 dB).
+    """
+
+    enabled: bool = True
+    snr_db: float | None = 15.76  # noqa: UP007 (OmegaConf needs Optional)
+    read_noise: float = 2.0  # e- rms
+    dark_current: float = 0.5  # e- per pixel per exposure
+    full_well: float = 10500.0  # e-
+    bits: int = 12  # ADC bits; 0 disables quantisation
+    ambient_radiance: float = 0.0  # W m^-2 sr^-1 reaching the wall besides the laser
+    # How the background (light that reaches a pixel without the target) is removed:
+    # "captured": subtract a second, independently noisy capture without the target (paper);
+    # "ideal": subtract its expectation; "none": leave it in.
+    background_subtraction: str = "captured"
+    # What snr_db measures (the paper does not say): "subtracted", the background-subtracted
+    # projected image (signal y, the variance of the subtracted value); "raw", one capture
+    # before subtraction (signal y + b, its own shot and floor noise).
+    snr_image: str = "subtracted"
+    # How captures are drawn (nlos_render/camera/noise.py): "exact" Poisson and Gaussian terms;
+    # "hybrid": exact below normal_above mean electrons (of a binned value), the normal with
+    # the same mean and variance above (1.2x per stream sample at the 32 px protocol, no gain
+    # at 256 px unbinned; tested equal in distribution, tests/test_noise_sampler.py); "fast":
+    # exact below exact_below mean electrons, the second-order Cornish-Fisher quantile (the
+    # sum's mean, variance, skewness and kurtosis) above, in one compiled pass (CDF within
+    # 3.2e-4 of the exact law; ~3x per stream sample, 7-7.5x with background_capture=once:
+    # benchmarks/results/stream.md; needs read_noise >= 1 e-; nlos_render/camera/fast_capture.py,
+    # tests/test_fast_sampler.py); "vector": fast's law by a vectorised float32 kernel, with
+    # bytes of its own (interleaved generators, normals by inversion; the fastest sampler,
+    # benchmarks/results/stream.md; camera/vector_capture.py, tests/test_vector_sampler.py)
+    sampler: str = "exact"
+    normal_above: float = 1000.0
+    # e- of a summed value: fast is exact below, Cornish-Fisher above (at 3: CDF within
+    # 3.2e-4 at read_noise 1 e-; at the camera's 2 e- read noise 1 keeps it within 8.3e-5 at
+    # every count and skips the exact branch's cost: -15% a 256 px sample)
+    exact_below: float = 3.0
+    # The background capture of a corpus (or stream) with background_subtraction=captured:
+    # "per_sample", a fresh one per sample, each sample with its own gain k (its stack
+    # calibrated to snr_db); "once" (paper, Sec. 3.2.2), one exposure for the corpus, k
+    # calibrated so that the first calibration_stacks samples' clean stacks average snr_db,
+    # and one background capture at it, drawn from the corpus seed, subtracted from every
+    # stack (docs/corpora.md measures the difference in the noise)
+    background_capture: str = "per_sample"
+    calibration_stacks: int = 256  # sd of the corpus mean SNR ~2.4 dB / sqrt(256) = 0.15 dB
+
+
+# --------------------------------------------------------------------------------------------
+# transport group
+@dataclass
+class AnalyticTransportConfig:
+    """Closed-form transport A(l): ``radiometric`` (physical chain) or ``paper`` (Eq. 6)."""
+
+    kind: str = "analytic"
+    form: str = "radiometric"
+    dtype: str = "float32"  # "float32" or "float64"
+    cell_order: int = 2  # Gauss-Legendre nodes per cell axis
+    pixel_order: int = 1  # Gauss-Legendre nodes per pixel axis (1: pixel centre)
+    spot_order: int = 8  # Gauss-Legendre nodes per spot-window axis (extended spot only)
+    chunk_elements: int = 16_000_000  # bound on temporaries: cell nodes x pixel nodes per chunk
+    threads: int = 0  # torch intra-op threads; 0 keeps torch's default
+    report_conditioning: bool = False  # singular values of A in meta.json (float64, chunked QR)
+    # paper form only (Eq. 2-3): D = cos / (K |.|^2), rho = Ka + Kd cos + Ks cos^gamma
+    K: float = 1.0
+    target_phong: list[float] = field(default_factory=lambda: [0.0, 1.0, 0.0, 1.0])  # Ka Kd Ks g
+    wall_phong: list[float] = field(default_factory=lambda: [0.0, 1.0, 0.0, 1.0])  # Ka Kd Ks g
+
+
+@dataclass
+class MitsubaTransportConfig:
+    """Path tracing with Mitsuba 3 (sample counts etc. in the top-level ``render`` node)."""
+
+    kind: str = "mitsuba"
+    # "targeted": wall -> area-sampled cell -> spot, unbiased for those paths only;
+    # "path": Mitsuba's stock path tracer up to max_depth (3 = the three-bounce signal).
+    estimator: str = "targeted"
+    max_depth: int = 3
+    # "subtract": stack = render(with target) - render(without), same seed (the paper's
+    # background subtraction; keeps the target's shadow and higher bounces, drops light that
+    # never meets the target). Needs estimator=path.
+    background: str = "none"
+
+
+@dataclass
+class AutoTransportConfig:
+    """The closed form where it is exact for the scene, Mitsuba otherwise (transport.auto)."""
+
+    kind: str = "auto"
+    # relative error accepted from omitted light (bounces, spot model); 0.05 is a third of the
+    # noise at the paper's SNR of 15.76 dB (noise/signal 0.16)
+    tolerance: float = 0.05
+    estimator: str = "path"  # Mitsuba estimator when the closed form is not enough
+    max_depth: int = 9  # upper bound of the depth the choice may pick
+
+
+@dataclass
+class MonteCarloConfig:
+    """Monte Carlo settings of the path-traced transport."""
+
+    spp: int = 64  # samples per pixel
+    sampler: str = "independent"  # Mitsuba sampler: independent, stratified, ldsampler, ...
+    threads: int = 0  # Dr.Jit threads; 0 keeps its default
+
+
+# --------------------------------------------------------------------------------------------
+@dataclass
+class RenderConfig:
+    """Top-level config of ``nlos-render``."""
+
+    scene: SceneConfig = MISSING
+    target: Any = MISSING
+    noise: NoiseConfig = MISSING
+    transport: Any = MISSING
+    render: MonteCarloConfig = field(default_factory=MonteCarloConfig)
+    seed: int = 0
+    pictures: bool = True  # write stack.png / target.png
+    progress: bool = True  # a bar on a terminal, a line per 10% otherwise (basis passes)
+    # "xml": also write the scene as Mitsuba 3 XML into <run dir>/mitsuba (nlos_render/
+    # scene_xml.py: one file per spot for the stock path integrator, bitmaps and meshes)
+    export: str = "none"

@@ -1,0 +1,550 @@
+"""Path-traced stacks with Mitsuba 3: the same validated scene, rendered.
+
+Scene: the wall (diffuse rectangle), one small emitting rectangle per spot 0.1 mm above the wall
+(black BSDF, radiance rho_w E(s)/pi from the spot profile, so the spot is the wall's own
+reflection of the beam), the board's lit cells (diffuse, albedo rho_t f_j) on a black board, the
+occluder, and a perspective camera whose sensor is parallel to the wall (shifted principal point)
+so that its pixels see exactly the wall points of ``meta.json``.
+
+Estimators:
+``targeted`` (default): a three-bounce estimator written as a Mitsuba ``SamplingIntegrator``.
+For each camera ray it takes the wall point w, area-samples one point x on the lit cells (by
+area), traces w -> x (visibility, and x's surface), and for every spot l samples that spot's
+emitter from x (next-event estimation, with visibility). One pass fills one AOV per spot. It is
+unbiased for the paths wall -> target -> spot and omits every other path: more bounces, light
+via the occluder or the black board, the target's shadow, and the spot seen directly.
+``path``: Mitsuba's stock path tracer with ``max_depth``, one render per spot from one scene
+load (the other spots switched off through ``mi.traverse``): the faithful reference for any
+geometry. With ``background=subtract`` the stack is the render with the target minus the
+render without it, as the paper measures it.
+
+Targets: the lit cells as rectangles (``render(f)``, linear in f), or a foam-board glyph mesh
+(``render_mesh``, :mod:`nlos_render.scene.meshes`). A specular target uses the ``nlos_phong`` BSDF
+(:mod:`nlos_render.mitsuba.phong_bsdf`), the same normalised Phong lobe as the analytic transport.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from nlos_render.config import ConfigError, check_sample_count
+from nlos_render.mitsuba.phong_bsdf import phong_dict
+from nlos_render.mitsuba.variant import mitsuba
+from nlos_render.progress import Progress
+from nlos_render.scene.geometry import Scene
+from nlos_render.scene.meshes import TargetMesh, wall_mesh
+from nlos_render.scene.spot import SpotProfile
+
+POINT_SPOT_SIZE = 1e-3  # m, edge of the emitting square of a `point` spot
+BOARD_GAP = 1e-3  # m between the cells and the black board behind them
+OTHER_SPOTS_SCALE = 1e-30  # radiance factor of the spots not being rendered (path estimator)
+SPOT_ORDER = 8  # spot quadrature order that sizes and normalises the emitter bitmap
+
+
+_mi = mitsuba  # the mitsuba module with its variant set (mitsuba_variant.mitsuba)
+
+
+def _frame_matrix(center, half_u, half_v, normal):
+    """4x4 to_world of a Mitsuba rectangle spanning +-half_u, +-half_v with the given normal."""
+    u, v, n = (np.asarray(a, float) for a in (half_u, half_v, normal))
+    if np.cross(u, v) @ n < 0:
+        u, v = v, u
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = u, v, n / np.linalg.norm(n), center
+    return m
+
+
+def _diffuse(albedo: float, twosided: bool = False) -> dict:
+    bsdf = {"type": "diffuse", "reflectance": {"type": "uniform", "value": float(albedo)}}
+    return {"type": "twosided", "bsdf": bsdf} if twosided else bsdf
+
+
+def spot_half_extent(scene: Scene, spot: SpotProfile, l: int) -> tuple[float, float]:
+    """(hx, hy) m: half sides of spot l's emitting rectangle (and of the wall's hole under it)."""
+    if spot.kind == "point":
+        return 0.5 * POINT_SPOT_SIZE, 0.5 * POINT_SPOT_SIZE
+    s = scene.spots[l]
+    extent = np.abs(spot.nodes(s, SPOT_ORDER).points[:, :2] - s[:2]).max(axis=0) * 1.05
+    return float(extent[0]), float(extent[1])
+
+
+def spot_emitter(scene: Scene, spot: SpotProfile, l: int, texels: int = 32) -> dict:
+    """The emitting rectangle of spot l in the wall plane (it fills the wall's hole there):
+    radiance rho_w E / pi as a raw bitmap (W m^-2 sr^-1)."""
+    mi = _mi()
+    s = scene.spots[l]
+    center = s.copy()
+    hx, hy = spot_half_extent(scene, spot, l)
+    if spot.kind == "point":
+        radiance = (
+            scene.wall_albedo * spot.power * spot.transmission / (math.pi * POINT_SPOT_SIZE**2)
+        )
+        emitter = {"type": "area", "radiance": {"type": "uniform", "value": radiance}}
+        m = _frame_matrix(center, [hx, 0, 0], [0, hy, 0], [0, 0, 1])
+    else:
+        nodes = spot.nodes(s, SPOT_ORDER)
+        t = (np.arange(texels) + 0.5) / texels * 2.0 - 1.0
+        xx, yy = np.meshgrid(s[0] + t * hx, s[1] - t * hy)  # row 0 at +v (top)
+        pts = np.stack([xx.ravel(), yy.ravel(), np.zeros(xx.size)], axis=1)
+        e = spot.irradiance(s, pts).reshape(texels, texels)
+        e *= nodes.weights.sum() / max(e.sum() * (4 * hx * hy / texels**2), 1e-300)
+        radiance = (scene.wall_albedo / math.pi) * e
+        bitmap = mi.Bitmap(radiance.astype(np.float32)[..., None])
+        emitter = {
+            "type": "area",
+            "radiance": {"type": "bitmap", "bitmap": bitmap, "raw": True, "wrap_mode": "clamp"},
+        }
+        m = _frame_matrix(center, [hx, 0, 0], [0, -hy, 0], [0, 0, 1])
+    return {
+        "type": "rectangle",
+        "to_world": mi.ScalarTransform4f(m.tolist()),
+        "bsdf": _diffuse(0.0),
+        "emitter": emitter,
+    }
+
+
+def target_bsdf(scene: Scene, value: float) -> dict:
+    """The BSDF of a target surface of value f in [0, 1]: diffuse albedo rho_t f, plus the
+    normalised Phong lobe (``nlos_phong``) when the scene's target is specular."""
+    if scene.target_specular == 0.0:
+        return _diffuse(scene.target_albedo * value)
+
+    return phong_dict(
+        scene.target_albedo * value, scene.target_specular * value, scene.target_shininess
+    )
+
+
+def scene_dict(
+    scene: Scene,
+    spot: SpotProfile,
+    f: np.ndarray | None = None,
+    *,
+    mesh: TargetMesh | None = None,
+    mesh_value: float = 1.0,
+    board_gap: float | None = None,
+    integrator: dict,
+    spp: int,
+    sampler: str = "independent",
+    seed: int = 0,
+) -> dict:
+    """The Mitsuba scene of ``scene`` showing target f (J,) as cells of albedo rho_t f_j (all
+    J cells, unlit ones black, so every f gives the same scene structure and kernels), or the
+    glyph ``mesh`` (of value ``mesh_value``), or no target when both are None. The black
+    board sits ``board_gap`` behind the target plane (default: behind the cells or the mesh).
+
+    Shapes whose id starts with ``target_`` are the ones the targeted estimator samples.
+    """
+    mi = _mi()
+    T = mi.ScalarTransform4f
+    h, w = scene.shape
+    fov = scene.fov_rectangle()
+    fw, fh = 2 * np.linalg.norm(fov.half_u), 2 * np.linalg.norm(fov.half_v)
+    cam = scene.camera_position
+    d = {
+        "type": "scene",
+        "integrator": integrator,
+        "sensor": {
+            "type": "perspective",
+            "to_world": T().look_at(
+                origin=cam.tolist(), target=[cam[0], cam[1], 0.0], up=[0, 1, 0]
+            ),
+            "fov": float(np.degrees(2 * np.arctan(0.5 * fw / cam[2]))),
+            "fov_axis": "x",
+            "principal_point_offset_x": float((fov.center[0] - cam[0]) / fw),
+            "principal_point_offset_y": float((cam[1] - fov.center[1]) / fh),
+            "near_clip": 1e-3,
+            "far_clip": float(2 * cam[2] + 10.0),
+            "film": {
+                "type": "hdrfilm",
+                "width": w,
+                "height": h,
+                "rfilter": {"type": "box"},
+                "pixel_format": "luminance",
+                "component_format": "float32",
+            },
+            "sampler": {"type": sampler, "sample_count": int(spp), "seed": int(seed)},
+        },
+        "wall": {
+            "type": "ply",
+            "filename": str(
+                wall_mesh(
+                    scene.wall_half_size,
+                    [
+                        (*scene.spots[l][:2], *spot_half_extent(scene, spot, l))
+                        for l in range(len(scene.spots))
+                    ],
+                )
+            ),
+            "face_normals": True,
+            "bsdf": _diffuse(scene.wall_albedo),
+        },
+    }
+    for l in range(scene.n_spots):
+        d[f"spot_{l:03d}"] = spot_emitter(scene, spot, l)
+    half = 0.5 * scene.cell_axes
+    for j in range(scene.n_cells) if f is not None else ():  # unlit cells are black
+        m = _frame_matrix(scene.cells[j], half[0], half[1], scene.target_normal)
+        d[f"target_cell_{j:05d}"] = {
+            "type": "rectangle",
+            "to_world": T(m.tolist()),
+            "bsdf": target_bsdf(scene, float(f[j])),
+        }
+    gap = BOARD_GAP
+    if mesh is not None:
+        gap = mesh.thickness + mesh.standoff
+        for key, path in (("target_glyph", mesh.facing), ("glyph_hidden", mesh.hidden)):
+            if path is not None:
+                d[key] = {
+                    "type": "ply",
+                    "filename": str(path),
+                    "face_normals": True,
+                    "bsdf": target_bsdf(scene, mesh_value),
+                }
+    if board_gap is not None:
+        gap = board_gap
+    b = scene.board
+    m = _frame_matrix(b.center - gap * scene.target_normal, b.half_u, b.half_v, scene.target_normal)
+    d["board"] = {"type": "rectangle", "to_world": T(m.tolist()), "bsdf": _diffuse(0.0, True)}
+    if scene.occluder is not None:
+        o = scene.occluder
+        m = _frame_matrix(o.center, o.half_u, o.half_v, [0, 0, 1])
+        d["occluder"] = {
+            "type": "rectangle",
+            "to_world": T(m.tolist()),
+            "bsdf": _diffuse(scene.occluder_albedo, True),
+        }
+    return d
+
+
+_REGISTERED = False
+
+
+def register_targeted() -> None:
+    """Register the ``nlos_targeted`` integrator with Mitsuba (once per process)."""
+    global _REGISTERED
+    if _REGISTERED:
+        return
+    mi = _mi()
+    import drjit as dr
+
+    class TargetedThreeBounce(mi.SamplingIntegrator):
+        """wall point w -> area-sampled cell point x -> each spot emitter; one AOV per spot."""
+
+        def __init__(self, props):
+            super().__init__(props)
+            self.n_spots = int(props.get("n_spots", 1))
+            # Set by MitsubaTransport between renders, as opaque JIT values so that no render
+            # recompiles: ``only`` (mi.UInt32) samples one target shape (basis mode); ``pmf``
+            # and ``cdf`` (mi.Float, one per target shape) choose the shape (the cells, by
+            # area x albedo); with neither, shapes are chosen by area.
+            self.only = None
+            self.pmf = self.cdf = None
+
+        def aov_names(self):
+            return [f"l{l:03d}" for l in range(self.n_spots)]
+
+        def _targets(self, scene):
+            by_id = {s.id(): s for s in scene.shapes()}
+            cells = [s for key, s in sorted(by_id.items()) if key.startswith("target_")]
+            spots = [by_id[f"spot_{l:03d}"].emitter() for l in range(self.n_spots)]
+            return by_id["wall"], cells, spots
+
+        def sample(self, scene, sampler, ray, medium=None, active=True):
+            wall, shapes, spots = self._targets(scene)
+            zero = mi.Float(0.0)
+            si_w = scene.ray_intersect(ray, active)
+            on_wall = active & si_w.is_valid() & (si_w.shape == mi.ShapePtr(wall))
+            if not shapes:
+                return mi.Spectrum(0.0), on_wall, [zero] * self.n_spots
+            u = sampler.next_1d(on_wall)  # consumed in every mode: the same sample dimensions
+            if self.only is not None:
+                index = dr.zeros(mi.UInt32, dr.width(on_wall)) + self.only
+                pmf = mi.Float(1.0)
+            elif self.cdf is not None:
+                cdf = self.cdf
+                index = dr.binary_search(
+                    0, len(shapes) - 1, lambda i: dr.gather(mi.Float, cdf, i, on_wall) <= u
+                )
+                pmf = dr.gather(mi.Float, self.pmf, index, on_wall)
+            else:
+                areas = np.array([s.surface_area()[0] for s in shapes], dtype=np.float64)
+                dist = mi.DiscreteDistribution(mi.Float(areas / areas.sum()))
+                index, _, pmf = dist.sample_reuse_pmf(u, on_wall)
+            ptrs = dr.gather(mi.ShapePtr, mi.ShapePtr(shapes), index, on_wall)
+            ps = ptrs.sample_position(si_w.time, sampler.next_2d(on_wall), on_wall)
+            to_x = ps.p - si_w.p
+            dist2 = dr.squared_norm(to_x)
+            dir_x = dr.normalize(to_x)
+            # Trace w -> x for visibility and the surface at x. Aim from the offset origin
+            # that spawn_ray_to uses: a ray spawned along dir_x would run parallel to it,
+            # shifted by the self-intersection offset (~1e-4 m), and miss points near a
+            # cell's edge (a 0.2% bias that the cross-check test caught).
+            ray_x = si_w.spawn_ray_to(ps.p)
+            ray_x.maxt = dr.largest(mi.Float)
+            si_x = scene.ray_intersect(ray_x, on_wall)
+            visible = on_wall & si_x.is_valid() & (si_x.shape == ptrs)
+            ctx = mi.BSDFContext()
+            f_w = si_w.bsdf().eval(ctx, si_w, si_w.to_local(dir_x), visible)  # rho_w/pi cos_w
+            cos_x = dr.abs(dr.dot(si_x.n, dir_x))
+            geom = dr.select(visible, cos_x / (dist2 * pmf * ps.pdf), 0.0)
+            si_x.wi = si_x.to_local(-dir_x)
+            bsdf_x = si_x.bsdf()
+            aovs = []
+            for emitter in spots:
+                ds, w_e = emitter.sample_direction(si_x, sampler.next_2d(visible), visible)
+                shadow = scene.ray_test(si_x.spawn_ray_to(ds.p), visible)
+                f_x = bsdf_x.eval(ctx, si_x, si_x.to_local(ds.d), visible)  # rho_t f/pi cos_in
+                value = dr.select(visible & ~shadow, f_w * f_x * w_e * geom, 0.0)
+                aovs.append(value[0])
+            return mi.Spectrum(0.0), on_wall, aovs
+
+    mi.register_integrator("nlos_targeted", lambda props: TargetedThreeBounce(props))
+    _REGISTERED = True
+
+
+class MitsubaTransport:
+    """Path-traced f (J,) -> y (L, H, W) float32, W m^-2 sr^-1, with the analytic transport's
+    interface (``render``/``A``, ``to_meta``). The Mitsuba scene is built once per target."""
+
+    def __init__(
+        self,
+        scene: Scene,
+        spot: SpotProfile,
+        *,
+        estimator: str = "targeted",
+        spp: int = 64,
+        sampler: str = "independent",
+        max_depth: int = 3,
+        background: str = "none",
+        seed: int = 0,
+        threads: int = 0,
+    ):
+        check_sample_count(int(spp), sampler)
+        if background == "subtract" and estimator != "path":
+            raise ConfigError(
+                "transport.background",
+                background,
+                "needs transport.estimator=path (the targeted estimator has only target paths)",
+            )
+        self.scene, self.spot = scene, spot
+        self.background = background
+        self.estimator, self.spp, self.sampler = estimator, int(spp), sampler
+        self.max_depth, self.seed, self.threads = int(max_depth), int(seed), int(threads)
+        self.shape = (scene.n_spots, *scene.shape, scene.n_cells)
+        self.spot_order = SPOT_ORDER
+        self._cell_scene = None  # the loaded Mitsuba scene with every cell, built on first use
+
+    @classmethod
+    def from_config(cls, cfg, scene: Scene | None = None, **overrides) -> MitsubaTransport:
+        from nlos_render.config import MitsubaTransportConfig
+
+        t = cfg.transport if cfg.transport.kind == "mitsuba" else MitsubaTransportConfig()
+        r = cfg.render
+        kw = dict(
+            estimator=t.estimator,
+            max_depth=t.max_depth,
+            background=t.background,
+            spp=r.spp,
+            sampler=r.sampler,
+            threads=r.threads,
+            seed=cfg.seed,
+        )
+        kw.update(overrides)
+        return cls(scene or Scene.from_config(cfg), SpotProfile.from_config(cfg.scene.laser), **kw)
+
+    def _integrator(self) -> dict:
+        if self.estimator == "targeted":
+            if not _mi().variant().startswith(("llvm_", "cuda_")):
+                raise ConfigError(
+                    "transport.estimator",
+                    "targeted",
+                    f"needs a JIT variant (llvm_ad_mono), not {_mi().variant()}: install "
+                    "libLLVM >= 16 (`make llvm`) or use transport.estimator=path",
+                )
+            register_targeted()
+            return {"type": "nlos_targeted", "n_spots": self.scene.n_spots}
+        return {"type": "path", "max_depth": self.max_depth, "hide_emitters": False}
+
+    def render(self, f, seed: int | None = None) -> np.ndarray:
+        """y = A f by path tracing; f (J,) or (rows, cols) cell values in [0, 1]. ``seed``
+        defaults to the config's. The scene is loaded once per transport; each f only updates
+        the cells' albedos (``mi.traverse``), so neither a new target nor a new seed loads or
+        compiles anything."""
+        f = np.asarray(f, dtype=np.float64).reshape(-1)
+        if f.shape != (self.scene.n_cells,):
+            raise ValueError(f"f has {f.size} values, the board has {self.scene.n_cells} cells")
+        seed = self._prepare(seed)
+        L, (H, W) = self.scene.n_spots, self.scene.shape
+        if not np.any(f) and (self.estimator == "targeted" or self.background == "subtract"):
+            return np.zeros((L, H, W), np.float32)
+        mi_scene = self._cells(f)
+        y = self._render_loaded(mi_scene, seed)
+        if self.background == "subtract":  # same scene, cells black: the board alone
+            y -= self._render_loaded(self._cells(np.zeros_like(f)), seed)
+        return y
+
+    A = render
+
+    def basis(self, seed: int | None = None) -> np.ndarray:
+        """A as (L, H, W, J) float32 by the targeted estimator, one pass per cell from the one
+        loaded scene: every cell is lit, the integrator samples only cell j (an opaque index,
+        so no pass recompiles), and the other cells, in the same plane, block none of cell j's
+        paths. Cell j uses seed ``(seed * 1000003 + j) mod 2^32``."""
+        mi = _mi()
+        import drjit as dr
+
+        if self.estimator != "targeted":
+            raise ConfigError(
+                "transport.estimator", self.estimator, "the basis needs the targeted estimator"
+            )
+        seed = self._prepare(seed)
+        L, (H, W), J = self.scene.n_spots, self.scene.shape, self.scene.n_cells
+        mi_scene = self._cells(np.ones(J))
+        integrator = mi_scene.integrator()
+        out = np.empty((L, H, W, J), np.float32)
+        bar = Progress(J, f"mitsuba basis ({self.spp} spp)", unit="cell")
+        try:
+            for j in range(J):  # target shapes are sorted by id: index j is cell j
+                integrator.only = dr.opaque(mi.UInt32, j)
+                cell_seed = mi.UInt32((seed * 1000003 + j) % 2**32)
+                img = np.array(mi.render(mi_scene, spp=self.spp, seed=cell_seed))
+                out[..., j] = np.moveaxis(img[..., 1:], -1, 0)
+                bar.update(1)
+        finally:
+            integrator.only = None
+            bar.close()
+        return out
+
+    def render_mesh(self, mesh: TargetMesh, value: float = 1.0, seed: int | None = None):
+        """The stack (L, H, W) float32 of a glyph mesh target of reflectance factor ``value``
+        (one scene load per call; background subtraction renders the board alone at the same
+        depth)."""
+        mi = _mi()
+        seed = self._prepare(seed)
+        kw = {"integrator": self._integrator(), "spp": self.spp, "sampler": self.sampler}
+        d = scene_dict(self.scene, self.spot, mesh=mesh, mesh_value=float(value), **kw)
+        y = self._render_loaded(mi.load_dict(d, optimize=False), seed)
+        if self.background == "subtract":
+            gap = mesh.thickness + mesh.standoff
+            d = scene_dict(self.scene, self.spot, board_gap=gap, **kw)
+            y -= self._render_loaded(mi.load_dict(d, optimize=False), seed)
+        return y
+
+    # ------------------------------------------------------------------ internals
+    def _prepare(self, seed: int | None) -> int:
+        import drjit as dr
+
+        if self.threads:
+            dr.set_thread_count(self.threads)
+        return self.seed if seed is None else int(seed)
+
+    def _cells(self, f: np.ndarray):
+        """The loaded cell scene (built on first use) showing f: albedos via mi.traverse, and
+        for the targeted estimator the cell-choice pmf proportional to area x albedo."""
+        mi = _mi()
+        import drjit as dr
+
+        if self._cell_scene is None:
+            d = scene_dict(
+                self.scene,
+                self.spot,
+                np.ones(self.scene.n_cells),
+                integrator=self._integrator(),
+                spp=self.spp,
+                sampler=self.sampler,
+                seed=self.seed,
+            )
+            self._cell_scene = mi.load_dict(d, optimize=False)  # keep shape ids (no merging)
+        params = mi.traverse(self._cell_scene)
+        sc = self.scene
+        for j, v in enumerate(f):
+            key = f"target_cell_{j:05d}.bsdf"
+            if sc.target_specular == 0.0:
+                params[f"{key}.reflectance.value"] = sc.target_albedo * float(v)
+            else:
+                params[f"{key}.kd"] = sc.target_albedo * float(v)
+                params[f"{key}.ks"] = sc.target_specular * float(v)
+        params.update()
+        if self.estimator == "targeted" and np.any(f):
+            pmf = f / f.sum()  # the cells have equal areas
+            cdf = np.cumsum(pmf)
+            cdf[-1] = 1.0
+            integrator = self._cell_scene.integrator()
+            integrator.pmf, integrator.cdf = mi.Float(pmf), mi.Float(cdf)
+            dr.make_opaque(integrator.pmf, integrator.cdf)
+        return self._cell_scene
+
+    def _render_loaded(self, mi_scene, seed: int) -> np.ndarray:
+        mi = _mi()
+        if self.estimator == "targeted":
+            img = np.array(mi.render(mi_scene, spp=self.spp, seed=mi.UInt32(seed)))
+            return np.ascontiguousarray(np.moveaxis(img[..., 1:], -1, 0), dtype=np.float32)
+        return self._render_per_spot(mi_scene, seed)
+
+    def _render_per_spot(self, mi_scene, seed: int) -> np.ndarray:
+        """The stock integrator, one render per spot from one scene load: the other spots'
+        emitters get sampling weight 0 (no next-event samples wasted on them) and radiance x1e-30
+        (not 0: a zero bitmap changes the compiled kernel, one 1-3 s recompile per spot; 1e-30
+        of a spot's radiance is below float32 resolution of any pixel)."""
+        mi = _mi()
+        L, (H, W) = self.scene.n_spots, self.scene.shape
+        params = mi.traverse(mi_scene)
+
+        def spot_keys(suffixes):
+            return sorted(
+                k for k in params.keys() if k.startswith("spot_") and k.endswith(suffixes)
+            )
+
+        radiance = spot_keys((".radiance.value", ".radiance.data"))
+        weights = spot_keys(".emitter.sampling_weight")
+        originals = {k: type(params[k])(params[k]) for k in radiance}
+        out = np.empty((L, H, W), np.float32)
+
+        def switch(i: int, on: bool) -> None:
+            params[radiance[i]] = originals[radiance[i]] * (1.0 if on else OTHER_SPOTS_SCALE)
+            params[weights[i]] = 1.0 if on else 0.0
+
+        for i in range(1, L):
+            switch(i, False)
+        try:
+            for l in range(L):
+                if l:  # only the two spots that change are updated
+                    switch(l - 1, False)
+                    switch(l, True)
+                params.update()
+                seed_l = mi.UInt32(seed + l)
+                out[l] = np.array(mi.render(mi_scene, params, spp=self.spp, seed=seed_l))[..., 0]
+        finally:  # every spot back on: the loaded scene is reused by the next render
+            for i in range(L):
+                switch(i, True)
+            params.update()
+        return out
+
+    def to_meta(self) -> dict:
+        mi = _mi()
+        omits = (
+            [
+                "paths other than wall -> lit cell -> spot (more bounces, the occluder, the "
+                "board, the spot seen directly)"
+            ]
+            if self.estimator == "targeted"
+            else [f"paths longer than max_depth={self.max_depth}"]
+            + (
+                ["light that never meets the target (removed by background subtraction)"]
+                if self.background == "subtract"
+                else []
+            )
+        )
+        return {
+            "kind": "mitsuba",
+            "estimator": self.estimator,
+            "spp": self.spp,
+            "sampler": self.sampler,
+            "max_depth": self.max_depth,
+            "background": self.background,
+            "variant": mi.variant(),
+            "rfilter": "box",
+            "omits": omits,
+        }
