@@ -140,6 +140,34 @@ class GeometryConfig:
 
 
 @dataclass
+class CalibrateConfig:
+    """method=lattice: self-calibration of the assumed scene from the stacks
+    (nlos_learn/decoders/calibrate.py). ``fit``: the scene keys fitted ([]: the gain alone),
+    each with the 1-sigma ``spread`` a user's calibration leaves (m, deg; "a.0": element 0 of
+    the list a); the stack's gain is integrated out with relative spread ``gain_sigma``.
+    ``joint``: first fit the keys jointly over the evaluated stacks (one setup);
+    ``per_stack``: then refit each stack's own geometry too (or only, without ``joint``)."""
+
+    enabled: bool = True
+    fit: list[str] = field(
+        default_factory=lambda: ["scene.target.distance", "scene.target.yaw", "scene.target.pitch"]
+    )
+    spread: dict[str, float] = field(
+        default_factory=lambda: {
+            "scene.target.distance": 0.01,
+            "scene.target.center.0": 0.01,
+            "scene.target.center.1": 0.01,
+            "scene.target.yaw": 1.0,
+            "scene.target.pitch": 1.0,
+        }
+    )
+    gain_sigma: float = 0.05
+    joint: bool = True
+    per_stack: bool = False
+    rounds: int = 3  # per_stack: decode / refit rounds at most
+
+
+@dataclass
 class SolverConfig:
     """Parameters of the numerical baselines (nlos_learn/decoders/solvers.py)."""
 
@@ -219,6 +247,7 @@ class EvalConfig:
     estimate: str = "auto"
     sharp_threshold: float = 0.5  # estimate=sharp, in (0, 1): 0.5 keeps the marginal MAP's cells
     geometry: GeometryConfig = field(default_factory=GeometryConfig)
+    calibrate: CalibrateConfig = field(default_factory=CalibrateConfig)
     # the scene every physics-based method assumes: the run's own corpus config changed by
     # these keys only, e.g. assume.scene.target.distance=0.102 (nlos_learn/assumption.py);
     # a corpus_dir= corpus supplies stacks and truths, and summary.json's "mismatch" lists
@@ -250,6 +279,17 @@ def validate_eval(cfg: DictConfig) -> None:
     if not 0.0 < cfg.sharp_threshold < 1.0:
         raise ConfigError("sharp_threshold", cfg.sharp_threshold, "must lie in (0, 1)")
     validate_sampler(cfg, "posterior")
+    cal = cfg.calibrate
+    if not (cal.gain_sigma > 0 and math.isfinite(cal.gain_sigma)):
+        raise ConfigError("calibrate.gain_sigma", cal.gain_sigma, "must be > 0")
+    for key, sigma in plain(cal.spread).items():
+        if not (isinstance(sigma, (int, float)) and sigma > 0 and math.isfinite(sigma)):
+            raise ConfigError(f"calibrate.spread.{key}", sigma, "must be a number > 0")
+    for key in plain(cal.fit):
+        if key not in cal.spread:
+            raise ConfigError("calibrate.fit", plain(cal.fit), f"{key} has no calibrate.spread")
+    if cal.rounds < 1:
+        raise ConfigError("calibrate.rounds", cal.rounds, "must be >= 1")
     geo = plain(cfg.geometry.candidates)
     if geo and cfg.method != "lattice":
         raise ConfigError("geometry.candidates", geo, "only with method=lattice")

@@ -34,6 +34,7 @@ from nlos_learn.methods import (
     PosteriorMethod,
     RefinedMethod,
     SolverMethod,
+    stack_of,
 )
 from nlos_learn.metrics import cell_values, image_metrics, summary_scores, upsample
 from nlos_learn.models.unet import target_images
@@ -256,6 +257,8 @@ def prepare(cfg: DictConfig):
                 data_cfg.basis_cache,
                 **kw,
             )
+        elif cfg.calibrate.enabled:
+            decoder = self_calibrating(cfg.calibrate, assumed, data, data_cfg, kw)
         else:
             likelihood = LikelihoodSearch(assumed, data_cfg.spots, data_cfg.basis_cache)
             decoder = LatticeDecoder(likelihood, **kw)
@@ -264,6 +267,8 @@ def prepare(cfg: DictConfig):
         provenance = {"lattice": {k: p[k] for k in keys}, "estimate": estimate}
         if geo.candidates:
             provenance["geometry"] = {"key": geo.key, "values": plain(geo.candidates)}
+        elif cfg.calibrate.enabled:
+            provenance["calibrate"] = OmegaConf.to_container(cfg.calibrate)
     else:
         s = cfg.solver
         cls, kw = {
@@ -295,6 +300,30 @@ def prepare(cfg: DictConfig):
         method = RefinedMethod(method, search, info.size, info.cells)
         provenance["refine"] = "search: local search on the stack's posterior (refine.py)"
     return data, info, method, provenance | assumption
+
+
+def self_calibrating(cal, assumed: dict, data, data_cfg, lattice: dict):
+    """The lattice decoder under a scene fitted to the stacks (``calibrate``): jointly over
+    every stack of ``data`` first when ``cal.joint`` (one setup), the gain per stack."""
+    from nlos_learn.decoders.calibrate import SelfCalibratingDecoder
+    from nlos_learn.decoders.refine import LikelihoodSearch
+
+    likelihood = LikelihoodSearch(assumed, data_cfg.spots, data_cfg.basis_cache)
+    decoder = SelfCalibratingDecoder(
+        likelihood,
+        assumed,
+        {key: float(cal.spread[key]) for key in cal.fit},
+        cal.gain_sigma,
+        data_cfg.spots,
+        data_cfg.basis_cache,
+        rounds=int(cal.rounds),
+        per_stack=bool(cal.per_stack),
+        **lattice,
+    )
+    if cal.joint:
+        n = likelihood.A.shape[0] // (data[0][0].shape[1] * data[0][0].shape[2])
+        decoder.calibrate(np.stack([stack_of(data[k][0][None], n) for k in range(len(data))], 1))
+    return decoder
 
 
 def _evaluate(cfg: DictConfig) -> dict:

@@ -90,6 +90,16 @@ class DecoderMethod:
         and decodes per second (the search's time varies per stack: ``fps`` times one)."""
         n = max(self.calls, 1)
         out = {"certified_rate": self.certified / n, "decodes_per_second": n / self.seconds}
+        history = getattr(self.decoder, "history", None)
+        if history:  # SelfCalibratingDecoder: the fitted scene and gains
+            gains = np.array([h["gain"] for h in history])
+            out["calibration"] = {
+                "joint": self.decoder.joint,
+                "gain_mean": float(gains.mean()),
+                "gain_std": float(gains.std()),
+                "kept_assumed_rate": float(np.mean([bool(h.get("assumed")) for h in history])),
+                "last": history[-1],
+            }
         chosen = getattr(self.decoder, "chosen", None)
         if chosen:  # GeometrySearch: how often each candidate value was picked
             values, counts = np.unique(chosen, return_counts=True)

@@ -461,7 +461,7 @@ def test_eval_builds_decoders_from_the_assumed_scene(noisy_run, tmp_path):
     corpus_dir = tmp_path / "moved"
     generate(compose_corpus([*moved, f"corpus.basis_cache={cfg.data.basis_cache}"]), corpus_dir)
     common = [f"run_dir={run_dir}", "method=lattice", "figure=0", "fps_iters=1", "warmup=0"]
-    common += [f"corpus_dir={corpus_dir}"]
+    common += [f"corpus_dir={corpus_dir}", "calibrate.enabled=false"]  # the assumption alone
     nominal = evaluate(compose([*common, f"out_dir={tmp_path / 'a'}"], config_name="eval"))
     assert nominal["mismatch"] == {"scene.target.distance": [d0, d1]}
     assert nominal["peak_ratio"] < 1.0  # the further board's stacks are dimmer, and seen so

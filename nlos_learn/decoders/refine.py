@@ -19,6 +19,8 @@ searched again); the state of lowest U wins. Units as the network input (radianc
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import torch
 from omegaconf import OmegaConf
@@ -45,14 +47,28 @@ class LikelihoodSearch:
         idx = spot_subset(sampler.scene.spot_grid, spots)
         # without a noise model there is no background (and the search is on clean stacks)
         b = 0.0 if sampler.background is None else sampler.background[idx].reshape(-1)
-        b = b / sampler.reference_peak()
-        unit_mean, _ = prior_moments(self.prior)
+        self.peak = float(sampler.reference_peak())  # W m^-2 sr^-1: the units of y and A
+        b = b / self.peak
+        self._unit_mean, _ = prior_moments(self.prior)
         c = 2.0 if cfg.noise.background_subtraction == "captured" else 1.0
-        p = self.A @ unit_mean + c * b
-        self.p = np.maximum(p, 1e-6 * p.max())
-        Aw = self.A / np.sqrt(self.p)[:, None]
-        self.U = np.linalg.svd(Aw, full_matrices=False)[0]  # (M, J)
+        self._cb = c * b  # the captures' background term of the variance
+        self._use(self.A)
         self.spread, self.kicks = int(spread), kicks  # iterated_local_search's rounds etc.
+
+    def _use(self, A: np.ndarray) -> None:
+        """Take A (M, J) as the model: the variance shape p and range(W^1/2 A) follow."""
+        self.A = A
+        p = A @ self._unit_mean + self._cb
+        self.p = np.maximum(p, 1e-6 * p.max())
+        Aw = A / np.sqrt(self.p)[:, None]
+        self.U = np.linalg.svd(Aw, full_matrices=False)[0]  # (M, J)
+
+    def with_matrix(self, A: np.ndarray) -> LikelihoodSearch:
+        """The same likelihood (prior, background, noise model) with another A (M, J), e.g.
+        the basis of a self-calibrated scene, in the same units."""
+        other = copy.copy(self)
+        other._use(np.asarray(A, dtype=np.float64))
+        return other
 
     def noise_variance(self, y: np.ndarray) -> np.ndarray:
         """(M,) s^2 p + t, s^2 and t >= 0 fitted to this stack's residual (module docstring)."""
@@ -107,7 +123,16 @@ class LatticeDecoder:
     stack's own posterior mean, as far as the listed states carry it: the MSE-optimal image
     where the MAP is the SSIM-sharp one); ``estimate="sharp"`` that mean with the cells lit
     with probability below ``threshold`` set dark
-    (:func:`~nlos_learn.bayes.posterior.sharp_mean`)."""
+    (:func:`~nlos_learn.bayes.posterior.sharp_mean`).
+
+    ``gain_sigma`` > 0: the stack's gain g (y = g A f + noise; laser power, exposure) is not
+    taken as known but given a Gaussian prior of that relative spread around 1 and integrated
+    out in closed form. With c = G^-1 h, the energy 1/2 (f - u c)^T G (f - u c) +
+    (u - 1)^2 / (2 sigma^2) (u = 1/g, the factor g^2 ~ 1 dropped) minimised over u is again
+    a quadratic in f, G_s = G - (G c)(G c)^T / a, h_s = G c / (sigma^2 a), a = c^T G c +
+    1 / sigma^2 (sigma -> 0: the known-gain problem), so the lattice search is unchanged;
+    ``last_gain`` is the gain h^T f / f^T G f of the state found. (A gain known to only 0.5%
+    already breaks the known-gain decoder in the attainable scene: its basin is that narrow.)"""
 
     def __init__(
         self,
@@ -119,6 +144,7 @@ class LatticeDecoder:
         spread=12.0,
         max_states=256,
         threshold=0.5,
+        gain_sigma=0.0,
     ):
         if estimate not in ("map", "mean", "sharp"):
             raise ValueError(f"estimate={estimate!r}: choose 'map', 'mean' or 'sharp'")
@@ -132,20 +158,37 @@ class LatticeDecoder:
         self.estimate, self.max_states = estimate, int(max_states)
         self.spread = float(spread) if estimate != "map" else 0.0
         self.threshold = float(threshold)
-        self.last = None
+        if not gain_sigma >= 0:
+            raise ValueError(f"gain_sigma={gain_sigma!r}: must be >= 0")
+        self.gain_sigma = float(gain_sigma)
+        self.last, self.last_gain = None, 1.0
 
     def __call__(self, y: np.ndarray) -> np.ndarray:
         from nlos_learn.decoders.lattice import lattice_map
 
         post = self.likelihood.posterior(y, self.prior)
         G, h = post.G[0].numpy(), post.h[0].numpy()
+        Gs, hs = gain_marginal(G, h, self.gain_sigma) if self.gain_sigma else (G, h)
         self.last = lattice_map(
-            G, h, self.log_prior, self.lam, self.spread, self.max_states, self.max_nodes
+            Gs, hs, self.log_prior, self.lam, self.spread, self.max_states, self.max_nodes
         )
+        f = self.last.map
+        self.last_gain = float(h @ f / (f @ G @ f)) if f.any() and self.gain_sigma else 1.0
         if self.estimate == "sharp":
             return self.prior.value * sharp_mean(self.last.mean, 1.0, self.threshold)
         est = self.last.mean if self.estimate == "mean" else self.last.map
         return self.prior.value * est
+
+
+def gain_marginal(G: np.ndarray, h: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray]:
+    """(G_s, h_s): the energy 1/2 f^T G f - h^T f with the stack's gain given a Gaussian prior
+    of relative spread ``sigma`` and minimised out (:class:`LatticeDecoder`); G (J, J), h (J,)
+    in nats. G c = h, and c^T G c = h^T G^-1 h is summed over G's eigenvectors (those above
+    1e-14 of the largest: G = A^T W A squares cond(A), ~1e16 here, past a plain solve)."""
+    lam, V = np.linalg.eigh(0.5 * (G + G.T))
+    keep = lam > 1e-14 * lam[-1]
+    a = float(np.sum((V[:, keep].T @ h) ** 2 / lam[keep])) + 1.0 / sigma**2
+    return G - np.outer(h, h) / a, h / (sigma**2 * a)
 
 
 class GeometrySearch:
