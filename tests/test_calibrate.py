@@ -43,9 +43,7 @@ def test_gain_marginal_is_the_energy_minimised_over_the_gain():
             d = f - u * c
             return 0.5 * d @ G @ d + 0.5 * (u - 1.0) ** 2 / sigma**2
 
-        best = minimize_scalar(
-            energy, bounds=(0.0, 3.0), method="bounded", options={"xatol": 1e-12}
-        )
+        best = minimize_scalar(energy, method="brent", tol=1e-12)  # a quadratic in u
         diffs.append(best.fun - (0.5 * f @ Gs @ f - hs @ f))
     assert np.ptp(diffs) < 1e-6 * max(1.0, abs(diffs[0]))
     G0, h0 = gain_marginal(G, h, 1e-7)

@@ -1,0 +1,174 @@
+"""How far the scene a decoder assumes may be off: the lattice decoder under the assumption
+against the self-calibrating one (nlos_learn/decoders/calibrate.py), on test stacks of scenes
+that differ from it by one calibration error each (board further, tilted, laser weaker, spot
+wider), under the paper's protocol at CPU size (5-20 of 8x8 units, 25 spots, SNR 15.76 dB, a
+256 px sensor read out 8x8-binned into 32 px stacks).
+
+    .venv/bin/python benchmarks/bench_mismatch.py     # both scenes, 60 and 20 targets a row
+    .venv/bin/python benchmarks/bench_mismatch.py --targets 200 --per-stack
+
+Every decoder is built from the *assumed* scene only; the stacks come from the mismatched one
+and reach the decoders as radiance over the assumed scene's reference peak (as nlos-eval
+gives them). Writes benchmarks/results/mismatch.md and .json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+from _common import quiet, table, write_results
+from omegaconf import OmegaConf
+
+from nlos_learn.bayes.bound import score, test_indices
+from nlos_learn.decoders.calibrate import SelfCalibratingDecoder
+from nlos_learn.decoders.refine import LatticeDecoder, LikelihoodSearch
+from nlos_render.corpus.config import compose
+from nlos_render.corpus.sampler import Sampler
+
+ROOT = Path(__file__).resolve().parents[1]
+CACHE = ROOT / "outputs" / "bench" / "mismatch" / "basis"
+PROTOCOL = ["corpus=units_paper", "scene.camera.resolution=[32,32]", "scene.camera.binning=8"]
+SCENES = {"attainable (board 0.1 m)": ["scene=attainable"], "default (board 0.5 m)": []}
+# row label -> overrides of the scene the stacks are made in (the decoders assume the preset);
+# "spot width +20%": the wavelength x 1.2 widens the diffraction spot (Gaussian far field and
+# Airy core, both proportional to it) by 20%
+ROWS = {
+    "matched": [],
+    "board +2 mm": ["scene.target.distance={d2}"],
+    "board +5 mm": ["scene.target.distance={d5}"],
+    "board +10 mm": ["scene.target.distance={d10}"],
+    "yaw 1 deg": ["scene.target.yaw=1.0"],
+    "gain -2%": ["scene.laser.power={p98}"],
+    "gain -5%": ["scene.laser.power={p95}"],
+    "spot width +20%": ["scene.laser.wavelength={w120}"],
+    "board +5 mm, gain -5%": ["scene.target.distance={d5}", "scene.laser.power={p95}"],
+}
+SPREAD = {"scene.target.distance": 0.01, "scene.target.yaw": 1.0, "scene.target.pitch": 1.0}
+COLUMNS = ["row", "decoder", "exact", "ssim", "psnr", "seconds_per_stack", "fitted"]
+FMT = {"exact": "{:.3f}", "ssim": "{:.4f}", "psnr": "{:.2f}", "seconds_per_stack": "{:.2f}"}
+
+
+def values(cfg) -> dict:
+    d, p, w = (
+        float(cfg.scene.target.distance),
+        float(cfg.scene.laser.power),
+        float(cfg.scene.laser.wavelength),
+    )
+    return {
+        "d2": d + 0.002,
+        "d5": d + 0.005,
+        "d10": d + 0.010,
+        "p98": 0.98 * p,
+        "p95": 0.95 * p,
+        "w120": 1.2 * w,
+    }
+
+
+def decode_all(decoder, Y) -> tuple[np.ndarray, float]:
+    t0 = time.perf_counter()
+    F = np.stack([decoder(y) for y in Y.T])
+    return F, (time.perf_counter() - t0) / Y.shape[1]
+
+
+def scene_rows(label: str, preset: list[str], n: int, per_stack: bool, max_nodes: int):
+    cache = f"corpus.basis_cache={CACHE}"
+    assumed = compose([*PROTOCOL, *preset, cache])
+    config = OmegaConf.to_container(assumed, resolve=True)
+    like = LikelihoodSearch(config, "all", str(CACHE))
+    idx = test_indices(assumed, n)
+    cells = tuple(assumed.scene.target.cells)
+    rows = []
+    for name, overrides in ROWS.items():
+        over = [o.format(**values(assumed)) for o in overrides]
+        truth = Sampler(compose([*PROTOCOL, *preset, *over, cache]))
+        samples = [truth.sample(int(i)) for i in idx]
+        Y = np.stack([s.y.reshape(-1).astype(np.float64) / like.peak for s in samples], 1)
+        T = np.stack([(s.f.reshape(-1) > 0.5).astype(np.float64) for s in samples])
+        decoders = {"as assumed": LatticeDecoder(like, max_nodes=max_nodes)}
+        cal = SelfCalibratingDecoder(like, config, SPREAD, 0.05, basis_cache=str(CACHE))
+        t0 = time.perf_counter()
+        joint = cal.calibrate(Y)
+        joint_s = time.perf_counter() - t0
+        decoders["self-calibrated (joint, then per-stack gain)"] = cal
+        if per_stack:
+            decoders["self-calibrated per stack"] = SelfCalibratingDecoder(
+                like, config, SPREAD, 0.05, basis_cache=str(CACHE)
+            )
+        for dname, dec in decoders.items():
+            F, sec = decode_all(dec, Y)
+            sc = score(F, T, cells, (256, 256))
+            exact = float(np.mean(np.all((F > 0.5) == (T > 0.5), axis=1)))
+            fitted = "-"
+            if isinstance(dec, SelfCalibratingDecoder):
+                gains = [h["gain"] for h in dec.history]
+                kept = np.mean([bool(h.get("assumed")) for h in dec.history])
+                geo = dec.joint or {k: np.mean([h[k] for h in dec.history]) for k in SPREAD}
+                fitted = (
+                    ", ".join(f"{k.split('.')[-1]} {v:.4g}" for k, v in geo.items())
+                    + f", gain {np.mean(gains):.4f} +- {np.std(gains):.4f}, assumed kept {kept:.2f}"
+                )
+                if dec.joint is not None:
+                    sec += joint_s / Y.shape[1]
+            rows.append(
+                {
+                    "scene": label,
+                    "row": name,
+                    "decoder": dname,
+                    "exact": exact,
+                    "ssim": sc["ssim"],
+                    "psnr": sc["psnr"],
+                    "seconds_per_stack": sec,
+                    "fitted": fitted,
+                    "joint": joint if dec is cal else None,
+                }
+            )
+            print(
+                f"{label} | {name} | {dname}: exact {exact:.3f}, SSIM {sc['ssim']:.4f}, "
+                f"{sec:.2f} s/stack; {fitted}",
+                flush=True,
+            )
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--targets", type=int, default=60, help="test targets per row")
+    ap.add_argument(
+        "--default-targets", type=int, default=20, help="per row in the default scene (slower)"
+    )
+    ap.add_argument("--scenes", nargs="+", default=list(SCENES), choices=list(SCENES))
+    ap.add_argument("--per-stack", action="store_true", help="also calibrate each stack alone")
+    ap.add_argument(
+        "--max-nodes",
+        type=int,
+        default=2_000_000,
+        help="the as-assumed decoder's search budget (its default: 2e7)",
+    )
+    args = ap.parse_args()
+    quiet()
+    t0 = time.perf_counter()
+    rows = []
+    for label in args.scenes:
+        n = args.default_targets if label.startswith("default") else args.targets
+        rows += scene_rows(label, SCENES[label], n, args.per_stack, args.max_nodes)
+    md = "# The lattice decoder against calibration error: as assumed and self-calibrated\n\n"
+    md += (
+        f"{args.targets} test targets per row ({args.default_targets} in the default scene), "
+        "paper protocol at CPU size; every decoder built "
+        "from the assumed scene, the stacks from the mismatched one. Self-calibrated: distance, "
+        "yaw and pitch (1-sigma spread 1 cm, 1 deg, 1 deg) fitted jointly over the row's stacks "
+        "by variable projection, the gain integrated out per stack (sigma 5%), the assumed "
+        "scene kept where it explains a stack better. `benchmarks/bench_mismatch.py`; as-assumed "
+        f"search budget {args.max_nodes:g} nodes.\n"
+    )
+    for label in args.scenes:
+        md += f"\n## {label}\n\n" + table([r for r in rows if r["scene"] == label], COLUMNS, FMT)
+    md += f"\nBenchmark wall time {time.perf_counter() - t0:.0f} s (2 cores).\n"
+    write_results("mismatch", md, {"rows": rows, "args": vars(args)})
+
+
+if __name__ == "__main__":
+    main()
