@@ -104,7 +104,8 @@ class LinearScene:
         self.D = np.stack(D) if D else np.zeros((0, *self.A.shape))
 
     def matrix(self, theta) -> np.ndarray:
-        return self.A + np.tensordot(np.asarray(theta, dtype=np.float64), self.D, 1)
+        theta = np.asarray(theta, dtype=np.float64)
+        return self.A if not theta.any() else self.A + np.tensordot(theta, self.D, 1)
 
     def moved(self, theta) -> LinearScene:
         """The scene re-linearised (exact bases) at ``theta``."""
@@ -234,6 +235,7 @@ class SelfCalibratingDecoder:
         self.f_prior = (p.value * lit, p.value**2 * lit * (1.0 - lit))
         self.lattice = dict(lattice)
         self.assumed_A = self.lin.A  # exact at the assumption
+        self._cached: list = []  # (A, its likelihood) of the last two scenes decoded under
         self.fallback_nodes = int(fallback_nodes)
         self._decoder = LatticeDecoder  # built per scene (its likelihood's A changes)
         base = LatticeDecoder(likelihood, **lattice)
@@ -258,7 +260,11 @@ class SelfCalibratingDecoder:
     def _decode(self, y: np.ndarray, A: np.ndarray, gain: float, **budget):
         """(f (J,) 0/1, its gain, the likelihood, the search) of y under A, the gain integrated
         out around ``gain`` (the stack divided by it, so the prior on the rest stays at 1)."""
-        like = self.likelihood.with_matrix(A)
+        # one setup: the same calibrated and assumed A for every stack, their likelihoods kept
+        hit = [like for B, like in self._cached if B is A]
+        like = hit[0] if hit else self.likelihood.with_matrix(A)
+        if not hit:
+            self._cached = [*self._cached[-1:], (A, like)]
         dec = self._decoder(like, gain_sigma=self.gain_sigma, **(self.lattice | budget))
         f = dec(y / gain) / dec.prior.value
         return f, gain * dec.last_gain, like, dec.last
