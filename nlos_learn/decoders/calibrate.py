@@ -215,7 +215,7 @@ class SelfCalibratingDecoder:
         rounds: int = 3,
         per_stack: bool = False,
         relinearise: int = 5,
-        fallback_nodes: int = 200_000,
+        fallback_nodes: int = 2_000_000,
         **lattice,
     ):
         from nlos_learn.decoders.refine import LatticeDecoder
@@ -257,15 +257,17 @@ class SelfCalibratingDecoder:
         self.joint = dict(zip(self.lin.keys, self.lin.centre.tolist(), strict=True))
         return self.joint
 
-    def _decode(self, y: np.ndarray, A: np.ndarray, gain: float, **budget):
+    def _decode(self, y: np.ndarray, A: np.ndarray, gain: float, sigma=None, **budget):
         """(f (J,) 0/1, its gain, the likelihood, the search) of y under A, the gain integrated
-        out around ``gain`` (the stack divided by it, so the prior on the rest stays at 1)."""
+        out around ``gain`` (the stack divided by it, so the prior on the rest stays at 1) with
+        relative spread ``sigma`` (default ``gain_sigma``; 0: the gain taken as known)."""
         # one setup: the same calibrated and assumed A for every stack, their likelihoods kept
         hit = [like for B, like in self._cached if B is A]
         like = hit[0] if hit else self.likelihood.with_matrix(A)
         if not hit:
             self._cached = [*self._cached[-1:], (A, like)]
-        dec = self._decoder(like, gain_sigma=self.gain_sigma, **(self.lattice | budget))
+        sigma = self.gain_sigma if sigma is None else sigma
+        dec = self._decoder(like, gain_sigma=sigma, **(self.lattice | budget))
         f = dec(y / gain) / dec.prior.value
         return f, gain * dec.last_gain, like, dec.last
 
@@ -294,11 +296,13 @@ class SelfCalibratingDecoder:
         values = self.lin.centre + theta
         record = dict(zip(self.lin.keys, values.tolist(), strict=True)) | {"gain": gain}
         if len(self.sigma):
-            # the assumed scene as it is, on a small search budget (it finishes fast where the
-            # assumption is right): where it explains the stack better, keep it. The fit can
-            # chase noise where the stacks say little about the geometry.
+            # the assumed scene as it is, its gain too (the decoder as it was, on a search
+            # budget): where it explains the stack better, keep it. The fit can chase noise
+            # where the stacks say little about the geometry.
             w2 = 1.0 / self.likelihood.noise_variance(y)
-            f0, g0, _, last0 = self._decode(y, self.assumed_A, 1.0, max_nodes=self.fallback_nodes)
+            f0, g0, _, last0 = self._decode(
+                y, self.assumed_A, 1.0, sigma=0.0, max_nodes=self.fallback_nodes
+            )
             if self._energy(y, self.assumed_A, f0, g0, w2) < self._energy(
                 y, self.lin.matrix(theta), f, gain, w2
             ):
