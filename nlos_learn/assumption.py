@@ -17,6 +17,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from nlos_render.config import ConfigError, plain
+from nlos_render.errors import leaves
 
 # the groups of a corpus config that make the physics a decoder models (the rest is
 # bookkeeping: sample count, shards, dtype, seeds, caches)
@@ -42,23 +43,14 @@ def run_corpus_config(train_cfg: DictConfig) -> dict:
     return OmegaConf.to_container(generate_config(d), resolve=True)
 
 
-def _leaves(node, prefix: str = "") -> dict:
-    if isinstance(node, dict):
-        out = {}
-        for k, v in node.items():
-            out |= _leaves(v, f"{prefix}{k}.")
-        return out
-    return {prefix[:-1]: node}
-
-
 def assumed_config(run_config: dict, assume) -> dict:
     """``run_config`` with the ``assume`` overrides ({dotted or nested key: value}) applied and
     validated as ``nlos-generate`` validates; a key that is not a physics key of the run's
     config is a ConfigError naming ``assume.<key>``."""
     from nlos_render.corpus.config import validate_generate
 
-    given = _leaves(plain(assume) or {})
-    known = _leaves(run_config)
+    given = leaves(plain(assume) or {})
+    known = leaves(run_config)
     cfg = OmegaConf.create(copy.deepcopy(run_config))
     for key, value in given.items():
         if key not in known or key.split(".")[0] not in PHYSICS:
@@ -77,8 +69,8 @@ def mismatch(assumed: dict, actual: dict) -> dict[str, list]:
     """{key: [assumed, actual]} for every physics leaf where the data differ from the
     assumption (a key only one side has counts, with None on the other side); {} when they
     agree."""
-    a = {k: v for k, v in _leaves(assumed).items() if k.split(".")[0] in PHYSICS}
-    b = {k: v for k, v in _leaves(actual).items() if k.split(".")[0] in PHYSICS}
+    a = {k: v for k, v in leaves(assumed).items() if k.split(".")[0] in PHYSICS}
+    b = {k: v for k, v in leaves(actual).items() if k.split(".")[0] in PHYSICS}
     out = {}
     for key in sorted(a.keys() | b.keys()):
         va, vb = a.get(key), b.get(key)

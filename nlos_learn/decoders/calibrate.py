@@ -31,6 +31,8 @@ import copy
 import numpy as np
 from omegaconf import OmegaConf
 
+from nlos_learn.decoders.refine import LatticeDecoder
+
 # default spread of what a user's calibration leaves (1 sigma), and the central-difference
 # step of each key; a key "a.b.0" is element 0 of the list a.b
 SPREAD = {
@@ -218,8 +220,6 @@ class SelfCalibratingDecoder:
         fallback_nodes: int = 2_000_000,
         **lattice,
     ):
-        from nlos_learn.decoders.refine import LatticeDecoder
-
         self.keys = dict(SPREAD if keys is None else keys)  # {key: sigma}
         self.sigma = np.array(list(self.keys.values()), dtype=np.float64)
         self.gain_sigma, self.rounds = float(gain_sigma), int(rounds)
@@ -237,7 +237,6 @@ class SelfCalibratingDecoder:
         self.assumed_A = self.lin.A  # exact at the assumption
         self._cached: list = []  # (A, its likelihood) of the last two scenes decoded under
         self.fallback_nodes = int(fallback_nodes)
-        self._decoder = LatticeDecoder  # built per scene (its likelihood's A changes)
         base = LatticeDecoder(likelihood, **lattice)
         self.prior, self.log_prior = base.prior, base.log_prior
         self.history: list[dict] = []
@@ -267,7 +266,7 @@ class SelfCalibratingDecoder:
         if not hit:
             self._cached = [*self._cached[-1:], (A, like)]
         sigma = self.gain_sigma if sigma is None else sigma
-        dec = self._decoder(like, gain_sigma=sigma, **(self.lattice | budget))
+        dec = LatticeDecoder(like, gain_sigma=sigma, **(self.lattice | budget))
         f = dec(y / gain) / dec.prior.value
         return f, gain * dec.last_gain, like, dec.last
 
@@ -281,7 +280,8 @@ class SelfCalibratingDecoder:
         theta = np.zeros(len(self.sigma))
         if len(self.sigma) and (self.joint is None or self.per_stack):  # this stack's geometry
             theta = fit_geometry(self.lin, y[:, None], self.w, self.sigma, self.mean, *self.f_prior)
-        f, gain, like, last = self._decode(y, self.lin.matrix(theta), 1.0)
+        A = self.lin.matrix(theta)
+        f, gain, like, last = self._decode(y, A, 1.0)
         rounds = 1
         while rounds < self.rounds and len(self.sigma) and (self.joint is None or self.per_stack):
             rounds += 1
@@ -289,7 +289,8 @@ class SelfCalibratingDecoder:
             theta, gain = refine_with_f(
                 self.lin, y, f, w2, theta, gain, self.sigma, self.gain_sigma, self.mean
             )
-            g, gain, like, last = self._decode(y, self.lin.matrix(theta), gain)
+            A = self.lin.matrix(theta)
+            g, gain, like, last = self._decode(y, A, gain)
             if np.array_equal(g, f):
                 break
             f = g
@@ -303,9 +304,7 @@ class SelfCalibratingDecoder:
             f0, g0, _, last0 = self._decode(
                 y, self.assumed_A, 1.0, sigma=0.0, max_nodes=self.fallback_nodes
             )
-            if self._energy(y, self.assumed_A, f0, g0, w2) < self._energy(
-                y, self.lin.matrix(theta), f, gain, w2
-            ):
+            if self._energy(y, self.assumed_A, f0, g0, w2) < self._energy(y, A, f, gain, w2):
                 f, last = f0, last0
                 values = self.lin.centre + self.mean
                 record = dict(zip(self.lin.keys, values.tolist(), strict=True)) | {"gain": g0}

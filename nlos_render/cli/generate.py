@@ -26,6 +26,7 @@ from nlos_render.corpus.config import (
     validate_generate,
 )
 from nlos_render.corpus.manifest import CorpusError
+from nlos_render.errors import leaves
 from nlos_render.progress import configure
 
 CORPUS = "corpus"  # the corpus directory inside a run directory
@@ -107,13 +108,9 @@ def write_summary(sweep_dir: Path) -> dict:
     return summary
 
 
-def _flatten(node, prefix: str = "") -> dict:
-    if isinstance(node, dict):
-        out = {}
-        for k, v in node.items():
-            out |= _flatten(v, f"{prefix}.{k}" if prefix else str(k))
-        return out
-    return {prefix: node} if prefix not in EXECUTION_KEYS else {}
+def _flatten(node) -> dict:
+    """The config's leaves without its execution keys."""
+    return {k: v for k, v in leaves(node).items() if k not in EXECUTION_KEYS}
 
 
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="generate")
