@@ -133,8 +133,6 @@ def by_design_rows(res: int) -> list[dict]:
     from nlos_render.mitsuba.transport import MitsubaTransport
     from nlos_render.scene.geometry import Scene
     from nlos_render.scene.meshes import glyph_mesh
-    from nlos_render.scene.spot import SpotProfile
-    from nlos_render.transport.auto import interreflection_estimate, occluder_relay_estimate
 
     base = {"scene.camera.resolution": [res, res], "noise.enabled": False}
     cfg = load(**base)
@@ -176,15 +174,13 @@ def by_design_rows(res: int) -> list[dict]:
         totals[5, "subtract"] - totals[3, "subtract"],
         "five-bounce light",
     )
-    scene = Scene.from_config(cfg, log_warnings=False)
-    spot = SpotProfile.from_config(cfg.scene.laser)
-    eta = interreflection_estimate(scene, f) + occluder_relay_estimate(scene, spot, f)
+    five = AnalyticTransport.from_config(cfg, dtype="float64", cell_order=6, orders=1)
     rows.append(
         {
-            "difference": "eta, the higher-bounce estimate of transport=auto",
-            "value": eta,
+            "difference": "the radiosity model's five-bounce light (transport.orders=1) / analytic",
+            "value": float(five.render(f).numpy().sum() / ref.sum() - 1),
             "se": float("nan"),
-            "note": "predicts the row above",
+            "note": "predicts the row above (transport/interreflection.py)",
         }
     )
     seeds = range(4)

@@ -1,4 +1,5 @@
-"""transport=auto: the exactness checks, the higher-bounce estimate against path tracing."""
+"""transport=auto: the exactness checks, the orders it picks, and the radiosity model's
+five-bounce light against path tracing."""
 
 from __future__ import annotations
 
@@ -9,13 +10,12 @@ from conftest import small_cfg
 from nlos_render.config import load
 from nlos_render.scene.geometry import Rectangle, Scene
 from nlos_render.scene.spot import SpotProfile
+from nlos_render.transport.analytic import AnalyticTransport
 from nlos_render.transport.auto import (
     choose,
     depth_for,
     hull_meets_rectangle,
-    interreflection_estimate,
     occluder_in_light_paths,
-    occluder_relay_estimate,
 )
 
 F = np.zeros(16)
@@ -56,7 +56,12 @@ def test_default_scene_is_analytic_and_reasons_are_given():
     c = choose(cfg, scene, f)
     assert c.kind == "analytic"
     assert c.checks["occluder"] == {"spot_to_target": False, "target_to_wall": False}
-    assert any("higher bounces" in r for r in c.reasons)
+    # at 0.5 m the three-bounce form omits ~2-4% of the light: more than the 1% tolerance
+    assert c.orders == -1 and 0.01 < c.interreflection < 0.06
+    assert any("interreflection" in r and "every order" in r for r in c.reasons), c.reasons
+    loose = choose(load(**{"transport.kind": "auto", "transport.tolerance": 0.1}), scene, f)
+    assert loose.kind == "analytic" and loose.orders == 0
+    assert any("three bounces" in r for r in loose.reasons)
 
 
 @pytest.mark.parametrize(
@@ -64,7 +69,6 @@ def test_default_scene_is_analytic_and_reasons_are_given():
     [
         ({"target.kind": "glyph", "target.glyph": "K"}, "foam-board mesh"),
         ({"scene.occluder.center": [0.0, 0.0, 0.3], "scene.occluder.size": [0.2, 0.2]}, "occluder"),
-        ({"transport.tolerance": 0.002}, "higher bounces"),
     ],
 )
 def test_scenes_the_closed_form_misses_go_to_mitsuba(overrides, reason):
@@ -74,9 +78,10 @@ def test_scenes_the_closed_form_misses_go_to_mitsuba(overrides, reason):
     f[[3, 10, 20, 27, 40, 50, 60]] = 1
     c = choose(cfg, scene, f)
     assert c.kind == "mitsuba" and any(reason in r for r in c.reasons), c.reasons
-    # the depth leaves less than the tolerance of omitted light (eta^k per omitted order)
-    eta, tol = c.interreflection, cfg.transport.tolerance
-    assert eta ** ((c.max_depth - 1) // 2) <= tol or c.max_depth == cfg.transport.max_depth
+    # the depth leaves less than the tolerance of omitted light, and one less would not
+    tail, tol = c.checks["omitted_after_orders"], cfg.transport.tolerance
+    k = (c.max_depth - 3) // 2
+    assert tail[k] <= tol and (k == 0 or tail[k - 1] > tol)
     # at 53.9 m the diffraction spot changes the stack by ~1e-4 of it: a point spot is enough
     assert c.spot_profile == "point" and c.spot_error < tol
 
@@ -89,18 +94,21 @@ def test_occluder_checks_see_both_legs():
 
 
 def test_depth_for():
-    assert depth_for(0.01, 0.02, 9) == 3
-    assert depth_for(0.01, 0.005, 9) == 5  # 5-bounce term ~1e-2, 7-bounce ~1e-4
-    assert depth_for(0.01, 1e-5, 9) == 7
-    assert depth_for(0.01, 1e-7, 7) == 7  # capped
-    assert depth_for(0.3, 0.01, 64) == 9  # 0.3^4 < 0.01 <= 0.3^3
+    tail = [0.3, 0.09, 0.027, 0.008, 0.0024]  # omitted after 0, 1, 2, ... extra bounces
+    assert depth_for(tail, 0.5, 9) == 3
+    assert depth_for(tail, 0.05, 9) == 7
+    assert depth_for(tail, 0.01, 64) == 9
+    assert depth_for(tail, 0.01, 7) == 7  # capped
+    assert depth_for(tail, 0.01, 8) == 7  # capped at an odd depth
+    assert depth_for(tail, 1e-4, 64) == 13  # past the tail: one order more than it holds
 
 
 @pytest.mark.parametrize("occluder", [False, True])
-def test_interreflection_estimate_matches_path_traced_higher_bounces(occluder):
-    """eta against Mitsuba: (depth 5 - depth 3) / depth 3, same seeds (the difference is the
-    five-bounce light: the wall-target round trip, and with the occluder its relay and the
-    target lit by the occluder's light), background subtracted, 2x2 spots."""
+def test_radiosity_model_matches_path_traced_five_bounce_light(occluder):
+    """The model's first extra order against Mitsuba: (depth 5 - depth 3) / depth 3, same
+    seeds (the difference is the five-bounce light: the wall-target round trip, and with the
+    occluder its relay and the target lit by the occluder's light), background subtracted,
+    2x2 spots."""
     from nlos_render.mitsuba.transport import MitsubaTransport
 
     cfg = small_cfg(
@@ -118,8 +126,10 @@ def test_interreflection_estimate_matches_path_traced_higher_bounces(occluder):
         totals[depth] = np.array([mt.render(F, seed=300 + k).sum() for k in range(4)])
     ratio = totals[5] / totals[3] - 1
     measured, se = ratio.mean(), ratio.std(ddof=1) / 2
-    scene = Scene.from_config(cfg, log_warnings=False)
-    spot = SpotProfile.from_config(cfg.scene.laser)
-    eta = interreflection_estimate(scene, F) + occluder_relay_estimate(scene, spot, F)
+    y0, y1 = (
+        AnalyticTransport.from_config(cfg, dtype="float64", orders=k).render(F).numpy().sum()
+        for k in (0, 1)
+    )
+    model = (y1 - y0) / y0
     assert measured > 5 * se
-    assert eta == pytest.approx(measured, rel=0.35), (eta, measured, se)
+    assert abs(model - measured) < 4 * se, (model, measured, se)

@@ -104,10 +104,10 @@ def stored_half_stack(model, factors, flat, b, given, rng, scale, out) -> None:
     given (L, H, W) radiance, as the sampler's kernel takes them (float32 for ``vector``:
     others are converted on each call).
     Raises OverflowError where float16 would overflow."""
-    L, r = factors.U.shape[1:]
     if out.dtype != np.float16 or not out.flags.c_contiguous or out.size != np.size(b):
         raise ValueError("out must be a C-contiguous float16 array of b's size")
     c, mode = factors.coefficients(flat), model.fast_subtraction(given is not None)
+    L = c.shape[0]
     halves, scale = out.view(np.uint16).reshape(L, -1), np.float32(scale)
     if model.sampler == "vector":
         shape = np.shape(b)

@@ -227,6 +227,9 @@ class AnalyticTransportConfig:
     chunk_elements: int = 16_000_000  # bound on temporaries: cell nodes x pixel nodes per chunk
     threads: int = 0  # torch intra-op threads; 0 keeps torch's default
     report_conditioning: bool = False  # singular values of A in meta.json (float64, chunked QR)
+    # wall <-> board (and occluder) interreflection: extra wall bounces beyond the three-bounce
+    # chain (Mitsuba max_depth 3 + 2 orders); -1 all (a linear solve); 0 the three-bounce form
+    orders: int = 0
     # paper form only (Eq. 2-3): D = cos / (K |.|^2), rho = Ka + Kd cos + Ks cos^gamma
     K: float = 1.0
     target_phong: list[float] = field(default_factory=lambda: [0.0, 1.0, 0.0, 1.0])  # Ka Kd Ks g
@@ -253,9 +256,9 @@ class AutoTransportConfig:
     """The closed form where it is exact for the scene, Mitsuba otherwise (transport.auto)."""
 
     kind: str = "auto"
-    # relative error accepted from omitted light (bounces, spot model); 0.05 is a third of the
-    # noise at the paper's SNR of 15.76 dB (noise/signal 0.16)
-    tolerance: float = 0.05
+    # relative error accepted from omitted light (bounces, spot model); 0.01: the lattice decoder
+    # fails at a 2% model error (benchmarks/results/mismatch.md), so half of that
+    tolerance: float = 0.01
     estimator: str = "path"  # Mitsuba estimator when the closed form is not enough
     max_depth: int = 9  # upper bound of the depth the choice may pick
 

@@ -253,6 +253,10 @@ def _validate_transport(cfg: DictConfig) -> None:
     if t.threads < 0:
         raise ConfigError("transport.threads", t.threads, "must be >= 0")
     _positive(cfg, "transport.K")
+    if t.orders < -1:
+        raise ConfigError("transport.orders", t.orders, "use 0, k >= 1 or -1 (every order)")
+    if t.orders and t.form != "radiometric":
+        raise ConfigError("transport.orders", t.orders, "the paper form has no interreflection")
     for key in ("transport.target_phong", "transport.wall_phong"):
         _length(cfg, key, 4)
         value = OmegaConf.select(cfg, key)

@@ -22,13 +22,17 @@ log = logging.getLogger(__name__)
 
 # --------------------------------------------------------------------------------------------
 # the basis, cached on disk
-def basis_columns(cfg: DictConfig, cache_dir: str | Path | None = None) -> tuple[np.ndarray, dict]:
+def basis_columns(
+    cfg: DictConfig, cache_dir: str | Path | None = None, transport=None
+) -> tuple[np.ndarray, dict]:
     """A as (J, L*H*W) float32 (column j = the stack of cell j alone, flattened L, H, W),
     memory-mapped from ``<cache>/<transport_key>.npy``; computed once and written atomically,
     with its sha256 and blake3 in ``<key>.json`` (checked on every load; a bad file is
     recomputed).
 
-    Returns (columns, info) with info {"key", "path", "sha256", "cached": bool, "seconds"}."""
+    ``transport``: the config's analytic transport when the caller has one (its radiosity
+    system is then built once). Returns (columns, info) with info {"key", "path", "sha256",
+    "cached": bool, "seconds"}."""
     key = transport_key(cfg)
     cache = Path(os.path.expanduser(str(cache_dir or cfg.corpus.basis_cache)))
     path, side = cache / f"{key}.npy", cache / f"{key}.json"
@@ -44,7 +48,7 @@ def basis_columns(cfg: DictConfig, cache_dir: str | Path | None = None) -> tuple
         else:
             from nlos_render.transport.analytic import AnalyticTransport
 
-            transport = AnalyticTransport.from_config(cfg)
+            transport = transport or AnalyticTransport.from_config(cfg)
             A = transport.basis().numpy()  # (L, H, W, J)
         cols = np.ascontiguousarray(A.reshape(-1, A.shape[-1]).T, dtype=np.float32)
         with io.atomic_path(path) as tmp:

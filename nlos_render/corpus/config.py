@@ -176,7 +176,7 @@ def transport_key(cfg: DictConfig) -> str:
         render = OmegaConf.to_container(cfg.render, resolve=True)
         render.pop("threads", None)
         payload.update(render=render, seed=int(cfg.seed))
-    else:
+    elif not cfg.transport.get("orders", 0):  # the three-bounce form ignores the occluder
         scene.pop("occluder", None)
     return hashlib.sha256(_canonical(payload)).hexdigest()
 

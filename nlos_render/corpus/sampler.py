@@ -30,6 +30,7 @@ from nlos_render.transport.basis_factors import BasisFactors, FactorError
 
 log = logging.getLogger(__name__)
 
+RADIOSITY_TOL = 1e-6  # factors of a radiosity corpus without corpus.factor_tol (x K's peak)
 BY_IMAGE_VALUES = 2**19  # stack values (2 MB of float32) above which samples go by image
 FLOAT16_PEAK = 1024.0  # the all-cells-on stack's peak maps below this after scaling
 
@@ -83,6 +84,9 @@ class Sampler:
         self._units = (
             (int(t.min_units), int(t.max_units), float(t.value)) if t.kind == "units" else None
         )
+        # transport.orders != 0: stacks are not A f; they come from the radiosity system's
+        # factors (radiosity_factors.py), the basis (each cell alone) serving the decoders
+        self.radiosity = cfg.transport.kind == "analytic" and int(cfg.transport.orders) != 0
         self.compose = self._compose_mode(L * H * W * J * 4)
         self.basis_info: dict = {}
         self._cols = None
@@ -91,9 +95,13 @@ class Sampler:
         self.factors: BasisFactors | None = None
         tol = cfg.corpus.get("factor_tol")
         if self.compose == "basis":
-            cols, self.basis_info = basis_columns(cfg, basis_cache)
+            closed = radiosity_transport(cfg, self.scene) if self.radiosity else None
+            cols, self.basis_info = basis_columns(cfg, basis_cache, closed)
             self._cols = np.asarray(cols)  # the memory map as a plain array: no per-row hooks
-            if tol is not None:
+            if self.radiosity:
+                self.factors = radiosity_factors(closed, tol)
+                self.basis_info["factors"] = self.factors.meta()
+            elif tol is not None:
                 try:
                     self.factors, self.basis_info["factors"] = cached_factors(
                         self._cols, self.basis_info, L, float(tol)
@@ -172,6 +180,7 @@ class Sampler:
             return str(c.compose)
         t = self.cfg.transport
         linear = t.kind == "analytic" or (t.kind == "mitsuba" and t.estimator == "targeted")
+        # (an analytic corpus with orders != 0 composes from the radiosity system's factors)
         if self.uses_mesh or not linear:
             return "render"
         return "basis" if basis_bytes <= c.basis_max_bytes else "render"
@@ -358,6 +367,31 @@ class Sampler:
 
         closed_form = AnalyticTransport(self.scene, self.spot)
         return float(closed_form.render(ones).abs().max())
+
+
+def radiosity_transport(cfg: DictConfig, scene: Scene):
+    """The analytic transport of a config with ``transport.orders=-1`` (a corpus composes every
+    order or none: a truncated series is for renders)."""
+    from nlos_render.transport.analytic import AnalyticTransport
+
+    if int(cfg.transport.orders) != -1:
+        raise ConfigError(
+            "transport.orders",
+            cfg.transport.orders,
+            "a corpus composes every order (-1) or none (0); a truncated series is for renders",
+        )
+    return AnalyticTransport.from_config(cfg, scene)
+
+
+def radiosity_factors(transport, tol: float | None):
+    """The :class:`RadiosityFactors` of a radiosity transport within ``corpus.factor_tol``
+    (None: RADIOSITY_TOL, as exact as float32 stacks need)."""
+    from nlos_render.transport.radiosity_factors import RadiosityFactors
+
+    try:
+        return RadiosityFactors(transport, RADIOSITY_TOL if tol is None else float(tol))
+    except FactorError as err:
+        raise ConfigError("corpus.factor_tol", tol, str(err)) from None
 
 
 def storage_scale(dtype: str, reference_peak: float) -> float:

@@ -16,6 +16,12 @@ where p is the camera and I(l) the spot power (W). It drops the spot's and the c
 cosines and adds a second incidence cosine through Kd: not the same function as radiometric.
 Both clamp negative cosines to 0 (light cannot arrive from behind a surface).
 
+``orders`` (radiometric form only) adds the light that bounces wall <-> board (and the
+occluder) more often: ``orders`` extra wall bounces, or all of them (-1), by the radiosity
+system of :mod:`nlos_render.transport.interreflection`. The stack is then no longer linear
+in f: ``render(f)`` solves for its target, and ``basis()`` holds each cell's stack alone
+(every order of a cell with itself), so y(f) = A f + the terms in pairs of lit cells.
+
 Integrals are Gauss-Legendre tensor rules: ``cell_order``^2 nodes per cell, ``pixel_order``^2 per
 pixel footprint (the pixel value is the footprint average), and the spot's own quadrature
 (:meth:`SpotProfile.nodes`). The Lambertian terms factor as A[l, p, j] = sum_q Gin[j, l, q]
@@ -37,11 +43,17 @@ from nlos_render.config import ConfigError
 from nlos_render.progress import Progress
 from nlos_render.scene.geometry import WALL_NORMAL, Scene
 from nlos_render.scene.spot import SpotProfile
+from nlos_render.transport.interreflection import WallExchange
 from nlos_render.transport.quadrature import gauss_square
 
 OMITS = (
     "occlusion (the occluder, the board shadowing the wall)",
     "paths with more or fewer than three diffuse bounces",
+    "direct light from the spot into the field of view (enters as background in the noise model)",
+)
+OMITS_WITH_ORDERS = (
+    "the target's specular lobe in the wall <-> board exchange (diffuse albedo only)",
+    "light that never meets a lit cell (removed by background subtraction)",
     "direct light from the spot into the field of view (enters as background in the noise model)",
 )
 
@@ -88,9 +100,16 @@ class AnalyticTransport:
         K: float = 1.0,
         target_phong=(0.0, 1.0, 0.0, 1.0),
         wall_phong=(0.0, 1.0, 0.0, 1.0),
+        orders: int = 0,
     ):
         if form not in ("radiometric", "paper"):
             raise ConfigError("transport.form", form, "choose radiometric or paper")
+        if orders < -1 or (orders and form != "radiometric"):
+            raise ConfigError(
+                "transport.orders", orders, "use 0, k >= 1 or -1 (all); only the radiometric form"
+            )
+        self.orders = int(orders)
+        self._wall = None  # the WallExchange, built on first use
         self.scene, self.spot, self.form = scene, spot, form
         self.dtype = {"float32": torch.float32, "float64": torch.float64}[dtype]
         self.cell_order, self.pixel_order, self.spot_order = cell_order, pixel_order, spot_order
@@ -119,6 +138,7 @@ class AnalyticTransport:
         (e.g. ``dtype="float64"``)."""
         t = {**OmegaConf.to_container(cfg.transport), **overrides}
         keys = ("form", "dtype", "cell_order", "pixel_order", "spot_order", "chunk_elements", "K")
+        keys += ("orders",)
         return cls(
             scene or Scene.from_config(cfg),
             SpotProfile.from_config(cfg.scene.laser),
@@ -264,12 +284,18 @@ class AnalyticTransport:
     # ------------------------------------------------------------------ the operator
     def blocks(self) -> Iterator[tuple[int, int, torch.Tensor]]:
         """Yield (start, stop, A_block) with A_block (L, stop - start, J) over flat pixels."""
-        gin = torch.as_tensor(self._gin, dtype=self.dtype)  # (J, L, Q)
+        gin, relay = self._gin, None
+        if self.orders:
+            gin, relay = self._cells_alone()
+        gin = torch.as_tensor(gin, dtype=self.dtype)  # (J, L, Q)
         for start, stop in self._pixel_chunks(self._per_pixel()):
             w = self._wall_points(start, stop)
             block = torch.bmm(gin, self._outgoing(w)).permute(1, 2, 0)  # (L, Pc, J)
             if not self.separable:
                 block = block + self._specular_block(w)
+            if relay is not None:  # (O, L, J) -> (L, Pc, J)
+                view = self._wall.occluder_view(self._abs(w), self._pix_weights)
+                block = block + torch.as_tensor(self._wall.relay(view, relay), dtype=self.dtype)
             yield start, stop, block
 
     def basis(self) -> torch.Tensor:
@@ -295,7 +321,10 @@ class AnalyticTransport:
         if on.size == 0:
             return y.view(L, H, W)
         sub = _Subset(self, on)
-        gin = torch.as_tensor(self._gin[on] * f[on, None, None], dtype=self.dtype)  # (J', L, Q)
+        gin, dE_o = self._gin[on], None
+        if self.orders:
+            gin, dE_o = self.lit_nodes(on, f[on])
+        gin = torch.as_tensor(gin * f[on, None, None], dtype=self.dtype)  # (J', L, Q)
         for start, stop in sub._pixel_chunks(sub._per_pixel()):
             w = self._wall_points(start, stop)
             # One small product per cell, then a sum over cells in a fixed order: bitwise the
@@ -303,9 +332,75 @@ class AnalyticTransport:
             y[:, start:stop] = torch.bmm(gin, sub._outgoing(w)).sum(0)
             if not self.separable:
                 y[:, start:stop] += sub._specular_block(w, f[on])
+            if dE_o is not None:
+                view = self._wall.occluder_view(self._abs(w), self._pix_weights)
+                y[:, start:stop] += torch.as_tensor(self._wall.relay(view, dE_o), dtype=self.dtype)
         return self._checked(y.view(L, H, W), _peak(y))
 
     A = render
+
+    # ------------------------------------------------------------------ interreflection
+    def _abs(self, w: np.ndarray) -> np.ndarray:
+        return w + self._origin
+
+    def exchange(self) -> WallExchange:
+        """The scene's radiosity system at this transport's cell nodes (built once)."""
+        if self._wall is None:
+            J, Q = self._x.shape[:2]
+            L = self.scene.n_spots
+            kappa = self.scene.wall_albedo * self.scene.target_albedo / np.pi**2
+            a = self._a.reshape(-1)
+            gin = self._gin.transpose(0, 2, 1).reshape(J * Q, L)
+            S = gin / (kappa * a[:, None]) if kappa > 0 else np.zeros_like(gin)
+            self._wall = WallExchange(
+                self.scene,
+                (self._x + self._origin).reshape(-1, 3),
+                a,
+                S,
+                self._s + self._origin,
+                self._omega,
+            )
+        return self._wall
+
+    @property
+    def cell_nodes(self) -> int:
+        """Q, the quadrature nodes per cell (node n = j Q + q)."""
+        return int(self._x.shape[1])
+
+    def node_kernel(self) -> np.ndarray:
+        """K (N, P) float64: a pixel's radiance per unit weight kappa a_n f_n E_c[n] of cell
+        node n, G(n, p) pixel-averaged plus the relay through the occluder (every order;
+        radiosity_factors.py)."""
+        J, Q = self._x.shape[:2]
+        ex = self.exchange()
+        t64 = self if self.dtype == torch.float64 else self._as_float64()
+        n_pix = self.scene.shape[0] * self.scene.shape[1]
+        K = np.empty((J * Q, n_pix))
+        for start, stop in self._pixel_chunks(self._per_pixel()):
+            w = self._wall_points(start, stop)
+            K[:, start:stop] = t64._outgoing(w).numpy().reshape(J * Q, -1)
+            if ex.occluder is not None:
+                view = ex.occluder_view(self._abs(w), self._pix_weights)  # (O, Pc)
+                relay = ex.d_o * (ex.PT.T @ view) / ex.a[:, None]
+                K[:, start:stop] += relay
+        return K
+
+    def lit_nodes(self, cells: np.ndarray, values: np.ndarray):
+        """(gin (J', L, Q) of the lit ``cells`` with the interreflected light, dE_o (O, L)
+        or None) for the target with ``values`` (J',) on those cells (0 elsewhere)."""
+        ex = self.exchange()
+        Q = self._x.shape[1]
+        nodes = (cells[:, None] * Q + np.arange(Q)).reshape(-1)
+        E, dE_o = ex.cell_irradiance(nodes, np.repeat(values, Q), self.orders)
+        g = ex.kappa * ex.a[nodes, None] * E  # (J'Q, L)
+        return g.reshape(len(cells), Q, -1).transpose(0, 2, 1), dE_o
+
+    def _cells_alone(self):
+        """(gin (J, L, Q), relay (O, L, J) or None): every cell lit alone (value 1)."""
+        parts = [self.lit_nodes(np.array([j]), np.ones(1)) for j in range(self.scene.n_cells)]
+        gin = np.concatenate([p[0] for p in parts])
+        relay = None if parts[0][1] is None else np.stack([p[1] for p in parts], axis=-1)
+        return gin, relay
 
     def A_adjoint(self, y) -> torch.Tensor:
         """A^T y as (J,); y (L, H, W)."""
@@ -366,7 +461,8 @@ class AnalyticTransport:
             "K": self.K,
             "target_phong": vars(self.target_phong),
             "wall_phong": vars(self.wall_phong),
-            "omits": list(OMITS),
+            "orders": self.orders,
+            "omits": list(OMITS_WITH_ORDERS if self.orders else OMITS),
         }
 
 

@@ -1,0 +1,245 @@
+"""The light the three-bounce chain leaves out: radiosity between the wall, the lit cells and
+the occluder (``transport.orders``).
+
+Every surface is Lambertian; the wall is the plane z = 0, the cells face it, the occluder's
+wall-facing side faces it, and the black board (the cells' plane) blocks occluder <-> wall and
+spot <-> occluder lines. Cells never see the occluder and no plane sees itself, so every
+exchange passes through the wall. With E the irradiance (W m^-2) at the cells' and the
+occluder's quadrature nodes, per spot, and B = (rho f / pi) E their radiance::
+
+    E = S + T D E,   T[n, m] = (rho_w / pi) sum_k G(k, n) dA_k G(m, k) a_m
+
+S is the spot's direct irradiance, D = diag(rho f / pi) (rho_t f_j on cell nodes, rho_o on the
+occluder's), G(a, b) = cos_a cos_b / |a - b|^2 with visibility, k the wall's quadrature nodes
+(Gauss-Legendre panels, fine on the scale of the board's distance near it, graded outward)
+and a_m the area of node m. A pixel reads the wall radiance the lit cells and the occluder
+send it; the stack minus the same scene with every cell black (background subtraction, as
+Mitsuba's ``path`` is compared) is, for the cells' nodes n::
+
+    y[l, p] = sum_n kappa a_n f_n E_c[n, l] (G(n, p) + R[n, p])
+
+kappa = (rho_w / pi)(rho_t / pi), R the relay cell -> wall -> occluder (-> wall ...) -> pixel.
+``orders = 0`` is the three-bounce closed form (E_c = S_c, R = 0); ``orders = k`` keeps the
+terms with at most k extra wall bounces (Mitsuba ``max_depth = 3 + 2 k``); ``orders = -1``
+all of them, by eliminating the occluder once (f-independent) and solving the lit cells'
+(I - C D_c) E_c = S'_c per target.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from nlos_render.scene.geometry import WALL_NORMAL, Rectangle, Scene
+
+PANEL_ORDER = 4  # Gauss-Legendre nodes per wall panel axis
+OCCLUDER_NODES = 12  # occluder quadrature: OCCLUDER_NODES^2 Gauss-Legendre nodes
+FINE_FRACTION = 0.5  # fine wall panels: this fraction of the board's least distance
+MARGIN = 4.0  # fine panels reach this many board distances past the board's footprint
+GROWTH = 1.5  # panel growth factor outside the fine region
+_OCC_NORMAL = -WALL_NORMAL  # the occluder side that faces the wall
+
+
+def gauss_segment(lo: float, hi: float, order: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre nodes and weights on [lo, hi]."""
+    t, w = np.polynomial.legendre.leggauss(order)
+    half = 0.5 * (hi - lo)
+    return lo + half * (t + 1.0), half * w
+
+
+def graded_breaks(lo: float, hi: float, a: float, b: float, h: float) -> np.ndarray:
+    """Panel breakpoints of [lo, hi]: steps of ``h`` over [a, b] (clipped), growing by GROWTH
+    from there to the ends."""
+    a, b = max(lo, min(a, hi)), min(hi, max(b, lo))
+    n = max(1, math.ceil((b - a) / h))
+    inner = list(np.linspace(a, b, n + 1)) if b > a else [a]
+    left, step, x = [], h, inner[0]
+    while x > lo + 1e-12:
+        step *= GROWTH
+        x = max(lo, x - step)
+        left.append(x)
+    right, step, x = [], h, inner[-1]
+    while x < hi - 1e-12:
+        step *= GROWTH
+        x = min(hi, x + step)
+        right.append(x)
+    return np.array(left[::-1] + inner + right)
+
+
+def wall_nodes(scene: Scene, heights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(K, 3) wall quadrature points and (K,) weights (m^2) over the wall rectangle: panels of
+    FINE_FRACTION x the least node height over the board's footprint plus MARGIN x its greatest
+    height, graded outward to the wall's edges."""
+    hx, hy = scene.wall_half_size
+    foot = scene.board.corners
+    h = FINE_FRACTION * float(heights.min())
+    m = MARGIN * float(heights.max())
+    axes = []
+    for i, half in enumerate((hx, hy)):
+        br = graded_breaks(-half, half, foot[:, i].min() - m, foot[:, i].max() + m, h)
+        parts = [gauss_segment(br[k], br[k + 1], PANEL_ORDER) for k in range(len(br) - 1)]
+        axes.append((np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])))
+    (x, wx), (y, wy) = axes
+    pts = np.stack(np.broadcast_arrays(x[:, None], y[None, :], 0.0), axis=-1).reshape(-1, 3)
+    return pts, (wx[:, None] * wy[None, :]).reshape(-1)
+
+
+def transfer(
+    src: np.ndarray, dst: np.ndarray, n_src: np.ndarray, n_dst: np.ndarray, blockers=()
+) -> np.ndarray:
+    """(S, D) G = cos_src cos_dst / r^2 between point sets (float64), 0 behind either surface
+    or where a blocker (:class:`Rectangle`) cuts the segment. Every quantity is a projection
+    of the segments on a fixed vector, so only (S, D) arrays are formed."""
+
+    def along(v):  # (S, D) (dst - src) . v
+        return (dst @ v)[None, :] - (src @ v)[:, None]
+
+    cs, cd = along(n_src), -along(n_dst)
+    # |dst - src|^2 by one product (coordinates ~1 m, distances >= ~1 cm: no cancellation)
+    r2 = (dst * dst).sum(1)[None, :] + (src * src).sum(1)[:, None] - 2.0 * (src @ dst.T)
+    g = np.maximum(cs, 0.0) * np.maximum(cd, 0.0) / (r2 * r2)
+    for rect in blockers:
+        g[_crosses(src, dst, rect, along)] = 0.0
+    return g
+
+
+def _crosses(src, dst, rect: Rectangle, along) -> np.ndarray:
+    """(S, D) bool: the open segment src -> dst crosses the rectangle."""
+    n = rect.normal
+    denom = along(n)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = ((rect.center - src) @ n)[:, None] / denom
+        inside = (t > 1e-9) & (t < 1 - 1e-9)
+        for half in (rect.half_u, rect.half_v):
+            k = half @ half
+            offset = ((src - rect.center) @ half)[:, None]
+            inside &= np.abs(offset + t * along(half)) <= k
+    return inside
+
+
+@dataclass(frozen=True)
+class Occluder:
+    """The occluder's wall-facing side as quadrature nodes: ``x`` (O, 3), areas ``a`` (O,)."""
+
+    x: np.ndarray
+    a: np.ndarray
+    albedo: float
+
+    @classmethod
+    def of(cls, rect: Rectangle, albedo: float, n: int = OCCLUDER_NODES) -> Occluder:
+        t, w = gauss_segment(-1.0, 1.0, n)
+        x = rect.center + t[:, None, None] * rect.half_u + t[None, :, None] * rect.half_v
+        area = 4 * np.linalg.norm(rect.half_u) * np.linalg.norm(rect.half_v)
+        return cls(x.reshape(-1, 3), (np.outer(w, w) / 4 * area).reshape(-1), float(albedo))
+
+
+class WallExchange:
+    """The f-independent parts of the radiosity system of a scene, at the cell nodes ``x``
+    (N, 3) (world frame, m) with areas ``a`` (N,) m^2, for the spots' direct irradiance
+    ``S_c`` (N, L) W m^-2 at those nodes. ``spot_points`` (L, S, 3) and ``spot_power``
+    (L, S) W are the spots' quadrature (for the occluder's direct light)."""
+
+    def __init__(self, scene: Scene, x, a, S_c, spot_points, spot_power):
+        self.scene = scene
+        self.x, self.a = np.asarray(x, np.float64), np.asarray(a, np.float64)
+        self.S_c = np.asarray(S_c, np.float64)
+        rho_w = scene.wall_albedo
+        self.kappa = rho_w / math.pi * scene.target_albedo / math.pi
+        heights = self.x @ WALL_NORMAL
+        self.w, self.dA = wall_nodes(scene, heights)
+        nt = scene.target_normal
+        g_cw = transfer(self.x, self.w, nt, WALL_NORMAL)  # (N, K)
+        self.T_cc = rho_w / math.pi * (g_cw * self.dA) @ g_cw.T * self.a[None, :]
+        self.occluder = None
+        # every order's source and cell coupling (below: through the occluder too)
+        self.S_eff, self.C, self.PT = self.S_c, self.T_cc, None
+        if scene.occluder is not None and scene.occluder_albedo > 0:
+            occ = Occluder.of(scene.occluder, scene.occluder_albedo)
+            board = [scene.board]
+            g_ow = transfer(occ.x, self.w, _OCC_NORMAL, WALL_NORMAL, board)  # (O, K)
+            self.T_co = rho_w / math.pi * (g_cw * self.dA) @ g_ow.T * occ.a[None, :]  # (N, O)
+            self.T_oc = rho_w / math.pi * (g_ow * self.dA) @ g_cw.T * self.a[None, :]  # (O, N)
+            T_oo = rho_w / math.pi * (g_ow * self.dA) @ g_ow.T * occ.a[None, :]
+            pts = np.asarray(spot_points, np.float64)
+            L, S = pts.shape[:2]
+            g_so = transfer(pts.reshape(-1, 3), occ.x, WALL_NORMAL, _OCC_NORMAL, board)
+            g_so = g_so.reshape(L, S, -1)
+            self.S_o = rho_w / math.pi * np.einsum("ls,lso->ol", spot_power, g_so)  # (O, L)
+            self.d_o = occ.albedo / math.pi
+            self.T_oo = T_oo
+            # every order through the occluder, eliminated once: P = (I - T_oo D_o)^-1; then
+            # the cells' source and coupling with it, f-independent
+            P = np.linalg.inv(np.eye(len(occ.a)) - T_oo * self.d_o)
+            self.PT = P @ self.T_oc  # (O, N)
+            self.S_eff = self.S_c + self.T_co @ (self.d_o * (P @ self.S_o))
+            self.C = self.T_cc + self.T_co @ (self.d_o * self.PT)
+            self.occluder = occ
+        self._views: dict = {}
+
+    # ------------------------------------------------------------------ per target
+    def cell_irradiance(self, lit: np.ndarray, f: np.ndarray, orders: int):
+        """(E_c (N', L) at the lit nodes ``lit`` (indices), dE_o (O, L) or None): the cells'
+        irradiance with up to ``orders`` extra wall bounces (-1: all), and the occluder's
+        irradiance minus its value with every cell black. ``f`` (N',) node values."""
+        d_c = self.scene.target_albedo / math.pi * np.asarray(f, np.float64)
+        S = self.S_c[lit]
+        T_cc = self.T_cc[np.ix_(lit, lit)]
+        if orders < 0:
+            C = self.C[np.ix_(lit, lit)]
+            E = np.linalg.solve(np.eye(len(lit)) - C * d_c[None, :], self.S_eff[lit])
+            return E, None if self.PT is None else self.PT[:, lit] @ (d_c[:, None] * E)
+        if self.occluder is None:
+            E, term = S.copy(), S
+            for _ in range(orders):
+                term = T_cc @ (d_c[:, None] * term)
+                E += term
+            return E, None
+        T_co, T_oc = self.T_co[lit], self.T_oc[:, lit]
+        # the series term by term, with and without the cells (the background's own orders)
+        E_c, E_o, term_c, term_o = S.copy(), self.S_o.copy(), S, self.S_o
+        dark_o, dark = self.S_o.copy(), self.S_o
+        for _ in range(orders):
+            term_c, term_o = (
+                T_cc @ (d_c[:, None] * term_c) + T_co @ (self.d_o * term_o),
+                T_oc @ (d_c[:, None] * term_c) + self.T_oo @ (self.d_o * term_o),
+            )
+            dark = self.T_oo @ (self.d_o * dark)
+            E_c, E_o, dark_o = E_c + term_c, E_o + term_o, dark_o + dark
+        return E_c, E_o - dark_o
+
+    def tangent(self, f: np.ndarray, Q: int) -> tuple[np.ndarray, np.ndarray]:
+        """(E (N, L), dE (N, J, L)): every node's irradiance with every order for node values
+        ``f`` (N,) (J cells of Q nodes each), and its derivative by each cell's value,
+        dE[:, j] = M^-1 C (rho_t / pi) 1_j E with M = I - C D (one factorisation)."""
+        from scipy.linalg import lu_factor, lu_solve
+
+        N, L = self.S_eff.shape
+        J = N // Q
+        d_c = self.scene.target_albedo / math.pi
+        lu = lu_factor(np.eye(N) - self.C * (d_c * np.asarray(f, np.float64))[None, :])
+        E = lu_solve(lu, self.S_eff)
+        rhs = d_c * np.einsum("njq,jql->njl", self.C.reshape(N, J, Q), E.reshape(J, Q, L))
+        return E, lu_solve(lu, rhs.reshape(N, J * L)).reshape(N, J, L)
+
+    def occluder_view(self, w: np.ndarray, weights: np.ndarray) -> np.ndarray:
+        """(O, P) a_o G(o, w) between the occluder's nodes and the wall points ``w``
+        (P, R, 3) (pixel nodes, averaged with ``weights`` (R,)), the board blocking; kept
+        for the next target with the same points."""
+        key = (w.shape, w.reshape(-1)[:3].tobytes(), w.reshape(-1)[-3:].tobytes())
+        if key not in self._views:
+            self._views[key] = self._occluder_view(w, weights)
+        return self._views[key]
+
+    def _occluder_view(self, w: np.ndarray, weights: np.ndarray) -> np.ndarray:
+        occ = self.occluder
+        P, R = w.shape[:2]
+        g = transfer(occ.x, w.reshape(-1, 3), _OCC_NORMAL, WALL_NORMAL, [self.scene.board])
+        return (g.reshape(-1, P, R) @ weights) * occ.a[:, None]
+
+    def relay(self, view: np.ndarray, dE_o: np.ndarray) -> np.ndarray:
+        """(L, P, ...) radiance W m^-2 sr^-1 that the occluder's extra irradiance dE_o
+        (O, L, ...) sends to the wall points of ``view`` (O, P) (:meth:`occluder_view`)."""
+        rho_w = self.scene.wall_albedo
+        return rho_w / math.pi * self.d_o * np.moveaxis(np.tensordot(view, dE_o, (0, 0)), 0, 1)

@@ -1,0 +1,215 @@
+"""The wall <-> board (and occluder) radiosity model (transport.orders): its wall quadrature
+against closed forms and an independent adaptive quadrature, reciprocity, its series against
+its solve, albedo and distance scaling, and the pair terms it adds."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from conftest import small_cfg
+from scipy.integrate import dblquad
+
+from nlos_render.config import ConfigError
+from nlos_render.scene.geometry import WALL_NORMAL, Scene
+from nlos_render.scene.spot import SpotProfile
+from nlos_render.transport.analytic import AnalyticTransport
+from nlos_render.transport.interreflection import graded_breaks, transfer, wall_nodes
+
+FACING = -WALL_NORMAL  # a board node faces the wall
+
+
+def _scene(distance: float, **overrides) -> Scene:
+    cfg = small_cfg(**{"scene.target.distance": distance, **overrides})
+    return Scene.from_config(cfg)
+
+
+def _wall_integral(scene: Scene, x0: np.ndarray, x1: np.ndarray) -> float:
+    """sum_k G(x0, w_k) G(w_k, x1) dA_k by the module's graded wall quadrature."""
+    heights = np.array([x0[2], x1[2]])
+    w, dA = wall_nodes(scene, heights)
+    g0 = transfer(x0[None], w, FACING, WALL_NORMAL)[0]
+    g1 = transfer(x1[None], w, FACING, WALL_NORMAL)[0]
+    return float(np.sum(g0 * g1 * dA))
+
+
+@pytest.mark.parametrize("d", [0.05, 0.1, 0.3])
+def test_wall_quadrature_of_a_point_above_the_wall_is_the_closed_form(d):
+    """A point facing an (effectively infinite) wall at height d: int G^2 dA = pi / (3 d^2)
+    (the wall's finite size changes it by (d / R)^6, R >= 1 m: below 1e-3 here)."""
+    scene = _scene(d)
+    x = np.array([0.0, 0.0, d])
+    exact = math.pi / (3 * d * d)
+    assert _wall_integral(scene, x, x) == pytest.approx(exact, rel=1e-3)
+
+
+def test_wall_quadrature_of_two_points_matches_an_adaptive_quadrature():
+    """Two board points 0.2 m apart at 0.1 m and 0.15 m (a tilted board): the graded
+    Gauss-Legendre panels against scipy's adaptive dblquad over the same finite wall."""
+    scene = _scene(0.1)
+    x0, x1 = np.array([-0.1, 0.05, 0.1]), np.array([0.1, -0.05, 0.15])
+    hx, hy = scene.wall_half_size
+
+    def integrand(y, x):
+        w = np.array([x, y, 0.0])
+        g = [max(p[2], 0) ** 2 / np.sum((w - p) ** 2) ** 2 for p in (x0, x1)]
+        return g[0] * g[1]
+
+    ref, err = dblquad(integrand, -hx, hx, -hy, hy, epsabs=0, epsrel=1e-8)
+    assert _wall_integral(scene, x0, x1) == pytest.approx(ref, rel=1e-5)
+
+
+def test_graded_breaks_cover_the_wall_finely_near_the_board():
+    br = graded_breaks(-1.5, 1.5, -0.5, 0.5, 0.05)
+    steps = np.diff(br)
+    assert br[0] == -1.5 and br[-1] == 1.5 and np.all(steps > 0)
+    inner = (br[:-1] >= -0.5 - 1e-12) & (br[1:] <= 0.5 + 1e-12)
+    assert np.allclose(steps[inner], 0.05) and steps.max() < 0.5
+
+
+def test_exchange_is_reciprocal():
+    """T[n, m] / a_m (the kernel between nodes n and m through the wall) is symmetric, and
+    so are the cell <-> occluder kernels."""
+    t = AnalyticTransport(_scene(0.1), SpotProfile.from_config(small_cfg().scene.laser), orders=1)
+    ex = t.exchange()
+    k_cc = ex.T_cc / ex.a[None, :]
+    np.testing.assert_allclose(k_cc, k_cc.T, rtol=1e-12)
+    assert ex.occluder is not None
+    np.testing.assert_allclose(
+        ex.T_co / ex.occluder.a[None, :], (ex.T_oc / ex.a[None, :]).T, rtol=1e-12
+    )
+
+
+@pytest.fixture(scope="module")
+def close_board():
+    """The small scene with the board 0.1 m from the wall, occluder in it, float64."""
+    cfg = small_cfg(**{"scene.target.distance": 0.1})
+    scene, spot = Scene.from_config(cfg), SpotProfile.from_config(cfg.scene.laser)
+    base = AnalyticTransport(scene, spot, dtype="float64")
+    models = {k: AnalyticTransport(scene, spot, dtype="float64", orders=k) for k in (1, 2, 16, -1)}
+    ex = models[-1].exchange()
+    for m in models.values():
+        m._wall = ex
+    return scene, spot, base, models
+
+
+def test_orders_zero_is_the_three_bounce_form(close_board):
+    scene, spot, base, _ = close_board
+    f = np.arange(scene.n_cells) % 3 / 2
+    zero = AnalyticTransport(scene, spot, dtype="float64", orders=0)
+    np.testing.assert_array_equal(zero.render(f).numpy(), base.render(f).numpy())
+    assert zero.to_meta()["orders"] == 0
+
+
+def test_series_converges_to_the_solve_and_adds_light(close_board):
+    scene, _, base, models = close_board
+    f = np.ones(scene.n_cells)
+    y = {k: m.render(f).numpy().sum() for k, m in models.items()}
+    y0 = base.render(f).numpy().sum()
+    assert y0 < y[1] < y[2] < y[16] <= y[-1] * (1 + 1e-12)
+    assert y[16] == pytest.approx(y[-1], rel=1e-6)
+    # each order is smaller than the last by about the same factor (a geometric series)
+    r1, r2 = (y[1] - y0) / y0, (y[2] - y[1]) / (y[1] - y0)
+    assert 0.05 < r1 < 1 and 0 < r2 < r1
+
+
+def test_pairs_of_lit_cells_add_light_no_linear_model_has(close_board):
+    """y(a + b) > y(a) + y(b) for two disjoint lit regions: the pair terms (cell -> wall ->
+    cell), and the basis holds every cell's stack alone (all orders of it with itself)."""
+    scene, _, base, models = close_board
+    m = models[-1]
+    a = np.zeros(scene.n_cells)
+    a[:2] = 1
+    b = np.zeros(scene.n_cells)
+    b[-2:] = 1
+    ya, yb, yab = (m.render(f).numpy() for f in (a, b, a + b))
+    assert (yab - ya - yb).sum() > 1e-3 * yab.sum()
+    A = m.basis().numpy()
+    np.testing.assert_allclose(A[..., 0], m.render(np.eye(scene.n_cells)[0]).numpy(), rtol=1e-10)
+    lin = base.basis().numpy()
+    assert np.all(A.sum((0, 1, 2)) > lin.sum((0, 1, 2)))  # every cell's own orders add light
+    # two neighbouring cells exchange more light than two far apart
+    assert (ya - A[..., :2].sum(-1)).sum() > (yab - ya - yb).sum() > 0
+
+
+def test_the_extra_light_scales_with_the_albedos_and_falls_with_distance():
+    """Without the occluder the first extra order over the three-bounce signal is
+    proportional to rho_w rho_t, and it falls as the board moves away from the wall."""
+    cfg = small_cfg()
+    spot = SpotProfile.from_config(cfg.scene.laser)
+    f = np.ones(16)
+
+    def extra(scene):
+        y0 = AnalyticTransport(scene, spot, dtype="float64").render(f).numpy().sum()
+        y1 = AnalyticTransport(scene, spot, dtype="float64", orders=1).render(f).numpy().sum()
+        return (y1 - y0) / y0
+
+    near = dataclasses.replace(_scene(0.1), occluder=None)
+    dim = dataclasses.replace(near, target_albedo=near.target_albedo / 2)
+    assert extra(dim) == pytest.approx(extra(near) / 2, rel=1e-9)
+    far = dataclasses.replace(_scene(0.5), occluder=None)
+    assert 0 < extra(far) < extra(near) / 3
+
+
+def test_orders_are_refused_where_the_model_does_not_hold():
+    scene = _scene(0.1)
+    spot = SpotProfile.from_config(small_cfg().scene.laser)
+    with pytest.raises(ConfigError, match="transport.orders"):
+        AnalyticTransport(scene, spot, form="paper", orders=1)
+    with pytest.raises(ConfigError, match="transport.orders"):
+        AnalyticTransport(scene, spot, orders=-2)
+
+
+def test_a_radiosity_corpus_is_the_render_and_equals_the_stream(tmp_path):
+    """transport.orders=-1 corpora compose from the radiosity factors: every stored stack is
+    the float64 render within the factors' bound, the stream gives the same bytes, and the
+    manifest says how the stacks were made."""
+    import json
+
+    from test_background_capture import SMALL
+
+    from nlos_learn.data import BasisStream, CorpusDataset
+    from nlos_render.corpus.config import compose
+    from nlos_render.corpus.sampler import Sampler
+    from nlos_render.corpus.writer import generate
+
+    cfg = compose(
+        [*SMALL, f"corpus.basis_cache={tmp_path / 'b'}", "scene.target.distance=0.1"]
+        + ["transport.orders=-1", "noise.enabled=false"]
+    )
+    out = tmp_path / "corpus"
+    generate(cfg, out)
+    rec = json.loads((out / "manifest.json").read_text())["composition"]
+    assert rec["factors"]["kind"] == "radiosity" and rec["factors"]["max_error"] <= 1e-6
+    sampler = Sampler(cfg)
+    exact = AnalyticTransport.from_config(cfg, dtype="float64")
+    three = AnalyticTransport.from_config(cfg, dtype="float64", orders=0)
+    stored, stream = CorpusDataset(out, split=None), BasisStream(cfg)
+    for i in (0, 7):
+        f = sampler.target_of(i)[1].reshape(-1)
+        y = exact.render(f).numpy()
+        got = sampler.stack(f)
+        assert np.abs(got - y).max() <= 1e-5 * np.abs(y).max()
+        assert got.sum() > 1.1 * three.render(f).numpy().sum()  # the light it adds is there
+        assert np.array_equal(stored[i][0].numpy(), stream[i][0].numpy())
+
+
+def test_the_radiosity_tangent_is_the_derivative(close_board):
+    """RadiosityFactors.tangent: the coefficients' exact derivative by each cell's value
+    against central differences of the model itself (float64), at a continuous f."""
+    from nlos_render.transport.radiosity_factors import RadiosityFactors
+
+    scene, _, _, models = close_board
+    factors = RadiosityFactors(models[-1], 1e-6)
+    f = np.random.default_rng(5).random(scene.n_cells)
+    c, dc = factors.tangent(f)
+    np.testing.assert_allclose(c, factors.coefficients(f), rtol=1e-6, atol=1e-6 * abs(c).max())
+    h = 1e-4
+    for j in (0, 7, scene.n_cells - 1):
+        up, down = f.copy(), f.copy()
+        up[j] += h
+        down[j] -= h
+        numeric = (factors.tangent(up)[0] - factors.tangent(down)[0]) / (2 * h)
+        np.testing.assert_allclose(dc[j], numeric, atol=1e-7 * abs(dc[j]).max())
