@@ -257,6 +257,22 @@ def prepare(cfg: DictConfig):
                 data_cfg.basis_cache,
                 **kw,
             )
+        elif int(assumed["transport"].get("orders", 0)):  # the stacks are not A f
+            from nlos_learn.decoders.interreflection import pair_term_decoder
+
+            if cfg.calibrate.enabled:
+                raise ConfigError(
+                    "calibrate.enabled",
+                    True,
+                    "self-calibration models three bounces; the assumed scene has "
+                    "transport.orders="
+                    f"{assumed['transport']['orders']} (set calibrate.enabled=false for the "
+                    "pair-term decoder)",
+                )
+            if estimate != "map":
+                raise ConfigError("estimate", estimate, "the pair-term decoder gives the MAP")
+            search = {k: kw[k] for k in ("lam", "max_nodes", "counts")}
+            decoder = pair_term_decoder(assumed, data_cfg.spots, data_cfg.basis_cache, **search)
         elif cfg.calibrate.enabled:
             decoder = self_calibrating(cfg.calibrate, assumed, data, data_cfg, kw)
         else:
@@ -267,6 +283,8 @@ def prepare(cfg: DictConfig):
         provenance = {"lattice": {k: p[k] for k in keys}, "estimate": estimate}
         if geo.candidates:
             provenance["geometry"] = {"key": geo.key, "values": plain(geo.candidates)}
+        elif int(assumed["transport"].get("orders", 0)):
+            provenance["pair_terms"] = "re-linearised (nlos_learn/decoders/interreflection.py)"
         elif cfg.calibrate.enabled:
             provenance["calibrate"] = OmegaConf.to_container(cfg.calibrate)
     else:

@@ -479,6 +479,30 @@ def test_eval_builds_decoders_from_the_assumed_scene(noisy_run, tmp_path):
             evaluate(compose([*common, f"assume.{key}=5"], config_name="eval"))
 
 
+def test_eval_decodes_interreflected_light_with_the_pair_term_decoder(noisy_run, tmp_path):
+    """A test corpus with every wall <-> board order (transport.orders=-1): as assumed (three
+    bounces) the mismatch says so; assuming the radiosity model, the lattice method is the
+    pair-term decoder and recovers every target; self-calibration, a three-bounce model,
+    refuses that assumption in one line."""
+    from nlos_render.corpus.config import compose as compose_corpus
+    from nlos_render.corpus.writer import generate
+
+    run_dir, cfg = noisy_run
+    lit = [*GEN4_LIST, "noise.snr_db=30", "transport.orders=-1"]
+    corpus_dir = tmp_path / "lit"
+    generate(compose_corpus([*lit, f"corpus.basis_cache={cfg.data.basis_cache}"]), corpus_dir)
+    common = [f"run_dir={run_dir}", "method=lattice", "figure=0", "fps_iters=1", "warmup=0"]
+    common += [f"corpus_dir={corpus_dir}"]
+    off = [*common, "calibrate.enabled=false"]
+    three = evaluate(compose([*off, f"out_dir={tmp_path / 'a'}"], config_name="eval"))
+    assert three["mismatch"] == {"transport.orders": [0, -1]}
+    told = [*off, "assume.transport.orders=-1", f"out_dir={tmp_path / 'b'}"]
+    pair = evaluate(compose(told, config_name="eval"))
+    assert pair["mismatch"] == {} and pair["exact_rate"] == 1.0
+    with pytest.raises(ConfigError, match=r"^calibrate\.enabled=True: self-calibration"):
+        evaluate(compose([*common, "assume.transport.orders=-1"], config_name="eval"))
+
+
 def test_mismatch_lists_every_physics_key_that_differs():
     from nlos_learn.assumption import mismatch
 
