@@ -129,3 +129,27 @@ def test_bad_arguments_raise():
         lattice_map(G, np.zeros(4), np.zeros(4))
     with pytest.raises(ValueError, match="lam"):
         lattice_map(G, np.zeros(4), np.zeros(5), lam=0.0)
+
+
+@pytest.mark.parametrize("block_size", [0, 6])
+def test_fplll_reduction_is_the_same_lattice_and_the_same_map(block_size):
+    """fplll's LLL and BKZ (decoders/reduction.py): a unimodular transform of the exact basis,
+    no longer than the hand-written LLL's first vector allows, and the decoder's MAP and list
+    are those of exhaustive enumeration whichever reduction it runs on."""
+    from nlos_learn.decoders.reduction import fplll_reduce
+
+    rng = np.random.default_rng(21 + block_size)
+    J = 12
+    G, h, _ = ill_conditioned(J, rng, cond=1e8)
+    B = np.linalg.cholesky(G + np.eye(J)).T
+    Bred, T = fplll_reduce(B, block_size=block_size)
+    assert np.allclose(B @ T, Bred, atol=1e-9 * np.abs(B).max())
+    assert round(abs(np.linalg.det(T.astype(np.float64)))) == 1
+    ours, _ = lll_reduce(B)
+    assert np.linalg.norm(Bred[:, 0]) <= 1.01 * np.linalg.norm(ours[:, 0])
+    lp = log_prior_table(UnitsPrior(3, 4, 2, 8))
+    F, U = exhaustive(G, h, lp)
+    reduce = lambda M: fplll_reduce(M, block_size=block_size)  # noqa: E731
+    res = lattice_map(G, h, lp, spread=6.0, max_states=4096, reduce=reduce)
+    assert res.complete and np.array_equal(res.map, F[np.argmin(U)])
+    assert len(res.states) == int(np.sum(U <= U.min() + 6.0))

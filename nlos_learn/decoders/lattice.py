@@ -182,13 +182,16 @@ def lattice_map(
     spread: float = 0.0,
     max_states: int = 256,
     max_nodes: int = 2_000_000,
+    reduce=None,
 ) -> LatticeResult:
     """The MAP (and, with ``spread`` > 0, every state within ``spread`` nats of it) of
     U(f) = 1/2 f^T G f - h^T f - log_prior[sum f] over f in {0, 1}^J.
 
     G (J, J), h (J,) in nats; log_prior (J + 1,) log p of a count (-inf: inadmissible);
     lam (nats) the off-binary penalty of the embedding (any lam > 0 is exact; it trades the
-    LLL basis's conditioning against how many off-binary points the search visits)."""
+    LLL basis's conditioning against how many off-binary points the search visits);
+    ``reduce``: B -> (B T, T), the basis reduction (None: :func:`lll_reduce`; e.g.
+    :func:`nlos_learn.decoders.reduction.fplll_reduce`)."""
     G = np.asarray(G, dtype=np.float64)
     J = G.shape[0]
     h = np.asarray(h, dtype=np.float64)
@@ -203,7 +206,7 @@ def lattice_map(
     Gp = 0.5 * (G + G.T) + lam * np.eye(J)
     R0 = np.linalg.cholesky(Gp).T  # G' = R0^T R0
     c = np.linalg.solve(Gp, h + 0.5 * lam)
-    B, T = lll_reduce(R0)
+    B, T = (reduce or lll_reduce)(R0)
     Q, R = np.linalg.qr(B)
     sign = np.sign(np.diag(R))
     Q, R = Q * sign, R * sign[:, None]

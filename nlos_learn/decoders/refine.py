@@ -20,6 +20,7 @@ searched again); the state of lowest U wins. Units as the network input (radianc
 from __future__ import annotations
 
 import copy
+import math
 
 import numpy as np
 import torch
@@ -34,7 +35,13 @@ class LikelihoodSearch:
     """y (M,) peak-normalised stack and a proposal (J,) in [0, 1] -> refined f (J,)."""
 
     def __init__(
-        self, corpus_config: dict, spots="all", basis_cache=None, spread: int = 3, **kicks
+        self,
+        corpus_config: dict,
+        spots="all",
+        basis_cache=None,
+        spread: int = 3,
+        model_error: bool = False,
+        **kicks,
     ):
         from nlos_learn.data import spot_subset
         from nlos_learn.datasets import sampler_matrix
@@ -54,6 +61,8 @@ class LikelihoodSearch:
         self._cb = c * b  # the captures' background term of the variance
         self._use(self.A)
         self.spread, self.kicks = int(spread), kicks  # iterated_local_search's rounds etc.
+        self.model_error = bool(model_error)  # fit a relative model-error term (noise_variance)
+        self.last_model_error = 0.0
 
     def _use(self, A: np.ndarray) -> None:
         """Take A (M, J) as the model: the variance shape p and range(W^1/2 A) follow."""
@@ -71,18 +80,30 @@ class LikelihoodSearch:
         return other
 
     def noise_variance(self, y: np.ndarray) -> np.ndarray:
-        """(M,) s^2 p + t, s^2 and t >= 0 fitted to this stack's residual (module docstring)."""
+        """(M,) s^2 p + t, s^2 and t >= 0 fitted to this stack's residual (module docstring);
+        with ``model_error``, + e^2 yhat^2 (yhat: y's part in range(A)), a model error
+        proportional to the signal, its e^2 >= 0 fitted with s^2 and t (``last_model_error``
+        holds e)."""
         yw = y / np.sqrt(self.p)
-        r = yw - self.U @ (self.U.T @ yw)
-        X = np.stack([np.ones_like(self.p), 1.0 / self.p], axis=1)
-        (s2, t), *_ = np.linalg.lstsq(X, r * r, rcond=None)
+        fit = self.U @ (self.U.T @ yw)
+        r = yw - fit
+        cols = [np.ones_like(self.p), 1.0 / self.p]
+        if self.model_error:
+            cols.append(fit * fit)  # (yhat^2 / p): e^2 yhat^2 in whitened units
+        coef, *_ = np.linalg.lstsq(np.stack(cols, axis=1), r * r, rcond=None)
+        s2, t = coef[0], coef[1]
+        e2 = max(float(coef[2]), 0.0) if self.model_error else 0.0
+        if e2 > 0 and (s2 < 0 or t < 0):  # refit without it where it takes the others' place
+            e2 = 0.0
+            (s2, t), *_ = np.linalg.lstsq(np.stack(cols[:2], axis=1), r * r, rcond=None)
+        self.last_model_error = math.sqrt(e2)
         if t < 0:  # no floor to speak of: the scale alone
             s2, t = float(np.mean(r * r)) * len(r) / (len(r) - self.A.shape[1]), 0.0
         # s^2 floored at a relative 1e-12 of the stack's power (clean stacks: the residual is
         # float32 rounding, and energies of ~1e18 would leave float64 no digits for their
         # differences)
         s2 = max(float(s2), 1e-12 * float(yw @ yw) / len(yw), 1e-300)
-        return s2 * self.p + t
+        return s2 * self.p + t + e2 * (fit * fit) * self.p
 
     def posterior(self, y: np.ndarray, prior=None) -> GaussianPosterior:
         """The posterior of one stack y (M,) under its estimated noise variance (``prior``:
@@ -131,7 +152,9 @@ class LatticeDecoder:
     (u - 1)^2 / (2 sigma^2) (u = 1/g, the factor g^2 ~ 1 dropped) minimised over u is again
     a quadratic in f, G_s = G - (G c)(G c)^T / a, h_s = G c / (sigma^2 a), a = c^T G c +
     1 / sigma^2 (sigma -> 0: the known-gain problem), so the lattice search is unchanged;
-    ``last_gain`` is the gain h^T f / f^T G f of the state found. (A gain known to only 0.5%
+    ``last_gain`` is the gain h^T f / f^T G f of the state found. ``reduction``: the
+    lattice basis reduction, B -> (B T, T) (None: the hand-written LLL; see
+    :mod:`nlos_learn.decoders.reduction` for fplll's LLL and BKZ). (A gain known to only 0.5%
     already breaks the known-gain decoder in the attainable scene: its basin is that narrow.)"""
 
     def __init__(
@@ -145,6 +168,7 @@ class LatticeDecoder:
         max_states=256,
         threshold=0.5,
         gain_sigma=0.0,
+        reduction=None,
     ):
         if estimate not in ("map", "mean", "sharp"):
             raise ValueError(f"estimate={estimate!r}: choose 'map', 'mean' or 'sharp'")
@@ -161,6 +185,7 @@ class LatticeDecoder:
         if not gain_sigma >= 0:
             raise ValueError(f"gain_sigma={gain_sigma!r}: must be >= 0")
         self.gain_sigma = float(gain_sigma)
+        self.reduction = reduction  # the basis reduction of lattice_map (None: its LLL)
         self.last, self.last_gain = None, 1.0
 
     def __call__(self, y: np.ndarray) -> np.ndarray:
@@ -170,7 +195,14 @@ class LatticeDecoder:
         G, h = post.G[0].numpy(), post.h[0].numpy()
         Gs, hs = gain_marginal(G, h, self.gain_sigma) if self.gain_sigma else (G, h)
         self.last = lattice_map(
-            Gs, hs, self.log_prior, self.lam, self.spread, self.max_states, self.max_nodes
+            Gs,
+            hs,
+            self.log_prior,
+            self.lam,
+            self.spread,
+            self.max_states,
+            self.max_nodes,
+            self.reduction,
         )
         f = self.last.map
         self.last_gain = float(h @ f / (f @ G @ f)) if f.any() and self.gain_sigma else 1.0
