@@ -56,7 +56,7 @@ def test_default_scene_is_analytic_and_reasons_are_given():
     c = choose(cfg, scene, f)
     assert c.kind == "analytic"
     assert c.checks["occluder"] == {"spot_to_target": False, "target_to_wall": False}
-    # at 0.5 m the three-bounce form omits ~2-4% of the light: more than the 1% tolerance
+    # at 0.5 m the three-bounce form omits ~2-4% of the light: more than the 0.5% tolerance
     assert c.orders == -1 and 0.01 < c.interreflection < 0.06
     assert any("interreflection" in r and "every order" in r for r in c.reasons), c.reasons
     loose = choose(load(**{"transport.kind": "auto", "transport.tolerance": 0.1}), scene, f)

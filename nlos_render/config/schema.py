@@ -256,9 +256,9 @@ class AutoTransportConfig:
     """The closed form where it is exact for the scene, Mitsuba otherwise (transport.auto)."""
 
     kind: str = "auto"
-    # relative error accepted from omitted light (bounces, spot model); 0.01: the lattice decoder
-    # fails at a 2% model error (benchmarks/results/mismatch.md), so half of that
-    tolerance: float = 0.01
+    # relative error accepted from omitted light (bounces, spot model); 0.005: half the 1% model
+    # error (gain -1%, board +1 mm) at which exact decoding already fails (results/model_error.md)
+    tolerance: float = 0.005
     estimator: str = "path"  # Mitsuba estimator when the closed form is not enough
     max_depth: int = 9  # upper bound of the depth the choice may pick
 
