@@ -26,8 +26,10 @@ llvm:
 demo: $(STAMP) llvm
 	$(BIN)/python -m nlos_render.demo
 
+# the suite over both cores, each test file on one worker (its module fixtures built once),
+# one BLAS/OpenMP thread a worker
 test: $(STAMP) llvm
-	$(BIN)/python -m pytest -q
+	OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 # every test, the `slow` ones too (what `make test` leaves to benchmarks)
 test-all: $(STAMP) llvm
