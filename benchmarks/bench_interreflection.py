@@ -64,11 +64,10 @@ def measure(args) -> list[dict]:
         scene, spot = Scene.from_config(cfg), SpotProfile.from_config(cfg.scene.laser)
         three = AnalyticTransport(scene, spot, dtype="float64")
         t0 = time.perf_counter()
-        models = {k: AnalyticTransport(scene, spot, dtype="float64", orders=k) for k in ORDERS}
-        shared = models[ORDERS[0]].exchange()  # one radiosity system per scene
+        first = AnalyticTransport(scene, spot, dtype="float64", orders=ORDERS[0])
+        first.exchange()
         build = time.perf_counter() - t0
-        for k in ORDERS[1:]:
-            models[k]._wall = shared
+        models = {k: first.with_orders(k) for k in ORDERS}  # one radiosity system per scene
         path = MitsubaTransport(
             scene, spot, estimator="path", spp=args.spp, max_depth=DEPTH, background="subtract"
         )

@@ -88,10 +88,7 @@ def close_board():
     cfg = small_cfg(**{"scene.target.distance": 0.1})
     scene, spot = Scene.from_config(cfg), SpotProfile.from_config(cfg.scene.laser)
     base = AnalyticTransport(scene, spot, dtype="float64")
-    models = {k: AnalyticTransport(scene, spot, dtype="float64", orders=k) for k in (1, 2, 16, -1)}
-    ex = models[-1].exchange()
-    for m in models.values():
-        m._wall = ex
+    models = {k: base.with_orders(k) for k in (1, 2, 16, -1)}  # one radiosity system
     return scene, spot, base, models
 
 
@@ -101,6 +98,7 @@ def test_orders_zero_is_the_three_bounce_form(close_board):
     zero = AnalyticTransport(scene, spot, dtype="float64", orders=0)
     np.testing.assert_array_equal(zero.render(f).numpy(), base.render(f).numpy())
     assert zero.to_meta()["orders"] == 0
+    assert base.with_orders(1).with_orders(0).to_meta() == zero.to_meta()
 
 
 def test_series_converges_to_the_solve_and_adds_light(close_board):

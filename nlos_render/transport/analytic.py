@@ -104,11 +104,7 @@ class AnalyticTransport:
     ):
         if form not in ("radiometric", "paper"):
             raise ConfigError("transport.form", form, "choose radiometric or paper")
-        if orders < -1 or (orders and form != "radiometric"):
-            raise ConfigError(
-                "transport.orders", orders, "use 0, k >= 1 or -1 (all); only the radiometric form"
-            )
-        self.orders = int(orders)
+        self.orders = _checked_orders(orders, form)
         self._wall = None  # the WallExchange, built on first use
         self.scene, self.spot, self.form = scene, spot, form
         self.dtype = {"float32": torch.float32, "float64": torch.float64}[dtype]
@@ -425,6 +421,16 @@ class AnalyticTransport:
         r_all = np.linalg.qr(np.vstack(r_spot), mode="r")
         return {"all": np.linalg.svd(r_all, compute_uv=False), "per_spot": per_spot}
 
+    def with_orders(self, orders: int) -> AnalyticTransport:
+        """This transport with ``transport.orders`` replaced, sharing its radiosity system (and
+        every other kernel): one system serves every truncation of the series."""
+        orders = _checked_orders(orders, self.form)
+        self.exchange()
+        clone = object.__new__(AnalyticTransport)
+        clone.__dict__.update(self.__dict__)
+        clone.orders = orders
+        return clone
+
     def _as_float64(self) -> AnalyticTransport:
         clone = object.__new__(AnalyticTransport)
         clone.__dict__.update(self.__dict__)
@@ -464,6 +470,15 @@ class AnalyticTransport:
             "orders": self.orders,
             "omits": list(OMITS_WITH_ORDERS if self.orders else OMITS),
         }
+
+
+def _checked_orders(orders: int, form: str) -> int:
+    """``transport.orders`` as an int, or a ConfigError naming it."""
+    if orders < -1 or (orders and form != "radiometric"):
+        raise ConfigError(
+            "transport.orders", orders, "use 0, k >= 1 or -1 (all); only the radiometric form"
+        )
+    return int(orders)
 
 
 def _peak(t: torch.Tensor) -> float:

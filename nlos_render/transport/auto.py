@@ -105,8 +105,7 @@ def omitted_light(cfg: DictConfig, f: np.ndarray, max_orders: int = 16) -> tuple
         return 0.0, [0.0]
     tail, k = [], 0
     while k <= max_orders:
-        part = AnalyticTransport(scene, spot, dtype="float64", orders=k)
-        part._wall = full.exchange()
+        part = full.with_orders(k)
         tail.append(max(0.0, (y_all - float(part.render(f).sum())) / y_all))
         if tail[-1] < 1e-6:
             break
