@@ -54,7 +54,8 @@ def model(preset: list[str], orders: int):
     """(config dict, its LikelihoodSearch, its Sampler)."""
     cfg = corpus_config(preset, orders)
     config = OmegaConf.to_container(cfg, resolve=True)
-    return config, LikelihoodSearch(config, "all", str(CACHE)), Sampler(cfg)
+    sampler = Sampler(cfg)
+    return config, LikelihoodSearch(config, "all", str(CACHE), sampler=sampler), sampler
 
 
 def decoders(preset: list[str], max_nodes: int) -> dict:

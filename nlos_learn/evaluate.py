@@ -243,6 +243,7 @@ def prepare(cfg: DictConfig):
             threshold=cfg.sharp_threshold,
         )
         geo = cfg.geometry
+        pair_terms = bool(int(assumed["transport"].get("orders", 0)))  # every-order light
         if geo.candidates:
             key_value = OmegaConf.select(OmegaConf.create(assumed), geo.key)
             if not isinstance(key_value, (int, float)):
@@ -257,7 +258,7 @@ def prepare(cfg: DictConfig):
                 data_cfg.basis_cache,
                 **kw,
             )
-        elif int(assumed["transport"].get("orders", 0)):  # the stacks are not A f
+        elif pair_terms:  # the stacks are not A f
             from nlos_learn.decoders.interreflection import pair_term_decoder
 
             if cfg.calibrate.enabled:
@@ -283,7 +284,7 @@ def prepare(cfg: DictConfig):
         provenance = {"lattice": {k: p[k] for k in keys}, "estimate": estimate}
         if geo.candidates:
             provenance["geometry"] = {"key": geo.key, "values": plain(geo.candidates)}
-        elif int(assumed["transport"].get("orders", 0)):
+        elif pair_terms:
             provenance["pair_terms"] = "re-linearised (nlos_learn/decoders/interreflection.py)"
         elif cfg.calibrate.enabled:
             provenance["calibrate"] = OmegaConf.to_container(cfg.calibrate)

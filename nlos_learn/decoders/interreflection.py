@@ -132,6 +132,6 @@ def pair_term_decoder(corpus_config: dict, spots="all", basis_cache=None, **latt
     from nlos_render.corpus.sampler import Sampler
 
     sampler = Sampler(OmegaConf.create(corpus_config), basis_cache)
-    likelihood = LikelihoodSearch(corpus_config, spots, basis_cache)
+    likelihood = LikelihoodSearch(corpus_config, spots, basis_cache, sampler=sampler)
     idx = spot_subset(sampler.scene.spot_grid, spots)
     return PairTermDecoder(likelihood, sampler.factors, spots=idx, **lattice)

@@ -41,6 +41,7 @@ class LikelihoodSearch:
         basis_cache=None,
         spread: int = 3,
         model_error: bool = False,
+        sampler=None,
         **kicks,
     ):
         from nlos_learn.data import spot_subset
@@ -49,7 +50,8 @@ class LikelihoodSearch:
 
         cfg = OmegaConf.create(corpus_config)
         self.prior = units_prior(cfg)
-        sampler = Sampler(cfg, basis_cache)
+        if sampler is None:  # else the caller's, built from the same config
+            sampler = Sampler(cfg, basis_cache)
         self.A = sampler_matrix(sampler, spots)  # (M, J), radiance / reference peak
         idx = spot_subset(sampler.scene.spot_grid, spots)
         # without a noise model there is no background (and the search is on clean stacks)

@@ -363,6 +363,11 @@ class AnalyticTransport:
         """Q, the quadrature nodes per cell (node n = j Q + q)."""
         return int(self._x.shape[1])
 
+    def nodes_of(self, cells: np.ndarray) -> np.ndarray:
+        """The quadrature node indices (n = j Q + q) of ``cells``, cell by cell."""
+        Q = self.cell_nodes
+        return (np.asarray(cells)[:, None] * Q + np.arange(Q)).reshape(-1)
+
     def node_kernel(self) -> np.ndarray:
         """K (N, P) float64: a pixel's radiance per unit weight kappa a_n f_n E_c[n] of cell
         node n, G(n, p) pixel-averaged plus the relay through the occluder (every order;
@@ -385,8 +390,7 @@ class AnalyticTransport:
         """(gin (J', L, Q) of the lit ``cells`` with the interreflected light, dE_o (O, L)
         or None) for the target with ``values`` (J',) on those cells (0 elsewhere)."""
         ex = self.exchange()
-        Q = self._x.shape[1]
-        nodes = (cells[:, None] * Q + np.arange(Q)).reshape(-1)
+        Q, nodes = self.cell_nodes, self.nodes_of(cells)
         E, dE_o = ex.cell_irradiance(nodes, np.repeat(values, Q), self.orders)
         g = ex.kappa * ex.a[nodes, None] * E  # (J'Q, L)
         return g.reshape(len(cells), Q, -1).transpose(0, 2, 1), dE_o

@@ -161,17 +161,16 @@ class WallExchange:
             g_ow = transfer(occ.x, self.w, _OCC_NORMAL, WALL_NORMAL, board)  # (O, K)
             self.T_co = rho_w / math.pi * (g_cw * self.dA) @ g_ow.T * occ.a[None, :]  # (N, O)
             self.T_oc = rho_w / math.pi * (g_ow * self.dA) @ g_cw.T * self.a[None, :]  # (O, N)
-            T_oo = rho_w / math.pi * (g_ow * self.dA) @ g_ow.T * occ.a[None, :]
+            self.T_oo = rho_w / math.pi * (g_ow * self.dA) @ g_ow.T * occ.a[None, :]
             pts = np.asarray(spot_points, np.float64)
             L, S = pts.shape[:2]
             g_so = transfer(pts.reshape(-1, 3), occ.x, WALL_NORMAL, _OCC_NORMAL, board)
             g_so = g_so.reshape(L, S, -1)
             self.S_o = rho_w / math.pi * np.einsum("ls,lso->ol", spot_power, g_so)  # (O, L)
             self.d_o = occ.albedo / math.pi
-            self.T_oo = T_oo
             # every order through the occluder, eliminated once: P = (I - T_oo D_o)^-1; then
             # the cells' source and coupling with it, f-independent
-            P = np.linalg.inv(np.eye(len(occ.a)) - T_oo * self.d_o)
+            P = np.linalg.inv(np.eye(len(occ.a)) - self.T_oo * self.d_o)
             self.PT = P @ self.T_oc  # (O, N)
             self.S_eff = self.S_c + self.T_co @ (self.d_o * (P @ self.S_o))
             self.C = self.T_cc + self.T_co @ (self.d_o * self.PT)
@@ -184,12 +183,11 @@ class WallExchange:
         irradiance with up to ``orders`` extra wall bounces (-1: all), and the occluder's
         irradiance minus its value with every cell black. ``f`` (N',) node values."""
         d_c = self.scene.target_albedo / math.pi * np.asarray(f, np.float64)
-        S = self.S_c[lit]
-        T_cc = self.T_cc[np.ix_(lit, lit)]
         if orders < 0:
             C = self.C[np.ix_(lit, lit)]
             E = np.linalg.solve(np.eye(len(lit)) - C * d_c[None, :], self.S_eff[lit])
             return E, None if self.PT is None else self.PT[:, lit] @ (d_c[:, None] * E)
+        S, T_cc = self.S_c[lit], self.T_cc[np.ix_(lit, lit)]
         if self.occluder is None:
             E, term = S.copy(), S
             for _ in range(orders):

@@ -51,7 +51,7 @@ class RadiosityFactors:
         if on.size == 0:
             return np.zeros((L, self.rank), dtype=np.float32)
         g, _ = self.transport.lit_nodes(on, flat[on])  # (J', L, Q) kappa a E
-        nodes = (on[:, None] * self.Q + np.arange(self.Q)).reshape(-1)
+        nodes = self.transport.nodes_of(on)
         w = (g * flat[on, None, None]).transpose(0, 2, 1).reshape(len(nodes), L)
         return (w.T @ self.U[nodes]).astype(np.float32)
 
