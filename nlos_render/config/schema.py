@@ -242,6 +242,8 @@ class MitsubaTransportConfig:
 
     kind: str = "mitsuba"
     # "targeted": wall -> area-sampled cell -> spot, unbiased for those paths only;
+    # "cell_paths": every path through a lit cell up to max_depth (the interreflection orders),
+    # next-event estimation toward the cells: path with background=subtract, minus its noise;
     # "path": Mitsuba's stock path tracer up to max_depth (3 = the three-bounce signal).
     estimator: str = "targeted"
     max_depth: int = 3

@@ -229,14 +229,22 @@ def _validate_transport(cfg: DictConfig) -> None:
         raise ConfigError("render.threads", cfg.render.threads, "must be >= 0")
     check_sample_count(cfg.render.spp, cfg.render.sampler)
     if t.kind == "mitsuba":
-        _choice(cfg, "transport.estimator", ("targeted", "path"))
+        _choice(cfg, "transport.estimator", ("targeted", "cell_paths", "path"))
         _in_range(cfg, "transport.max_depth", 3, 64)
         _choice(cfg, "transport.background", ("none", "subtract"))
+        if t.estimator == "cell_paths" and cfg.render.sampler != "independent":
+            raise ConfigError(
+                "render.sampler",
+                cfg.render.sampler,
+                "transport.estimator=cell_paths needs independent (measured: ldsampler reads "
+                "1.1% high)",
+            )
         if t.background == "subtract" and t.estimator != "path":
             raise ConfigError(
                 "transport.background",
                 t.background,
-                "needs transport.estimator=path (the targeted estimator has only target paths)",
+                f"needs transport.estimator=path ({t.estimator} samples only paths through the "
+                "target: nothing to subtract)",
             )
         return
     if t.kind == "auto":

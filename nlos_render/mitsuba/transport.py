@@ -13,6 +13,10 @@ area), traces w -> x (visibility, and x's surface), and for every spot l samples
 emitter from x (next-event estimation, with visibility). One pass fills one AOV per spot. It is
 unbiased for the paths wall -> target -> spot and omits every other path: more bounces, light
 via the occluder or the black board, the target's shadow, and the spot seen directly.
+``cell_paths``: every path through a lit cell up to ``max_depth`` (the wall <-> cell orders and
+the occluder's relay included), next-event estimation toward the cells and the spots
+(:mod:`nlos_render.mitsuba.cell_paths`): what ``path`` with background subtraction estimates,
+without sampling the light that cancels in the subtraction.
 ``path``: Mitsuba's stock path tracer with ``max_depth``, one render per spot from one scene
 load (the other spots switched off through ``mi.traverse``): the faithful reference for any
 geometry. With ``background=subtract`` the stack is the render with the target minus the
@@ -30,7 +34,9 @@ import math
 import numpy as np
 
 from nlos_render.config import ConfigError, check_sample_count
+from nlos_render.mitsuba.cell_paths import FIRST_CELLS, FIRST_REST, integrator_dict, lit_wall
 from nlos_render.mitsuba.phong_bsdf import phong_dict
+from nlos_render.mitsuba.targeted import register_targeted
 from nlos_render.mitsuba.variant import mitsuba
 from nlos_render.progress import Progress
 from nlos_render.scene.geometry import Scene
@@ -218,92 +224,6 @@ def scene_dict(
     return d
 
 
-_REGISTERED = False
-
-
-def register_targeted() -> None:
-    """Register the ``nlos_targeted`` integrator with Mitsuba (once per process)."""
-    global _REGISTERED
-    if _REGISTERED:
-        return
-    mi = _mi()
-    import drjit as dr
-
-    class TargetedThreeBounce(mi.SamplingIntegrator):
-        """wall point w -> area-sampled cell point x -> each spot emitter; one AOV per spot."""
-
-        def __init__(self, props):
-            super().__init__(props)
-            self.n_spots = int(props.get("n_spots", 1))
-            # Set by MitsubaTransport between renders, as opaque JIT values so that no render
-            # recompiles: ``only`` (mi.UInt32) samples one target shape (basis mode); ``pmf``
-            # and ``cdf`` (mi.Float, one per target shape) choose the shape (the cells, by
-            # area x albedo); with neither, shapes are chosen by area.
-            self.only = None
-            self.pmf = self.cdf = None
-
-        def aov_names(self):
-            return [f"l{l:03d}" for l in range(self.n_spots)]
-
-        def _targets(self, scene):
-            by_id = {s.id(): s for s in scene.shapes()}
-            cells = [s for key, s in sorted(by_id.items()) if key.startswith("target_")]
-            spots = [by_id[f"spot_{l:03d}"].emitter() for l in range(self.n_spots)]
-            return by_id["wall"], cells, spots
-
-        def sample(self, scene, sampler, ray, medium=None, active=True):
-            wall, shapes, spots = self._targets(scene)
-            zero = mi.Float(0.0)
-            si_w = scene.ray_intersect(ray, active)
-            on_wall = active & si_w.is_valid() & (si_w.shape == mi.ShapePtr(wall))
-            if not shapes:
-                return mi.Spectrum(0.0), on_wall, [zero] * self.n_spots
-            u = sampler.next_1d(on_wall)  # consumed in every mode: the same sample dimensions
-            if self.only is not None:
-                index = dr.zeros(mi.UInt32, dr.width(on_wall)) + self.only
-                pmf = mi.Float(1.0)
-            elif self.cdf is not None:
-                cdf = self.cdf
-                index = dr.binary_search(
-                    0, len(shapes) - 1, lambda i: dr.gather(mi.Float, cdf, i, on_wall) <= u
-                )
-                pmf = dr.gather(mi.Float, self.pmf, index, on_wall)
-            else:
-                areas = np.array([s.surface_area()[0] for s in shapes], dtype=np.float64)
-                dist = mi.DiscreteDistribution(mi.Float(areas / areas.sum()))
-                index, _, pmf = dist.sample_reuse_pmf(u, on_wall)
-            ptrs = dr.gather(mi.ShapePtr, mi.ShapePtr(shapes), index, on_wall)
-            ps = ptrs.sample_position(si_w.time, sampler.next_2d(on_wall), on_wall)
-            to_x = ps.p - si_w.p
-            dist2 = dr.squared_norm(to_x)
-            dir_x = dr.normalize(to_x)
-            # Trace w -> x for visibility and the surface at x. Aim from the offset origin
-            # that spawn_ray_to uses: a ray spawned along dir_x would run parallel to it,
-            # shifted by the self-intersection offset (~1e-4 m), and miss points near a
-            # cell's edge (a 0.2% bias that the cross-check test caught).
-            ray_x = si_w.spawn_ray_to(ps.p)
-            ray_x.maxt = dr.largest(mi.Float)
-            si_x = scene.ray_intersect(ray_x, on_wall)
-            visible = on_wall & si_x.is_valid() & (si_x.shape == ptrs)
-            ctx = mi.BSDFContext()
-            f_w = si_w.bsdf().eval(ctx, si_w, si_w.to_local(dir_x), visible)  # rho_w/pi cos_w
-            cos_x = dr.abs(dr.dot(si_x.n, dir_x))
-            geom = dr.select(visible, cos_x / (dist2 * pmf * ps.pdf), 0.0)
-            si_x.wi = si_x.to_local(-dir_x)
-            bsdf_x = si_x.bsdf()
-            aovs = []
-            for emitter in spots:
-                ds, w_e = emitter.sample_direction(si_x, sampler.next_2d(visible), visible)
-                shadow = scene.ray_test(si_x.spawn_ray_to(ds.p), visible)
-                f_x = bsdf_x.eval(ctx, si_x, si_x.to_local(ds.d), visible)  # rho_t f/pi cos_in
-                value = dr.select(visible & ~shadow, f_w * f_x * w_e * geom, 0.0)
-                aovs.append(value[0])
-            return mi.Spectrum(0.0), on_wall, aovs
-
-    mi.register_integrator("nlos_targeted", lambda props: TargetedThreeBounce(props))
-    _REGISTERED = True
-
-
 class MitsubaTransport:
     """Path-traced f (J,) -> y (L, H, W) float32, W m^-2 sr^-1, with the analytic transport's
     interface (``render``/``A``, ``to_meta``). The Mitsuba scene is built once per target."""
@@ -326,7 +246,15 @@ class MitsubaTransport:
             raise ConfigError(
                 "transport.background",
                 background,
-                "needs transport.estimator=path (the targeted estimator has only target paths)",
+                f"needs transport.estimator=path ({estimator} samples only paths through the "
+                "target: nothing to subtract)",
+            )
+        if estimator == "cell_paths" and sampler != "independent":
+            raise ConfigError(
+                "render.sampler",
+                sampler,
+                "transport.estimator=cell_paths needs independent (measured: ldsampler reads "
+                "1.1% high, unrolled or not)",
             )
         self.scene, self.spot = scene, spot
         self.background = background
@@ -354,18 +282,34 @@ class MitsubaTransport:
         kw.update(overrides)
         return cls(scene or Scene.from_config(cfg), SpotProfile.from_config(cfg.scene.laser), **kw)
 
+    @property
+    def _own(self) -> bool:
+        """Whether the estimator is one of ours (one pass, one AOV per spot, cells only)."""
+        return self.estimator in ("targeted", "cell_paths")
+
     def _integrator(self) -> dict:
-        if self.estimator == "targeted":
-            if not _mi().variant().startswith(("llvm_", "cuda_")):
-                raise ConfigError(
-                    "transport.estimator",
-                    "targeted",
-                    f"needs a JIT variant (llvm_ad_mono), not {_mi().variant()}: install "
-                    "libLLVM >= 16 (`make llvm`) or use transport.estimator=path",
-                )
-            register_targeted()
-            return {"type": "nlos_targeted", "n_spots": self.scene.n_spots}
-        return {"type": "path", "max_depth": self.max_depth, "hide_emitters": False}
+        if not self._own:
+            return {"type": "path", "max_depth": self.max_depth, "hide_emitters": False}
+        if not _mi().variant().startswith(("llvm_", "cuda_")):
+            raise ConfigError(
+                "transport.estimator",
+                self.estimator,
+                f"needs a JIT variant (llvm_ad_mono), not {_mi().variant()}: install "
+                "libLLVM >= 16 (`make llvm`) or use transport.estimator=path",
+            )
+        if self.estimator == "cell_paths":
+            sc = self.scene
+            return integrator_dict(
+                sc.n_spots,
+                self.max_depth,
+                sc.cells[0],
+                sc.target_normal,
+                0.5 * BOARD_GAP,
+                sc.occluder,
+                lit_wall(sc),
+            )
+        register_targeted()
+        return {"type": "nlos_targeted", "n_spots": self.scene.n_spots}
 
     def render(self, f, seed: int | None = None) -> np.ndarray:
         """y = A f by path tracing; f (J,) or (rows, cols) cell values in [0, 1]. ``seed``
@@ -377,7 +321,7 @@ class MitsubaTransport:
             raise ValueError(f"f has {f.size} values, the board has {self.scene.n_cells} cells")
         seed = self._prepare(seed)
         L, (H, W) = self.scene.n_spots, self.scene.shape
-        if not np.any(f) and (self.estimator == "targeted" or self.background == "subtract"):
+        if not np.any(f) and (self._own or self.background == "subtract"):
             return np.zeros((L, H, W), np.float32)
         mi_scene = self._cells(f)
         y = self._render_loaded(mi_scene, seed)
@@ -422,6 +366,10 @@ class MitsubaTransport:
         (one scene load per call; background subtraction renders the board alone at the same
         depth)."""
         mi = _mi()
+        if self.estimator == "cell_paths":
+            raise ConfigError(
+                "transport.estimator", "cell_paths", "renders cell targets only, not a glyph mesh"
+            )
         seed = self._prepare(seed)
         kw = {"integrator": self._integrator(), "spp": self.spp, "sampler": self.sampler}
         d = scene_dict(self.scene, self.spot, mesh=mesh, mesh_value=float(value), **kw)
@@ -467,7 +415,7 @@ class MitsubaTransport:
                 params[f"{key}.kd"] = sc.target_albedo * float(v)
                 params[f"{key}.ks"] = sc.target_specular * float(v)
         params.update()
-        if self.estimator == "targeted" and np.any(f):
+        if self._own and np.any(f):
             pmf = f / f.sum()  # the cells have equal areas
             cdf = np.cumsum(pmf)
             cdf[-1] = 1.0
@@ -477,11 +425,24 @@ class MitsubaTransport:
         return self._cell_scene
 
     def _render_loaded(self, mi_scene, seed: int) -> np.ndarray:
-        mi = _mi()
-        if self.estimator == "targeted":
-            img = np.array(mi.render(mi_scene, spp=self.spp, seed=mi.UInt32(seed)))
-            return np.ascontiguousarray(np.moveaxis(img[..., 1:], -1, 0), dtype=np.float32)
+        if self.estimator == "cell_paths":  # two passes: second vertex on a cell, or not
+            return self._render_aovs(mi_scene, seed, FIRST_CELLS) + self._render_aovs(
+                mi_scene, (seed + 2**31) % 2**32, FIRST_REST
+            )
+        if self._own:
+            return self._render_aovs(mi_scene, seed)
         return self._render_per_spot(mi_scene, seed)
+
+    def _render_aovs(self, mi_scene, seed: int, first: int | None = None) -> np.ndarray:
+        """One pass of our estimator: (L, H, W) float32, one AOV per spot; ``first`` the
+        cell_paths pass (an opaque value: both passes share one kernel)."""
+        mi = _mi()
+        import drjit as dr
+
+        if first is not None:
+            mi_scene.integrator().first = dr.opaque(mi.UInt32, first)
+        img = np.array(mi.render(mi_scene, spp=self.spp, seed=mi.UInt32(seed)))
+        return np.ascontiguousarray(np.moveaxis(img[..., 1:], -1, 0), dtype=np.float32)
 
     def _render_per_spot(self, mi_scene, seed: int) -> np.ndarray:
         """The stock integrator, one render per spot from one scene load: the other spots'
@@ -531,6 +492,14 @@ class MitsubaTransport:
             ]
             if self.estimator == "targeted"
             else [f"paths longer than max_depth={self.max_depth}"]
+            + (
+                [
+                    "light that never meets a lit cell (what background subtraction removes)",
+                    "spot light reaching a wall point from the wall (grazing, < 1e-6)",
+                ]
+                if self.estimator == "cell_paths"
+                else []
+            )
             + (
                 ["light that never meets the target (removed by background subtraction)"]
                 if self.background == "subtract"

@@ -1,0 +1,258 @@
+"""``nlos_cell_paths``: every light path through a lit cell, up to ``max_depth``, as a Mitsuba
+``SamplingIntegrator`` (``transport.estimator=cell_paths``).
+
+It estimates what Mitsuba's stock ``path`` integrator with background subtraction (same seed,
+cells black in the second render) estimates: the sum over the paths camera -> wall -> ... ->
+spot of depth <= ``max_depth`` that meet a lit cell at least once. Paths that never meet a lit
+cell are the same in both renders and cancel there; here they are never sampled. So it keeps
+the cell -> wall -> cell orders and the occluder's relay that the three-bounce ``targeted``
+estimator omits, at a cost that does not depend on how rarely the stock tracer finds the board.
+
+Per camera ray, from the wall point it sees, one vertex v per iteration of a symbolic loop:
+
+- next-event estimation toward every spot (one AOV per spot) when v is not on the wall and the
+  path has met a lit cell (v itself or an earlier vertex). Wall vertices are skipped: the spot
+  emitters lie 0.1 mm above the wall facing away from it, so a wall point sees them at grazing
+  incidence (both cosines ~1e-4 m / distance: < 1e-6 of the cells' irradiance);
+- the next vertex from one of two disjoint parts of the surfaces, each estimate divided by the
+  probability of choosing its part: with probability ``CELL_FRACTION`` a point on the lit cells,
+  area-sampled (cell by area x albedo, as ``targeted``), kept if it is the first hit; otherwise
+  a direction from the mixture of the BSDF and (from the wall) the occluder's area, weighted by
+  the mixture's density (one-sample MIS, the occluder's density by a ray-rectangle test), and
+  dropped if its first hit is on the cells' plane (that part belongs to the first). No cell is
+  sampled from a cell or from behind the cells' plane (the occluder): they cannot see one.
+
+The second vertex carries most of the light, so ``MitsubaTransport`` renders its two parts as
+two passes (``first``: FIRST_CELLS, FIRST_REST) instead of choosing between them. Only the
+spots' light is counted (pure next-event estimation). Cell targets only (``render(f)``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from nlos_render.mitsuba.variant import mitsuba
+from nlos_render.scene.geometry import Rectangle, Scene
+
+CELL_FRACTION = 0.5  # probability of the lit cells' part at a vertex that can see them
+# Of the rest, the share of a relay rectangle's area against the BSDF: from the wall the
+# occluder, from the occluder the wall under the board (the board's outline grown by its
+# distance from the wall: the wall the cells light)
+RELAY_FRACTION = 0.8
+FIRST_EITHER, FIRST_CELLS, FIRST_REST = 0, 1, 2  # the second vertex: either part, or one
+
+_REGISTERED = False
+mi = dr = None  # mitsuba (its variant set) and drjit, bound by register_cell_paths
+_WALK = None  # _walk as a Dr.Jit symbolic loop (dr.syntax reads these module globals)
+
+
+def lit_wall(scene: Scene) -> Rectangle:
+    """The wall the cells light most: the board's outline projected on the wall (z = 0), grown
+    on every side by the board's distance from it (m)."""
+    b = scene.board
+    d = float(b.center[2])
+    grow = [h * (1.0 + d / np.linalg.norm(h)) for h in (b.half_u, b.half_v)]
+    return Rectangle(np.array([b.center[0], b.center[1], 0.0]), *grow)
+
+
+def integrator_dict(
+    n_spots: int, max_depth: int, point, normal, eps: float, occluder, footprint
+) -> dict:
+    """The ``nlos_cell_paths`` integrator's dict: the cells' plane through ``point`` with unit
+    ``normal`` (m), hits within ``eps`` (m) of it on a cell; ``occluder`` a Rectangle or None;
+    ``footprint`` the Rectangle of wall that the occluder's relay samples."""
+    register_cell_paths()
+    d = {"type": "nlos_cell_paths", "n_spots": int(n_spots), "max_depth": int(max_depth)}
+    vectors = {"plane_p": point, "plane_n": normal}
+    if occluder is not None:
+        vectors.update(occ_c=occluder.center, occ_u=occluder.half_u, occ_v=occluder.half_v)
+        vectors.update(foot_c=footprint.center, foot_u=footprint.half_u, foot_v=footprint.half_v)
+    for key, vec in vectors.items():
+        d.update({f"{key}{a}": float(v) for a, v in zip("xyz", vec, strict=True)})
+    d["plane_eps"] = float(eps)
+    return d
+
+
+def register_cell_paths() -> None:
+    """Register the ``nlos_cell_paths`` integrator with Mitsuba (once per process)."""
+    global _REGISTERED, _WALK, mi, dr
+    if _REGISTERED:
+        return
+    mi = mitsuba()
+    import drjit as dr
+
+    _WALK = dr.syntax(_walk)
+
+    class CellPaths(mi.SamplingIntegrator):
+        """Paths through the lit cells up to max_depth; one AOV per spot."""
+
+        def __init__(self, props):
+            super().__init__(props)
+            self.n_spots = int(props.get("n_spots", 1))
+            self.max_depth = int(props.get("max_depth", 3))
+
+            def vec(key):
+                return [float(props[f"{key}{a}"]) for a in "xyz"]
+
+            self.plane_point, self.plane_normal = vec("plane_p"), vec("plane_n")
+            self.plane_eps = float(props.get("plane_eps", 5e-4))
+            self.occluder = self.footprint = None
+            if "occ_cx" in props:
+                self.occluder = (vec("occ_c"), vec("occ_u"), vec("occ_v"))
+                self.footprint = (vec("foot_c"), vec("foot_u"), vec("foot_v"))
+            # Set by MitsubaTransport between renders, as opaque JIT values (no recompile):
+            # the cell-choice pmf and cdf (area x albedo, one value per target shape), the pass
+            self.pmf = self.cdf = None
+            self.first = None
+
+        def aov_names(self):
+            return [f"l{l:03d}" for l in range(self.n_spots)]
+
+        def sample(self, scene, sampler, ray, medium=None, active=True):
+            by_id = {s.id(): s for s in scene.shapes()}
+            cells = [s for key, s in sorted(by_id.items()) if key.startswith("target_")]
+            spots = [by_id[f"spot_{l:03d}"].emitter() for l in range(self.n_spots)]
+            si = scene.ray_intersect(ray, active)
+            on_wall = active & si.is_valid() & (si.shape == mi.ShapePtr(by_id["wall"]))
+            if not cells:
+                return mi.Spectrum(0.0), on_wall, [mi.Float(0.0)] * self.n_spots
+            first = self.first if self.first is not None else mi.UInt32(FIRST_EITHER)
+            shapes = (by_id["wall"], by_id.get("occluder"), cells, spots)
+            aovs = _WALK(self, scene, sampler, si, on_wall, shapes, first)
+            return mi.Spectrum(0.0), on_wall, aovs
+
+    mi.register_integrator("nlos_cell_paths", lambda props: CellPaths(props))
+    _REGISTERED = True
+
+
+def _cell_point(integrator, cells, sampler, si, active):
+    """A point on the lit cells (PositionSample3f), its area density (pmf / area) and the
+    cell's shape pointer."""
+    u = sampler.next_1d(active)
+    if integrator.cdf is not None:
+        cdf = integrator.cdf
+        index = dr.binary_search(
+            0, len(cells) - 1, lambda i: dr.gather(mi.Float, cdf, i, active) <= u
+        )
+        pmf = dr.gather(mi.Float, integrator.pmf, index, active)
+    else:
+        areas = np.array([s.surface_area()[0] for s in cells], dtype=np.float64)
+        index, _, pmf = mi.DiscreteDistribution(mi.Float(areas / areas.sum())).sample_reuse_pmf(
+            u, active
+        )
+    ptrs = dr.gather(mi.ShapePtr, mi.ShapePtr(cells), index, active)
+    ps = ptrs.sample_position(si.time, sampler.next_2d(active), active)
+    return ps, pmf * ps.pdf, ptrs
+
+
+def _choose_rectangle(mask, a, b):
+    """(centre, half_u, half_v) as mi.Vector3f: rectangle a where ``mask``, else b (each a
+    triple of 3-lists)."""
+    return [dr.select(mask, mi.Vector3f(*u), mi.Vector3f(*v)) for u, v in zip(a, b, strict=True)]
+
+
+def _rectangle_density(rect, o, d):
+    """Solid-angle density at o of direction d (unit) under uniform area sampling of the
+    rectangle ``rect`` = (centre, half_u, half_v) (mi.Vector3f): t^2 / (area |cos|) where the
+    ray meets it, else 0."""
+    c, hu, hv = rect
+    n = dr.normalize(dr.cross(hu, hv))
+    cos = dr.dot(d, n)
+    t = dr.dot(c - o, n) / dr.select(cos == 0.0, 1e-30, cos)
+    rel = o + t * d - c
+    inside = (
+        (t > 0.0)
+        & (dr.abs(dr.dot(rel, hu)) <= dr.squared_norm(hu))
+        & (dr.abs(dr.dot(rel, hv)) <= dr.squared_norm(hv))
+    )
+    area = 4.0 * dr.norm(dr.cross(hu, hv))
+    return dr.select(inside, dr.square(t) / (area * dr.maximum(dr.abs(cos), 1e-30)), 0.0)
+
+
+def _walk(self, scene, sampler, si, alive, shapes, first):
+    """The path from the wall point ``si`` the camera sees (``alive`` where it sees the wall),
+    one vertex per iteration; returns the AOVs (one mi.Float per spot)."""
+    wall, occluder, cells, spots = shapes
+    ctx = mi.BSDFContext()
+    wall_ptr = mi.ShapePtr(wall)
+    occ_ptr = mi.ShapePtr(occluder) if occluder is not None else None
+    normal = mi.Vector3f(*self.plane_normal)
+    point = mi.Point3f(*self.plane_point)
+    aovs = [mi.Float(0.0) for _ in range(self.n_spots)]
+    beta = mi.Spectrum(1.0)
+    touched = mi.Bool(False)
+    depth = mi.UInt32(1)  # of the current vertex: its light has path depth + 1
+
+    def on_cells(s):  # a hit on the cells' plane, not the occluder: the cells' part
+        hit = s.is_valid() & (dr.abs(dr.dot(s.p - point, normal)) < self.plane_eps)
+        return hit & (s.shape != occ_ptr) if occ_ptr is not None else hit
+
+    while alive:
+        on_cell = alive & on_cells(si)
+        touched |= on_cell
+        bsdf = si.bsdf()
+        nee = alive & touched & (si.shape != wall_ptr)
+        new = []
+        for l, emitter in enumerate(spots):
+            ds, w_e = emitter.sample_direction(si, sampler.next_2d(nee), nee)
+            shadow = scene.ray_test(si.spawn_ray_to(ds.p), nee)
+            f = bsdf.eval(ctx, si, si.to_local(ds.d), nee)  # BSDF x cos
+            new.append(aovs[l] + dr.select(nee & ~shadow, (beta * f * w_e)[0], 0.0))
+        aovs = new
+        alive &= depth + 1 < self.max_depth
+        # which part of the surfaces the next vertex is drawn from
+        front = dr.dot(si.p - point, normal) > self.plane_eps
+        p = dr.select(on_cell | ~front, 0.0, CELL_FRACTION)
+        p = dr.select(
+            depth == 1,
+            dr.select(first == FIRST_CELLS, 1.0, dr.select(first == FIRST_REST, 0.0, p)),
+            p,
+        )
+        to_cells = alive & (sampler.next_1d(alive) < p)
+        rest = alive & ~to_cells
+        # the cells' part: a lit cell point by area
+        ps, pdf_a, ptrs = _cell_point(self, cells, sampler, si, to_cells)
+        ray_a = si.spawn_ray_to(ps.p)  # aimed from the offset origin (see targeted)
+        # the rest: the BSDF, or a relay rectangle's area (from the wall the occluder, from
+        # the occluder the wall the cells light), one-sample MIS
+        q = mi.Float(0.0)
+        u_tech = sampler.next_1d(rest)
+        uv = sampler.next_2d(rest)
+        bs, _ = bsdf.sample(ctx, si, sampler.next_1d(rest), sampler.next_2d(rest), rest)
+        d_rest = si.to_world(bs.wo)
+        if dr.hint(self.occluder is not None, mode="scalar"):
+            from_wall = si.shape == wall_ptr
+            q = dr.select(from_wall | (si.shape == occ_ptr), RELAY_FRACTION, 0.0)
+            relay = _choose_rectangle(from_wall, self.occluder, self.footprint)
+            c, hu, hv = relay
+            on_relay = c + (2.0 * uv.x - 1.0) * hu + (2.0 * uv.y - 1.0) * hv
+            d_rest = dr.select(u_tech < q, dr.normalize(on_relay - si.p), d_rest)
+        ray_b = si.spawn_ray(d_rest)
+        nxt = mi.Ray3f(
+            dr.select(to_cells, ray_a.o, ray_b.o),
+            dr.select(to_cells, dr.normalize(ray_a.d), ray_b.d),
+            dr.largest(mi.Float),
+            si.time,
+            si.wavelengths,
+        )
+        si_next = scene.ray_intersect(nxt, alive)
+        valid = si_next.is_valid()
+        # the cells' weight: BSDF x cos at v, cos at x / (dist^2 density p), if x is hit first
+        to_x = ps.p - si.p
+        f_a = bsdf.eval(ctx, si, si.to_local(nxt.d), to_cells)
+        hit_a = valid & (si_next.shape == ptrs)
+        cos_x = dr.abs(dr.dot(si_next.n, nxt.d))
+        g_a = dr.select(hit_a, cos_x / (dr.squared_norm(to_x) * pdf_a * p), 0.0)
+        # the rest's weight: BSDF x cos / mixture density / (1 - p), off the cells' plane
+        wo = si.to_local(nxt.d)
+        density = (1.0 - q) * bsdf.pdf(ctx, si, wo, rest)
+        if dr.hint(self.occluder is not None, mode="scalar"):
+            density += q * _rectangle_density(relay, si.p, nxt.d)
+        f_b = bsdf.eval(ctx, si, wo, rest)
+        ok_b = valid & ~on_cells(si_next) & (density > 0.0)
+        w_b = dr.select(ok_b, f_b / (dr.maximum(density, 1e-30) * dr.maximum(1.0 - p, 1e-30)), 0.0)
+        beta *= dr.select(to_cells, f_a * g_a, w_b)
+        alive &= dr.max(beta) > 0.0
+        si = si_next
+        depth += 1
+    return aovs

@@ -1,0 +1,83 @@
+"""The cell_paths estimator (every path through a lit cell, the occluder's relay included)
+against the radiosity closed form truncated at the same depth, statistically."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import small_cfg
+
+from nlos_render.config import ConfigError
+from nlos_render.mitsuba.transport import MitsubaTransport
+from nlos_render.transport.analytic import AnalyticTransport
+from nlos_render.transport.crosscheck import agreement
+
+# board 0.1 m from the wall: the orders after three bounces are ~40% of the light
+SCENE = {"scene.target.distance": 0.1, "scene.camera.resolution": [8, 8]}
+F = np.zeros(16)
+F[[0, 5, 6, 9, 15]] = 1.0
+DEPTH = 5  # one extra wall bounce: transport.orders=1
+
+
+@pytest.fixture(scope="module")
+def setup():
+    cfg = small_cfg(**SCENE)
+    mt = MitsubaTransport.from_config(
+        cfg, estimator="cell_paths", max_depth=DEPTH, spp=64, sampler="independent"
+    )
+    samples = np.stack([mt.render(F, seed=10 + k) for k in range(8)])
+    model = AnalyticTransport.from_config(cfg, dtype="float64", orders=-1)
+    return cfg, samples, model
+
+
+def test_cell_paths_agrees_with_the_radiosity_model_at_its_depth(setup):
+    _, samples, model = setup
+    ref = model.with_orders((DEPTH - 3) // 2).render(F).numpy()
+    result = agreement(samples, ref)
+    assert result.passed, str(result)
+    totals = samples.sum((1, 2, 3))
+    se = totals.std(ddof=1) / np.sqrt(len(totals))
+    assert abs(totals.mean() - ref.sum()) < 4 * se, (totals.mean(), ref.sum(), se)
+
+
+def test_the_same_renders_tell_the_depths_apart(setup):
+    """The power of the test above: the three-bounce form (30% less light) fails it, and the
+    next order (depth 7, 4.5% more light) lies > 4 standard errors from the depth-5 renders."""
+    _, samples, model = setup
+    three = model.with_orders(0).render(F).numpy()
+    totals = samples.sum((1, 2, 3))
+    se = totals.std(ddof=1) / np.sqrt(len(totals))
+    assert totals.mean() - three.sum() > 10 * se, (totals.mean(), three.sum(), se)
+    assert not agreement(samples, three).passed
+    seven = model.with_orders(2).render(F).numpy()
+    assert seven.sum() - totals.mean() > 4 * se, (totals.mean(), seven.sum(), se)
+
+
+def test_cell_paths_refuses_background_subtraction_and_meshes():
+    cfg = small_cfg(**SCENE)
+    with pytest.raises(ConfigError, match="transport.background"):
+        MitsubaTransport.from_config(cfg, estimator="cell_paths", background="subtract")
+    mt = MitsubaTransport.from_config(cfg, estimator="cell_paths", max_depth=DEPTH)
+    with pytest.raises(ConfigError, match="cell targets only"):
+        mt.render_mesh(None)
+
+
+def test_cell_paths_refuses_low_discrepancy_samplers():
+    """With ldsampler it reads 1.1% high (two protocol targets, 6 seeds each: 5-8 se)."""
+    with pytest.raises(ConfigError, match="render.sampler"):
+        small_cfg(
+            **{
+                "transport.kind": "mitsuba",
+                "transport.estimator": "cell_paths",
+                "render.sampler": "ldsampler",
+            }
+        )
+    with pytest.raises(ConfigError, match="render.sampler"):
+        MitsubaTransport.from_config(small_cfg(), estimator="cell_paths", sampler="ldsampler")
+
+
+def test_config_accepts_cell_paths_and_names_bad_estimators():
+    cfg = small_cfg(**{"transport.kind": "mitsuba", "transport.estimator": "cell_paths"})
+    assert cfg.transport.estimator == "cell_paths"
+    with pytest.raises(ConfigError, match="transport.estimator"):
+        small_cfg(**{"transport.kind": "mitsuba", "transport.estimator": "cells"})
