@@ -8,6 +8,7 @@ defaults:
   - noise: paper
   - transport: analytic
   - corpus: units_paper
+  - calibration: none
   - _self_
 
 seed: 0  # one global seed; sample i draws from its own seed (manifest.json: seeds)

@@ -12,7 +12,8 @@ A corpus directory holds::
       split   (N,) uint8                  0 train, 1 val, 2 test
       noise_k (N,) float64                e- per W m^-2 sr^-1 of the sample's noise model
       params/<name> (N, ...)              per-sample target pose (units: n_units; glyphs:
-                                          glyph index, rotation, shift, height)
+                                          glyph index, rotation, shift, height) and, with a
+                                          calibration spread, its offsets (calibration.py)
     shards/<s>.json    done-marker of shard s: sample range and sha256 + size of its files
 
 Every per-sample array has one chunk per sample and ``shard_size`` samples per shard file.

@@ -107,6 +107,54 @@ class CorpusConfig:
     checksum: str = "sha256"
 
 
+# the offsets of a calibration spread, in the order params/calibration stores them
+CALIBRATION_OFFSETS = ("distance", "yaw", "pitch", "gain", "spot_width")
+
+
+@dataclass
+class CalibrationConfig:
+    """Half-widths of the uniform calibration spread drawn per sample (all 0: none)."""
+
+    distance: float = 0.0  # m, added to scene.target.distance
+    yaw: float = 0.0  # degrees, added to scene.target.yaw
+    pitch: float = 0.0  # degrees, added to scene.target.pitch
+    gain: float = 0.0  # fraction: the stack x (1 + offset), as a laser that much stronger
+    spot_width: float = 0.0  # fraction: scene.laser.wavelength x (1 + offset)
+
+
+def spread_of(cfg: DictConfig) -> dict[str, float]:
+    """The config's nonzero spreads, by offset name (empty: no calibration spread)."""
+    c = cfg.get("calibration")
+    if c is None:
+        return {}
+    return {k: float(c[k]) for k in CALIBRATION_OFFSETS if float(c[k]) != 0.0}
+
+
+def validate_spread(cfg: DictConfig) -> None:
+    """Spreads >= 0, smaller than what they perturb; the three-bounce closed form only."""
+    spread = spread_of(cfg)
+    for key, s in spread.items():
+        if not math.isfinite(s) or s < 0:
+            raise ConfigError(f"calibration.{key}", s, "must be a finite half-width >= 0")
+    if not spread:
+        return
+    d = float(cfg.scene.target.distance)
+    if spread.get("distance", 0.0) >= d:
+        raise ConfigError(
+            "calibration.distance", spread["distance"], f"must be below the board's distance {d}"
+        )
+    for key in ("gain", "spot_width"):
+        if spread.get(key, 0.0) >= 1.0:
+            raise ConfigError(f"calibration.{key}", spread[key], "must be below 1 (a fraction)")
+    if cfg.transport.kind != "analytic" or int(cfg.transport.get("orders", 0)) != 0:
+        raise ConfigError(
+            "calibration",
+            spread,
+            "a calibration spread needs transport=analytic with transport.orders=0 "
+            "(its stacks are composed from three-bounce bases)",
+        )
+
+
 @dataclass
 class GenerateConfig:
     """Top-level config of ``nlos-generate``."""
@@ -117,6 +165,8 @@ class GenerateConfig:
     transport: Any = MISSING
     render: MonteCarloConfig = field(default_factory=MonteCarloConfig)
     corpus: CorpusConfig = field(default_factory=CorpusConfig)
+    # the calibration spread drawn per sample (conf/calibration: none, user)
+    calibration: CalibrationConfig = field(default_factory=CalibrationConfig)
     seed: int = 0
     progress: bool = True  # a bar on a terminal, a line per 10% otherwise (not in the hash)
 
@@ -153,6 +203,8 @@ def identity(cfg: DictConfig) -> dict:
         node.pop(leaf, None)
     if task.get("corpus", {}).get("factor_tol", 0) is None:  # corpora from before the key
         task["corpus"].pop("factor_tol")
+    if not any(task.get("calibration", {}).values()):  # no spread: as before the group
+        task.pop("calibration", None)
     return task
 
 
@@ -189,6 +241,7 @@ def _canonical(obj) -> bytes:
 def validate_generate(cfg: DictConfig) -> None:
     """Check a composed generate config; raise :class:`ConfigError` on the first bad value."""
     validate(cfg)
+    validate_spread(cfg)
     c = cfg.corpus
     if not c.name or any(ch in c.name for ch in "/\\"):
         raise ConfigError("corpus.name", c.name, "needs a non-empty name without slashes")

@@ -13,6 +13,8 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from nlos_render import io
+from nlos_render.corpus.config import CALIBRATION_OFFSETS as OFFSETS
+from nlos_render.corpus.config import spread_of
 from nlos_render.corpus.config import config_hash
 from nlos_render.corpus.manifest import (
     DATA,
@@ -53,6 +55,8 @@ class Layout:
         if c.store_clean:
             out["y_clean"] = (self.stack, str(c.dtype))
         out["noise_k"] = ((), "float64")
+        if spread_of(cfg):  # the sample's calibration offsets, in OFFSETS order
+            out["params/calibration"] = ((len(OFFSETS),), "float32")
         if self.kind == "units":
             out["params/n_units"] = ((), "int16")
         else:

@@ -17,6 +17,7 @@ from omegaconf import DictConfig
 from nlos_render.camera.noise import NoiseModel, background, model_kwargs, noise_from_config
 from nlos_render.config import GLYPHS, KERNEL_SAMPLERS, ConfigError
 from nlos_render.corpus.basis import basis_columns, cached_factors
+from nlos_render.corpus.calibration import OFFSETS, SpreadBases, draw, spread_of
 from nlos_render.corpus.half import encode_half_into
 from nlos_render.corpus.manifest import (
     CorpusError,
@@ -94,10 +95,22 @@ class Sampler:
         # corpus.factor_tol: y_clean from the basis's low-rank factors (basis_factors.py)
         self.factors: BasisFactors | None = None
         tol = cfg.corpus.get("factor_tol")
+        # calibration spread (corpus/calibration.py): each sample's own offsets, its stack
+        # composed from the nominal basis and the bases at the spread's ends
+        self.spread = spread_of(cfg)
+        self.spread_bases: SpreadBases | None = None
+        if self.spread and (self.compose != "basis" or tol is not None):
+            key, value = (
+                ("corpus.factor_tol", tol) if tol is not None else ("corpus.compose", self.compose)
+            )
+            raise ConfigError(key, value, "a calibration spread composes from the basis alone")
         if self.compose == "basis":
             closed = radiosity_transport(cfg, self.scene) if self.radiosity else None
             cols, self.basis_info = basis_columns(cfg, basis_cache, closed)
             self._cols = np.asarray(cols)  # the memory map as a plain array: no per-row hooks
+            if self.spread:
+                self.spread_bases = SpreadBases(cfg, self._cols, basis_cache)
+                self.basis_info["calibration"] = self.spread_bases.meta()
             if self.radiosity:
                 self.factors = radiosity_factors(closed, tol)
                 self.basis_info["factors"] = self.factors.meta()
@@ -215,7 +228,10 @@ class Sampler:
         """(seed, f, params) of sample ``index``: its own seed and the target drawn from it
         (glyph corpora cycle through the glyphs: glyph = index mod 18)."""
         seed = sample_seed(self._seed, index)
-        return (seed, *self.target(seed, index % len(GLYPHS)))
+        f, params = self.target(seed, index % len(GLYPHS))
+        if self.spread:  # its calibration offsets, in OFFSETS order
+            params["calibration"] = list(draw(self.cfg, seed).values())
+        return seed, f, params
 
     # ---------------------------------------------------------------- sample
     def sample(self, index: int) -> Sample:
@@ -256,6 +272,9 @@ class Sampler:
             y = self.transport.render_mesh(mesh, self.cfg.target.value, seed=seed % 2**31)
             return np.asarray(y, dtype=np.float32).reshape(self.stack_shape)
         flat = np.asarray(f, dtype=np.float64).reshape(-1)
+        if self.spread_bases is not None and params is not None and "calibration" in params:
+            offsets = dict(zip(OFFSETS, params["calibration"], strict=True))
+            return self.spread_bases.stack(flat, offsets).reshape(self.stack_shape)
         if self.factors is not None:
             return self.factors.stack(flat).reshape(self.stack_shape)
         if self.compose == "basis":
@@ -290,7 +309,7 @@ class Sampler:
         and a kernel sampler (``noise.sampler=fast`` or ``vector``), which draws each image
         from its own generator, so image-by-image calls give the whole stack's bytes."""
         big = math.prod(self.stack_shape) > BY_IMAGE_VALUES
-        return self.compose == "basis" and self._kernel_once and big
+        return self.compose == "basis" and self._kernel_once and big and not self.spread
 
     def noisy_images(self, index: int):
         """(f, params, images) of sample ``index`` (:attr:`by_image` configs): its target

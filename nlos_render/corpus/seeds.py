@@ -12,6 +12,7 @@ log = logging.getLogger(__name__)
 
 STREAM_SAMPLE, STREAM_SPLIT = 2, 3  # beside pipeline's STREAM_TARGET = 0, STREAM_NOISE = 1
 STREAM_BACKGROUND = 4  # default_rng([seed, 4]): the corpus's one background capture
+STREAM_CALIBRATION = 5  # default_rng([sample_seed, 5]): a sample's calibration offsets
 SPLITS = ("train", "val", "test")
 
 
