@@ -6,6 +6,8 @@ wider), under the paper's protocol at CPU size (5-20 of 8x8 units, 25 spots, SNR
 
     .venv/bin/python benchmarks/bench_mismatch.py     # both scenes, 60 and 20 targets a row
     .venv/bin/python benchmarks/bench_mismatch.py --targets 200 --per-stack
+    .venv/bin/python benchmarks/bench_mismatch.py --rows "board 5 mm sideways" \
+        --stem mismatch_lateral                        # one row, its own results file
 
 Every decoder is built from the *assumed* scene only; the stacks come from the mismatched one
 and reach the decoders as radiance over the assumed scene's reference peak (as nlos-eval
@@ -45,7 +47,10 @@ ROWS = {
     "gain -5%": ["scene.laser.power={p95}"],
     "spot width +20%": ["scene.laser.wavelength={w120}"],
     "board +5 mm, gain -5%": ["scene.target.distance={d5}", "scene.laser.power={p95}"],
+    "board 5 mm sideways": ["scene.target.center=[{x5},{y0}]"],
 }
+# rows whose self-calibration also fits the lateral offset (1 cm spread), beside the default fit
+LATERAL = {"scene.target.center.0": 0.01, "scene.target.center.1": 0.01}
 SPREAD = {"scene.target.distance": 0.01, "scene.target.yaw": 1.0, "scene.target.pitch": 1.0}
 COLUMNS = ["row", "decoder", "exact", "ssim", "psnr", "seconds_per_stack", "fitted"]
 FMT = {"exact": "{:.3f}", "ssim": "{:.4f}", "psnr": "{:.2f}", "seconds_per_stack": "{:.2f}"}
@@ -64,6 +69,8 @@ def values(cfg) -> dict:
         "p98": 0.98 * p,
         "p95": 0.95 * p,
         "w120": 1.2 * w,
+        "x5": float(cfg.scene.target.center[0]) + 0.005,
+        "y0": float(cfg.scene.target.center[1]),
     }
 
 
@@ -73,7 +80,7 @@ def decode_all(decoder, Y) -> tuple[np.ndarray, float]:
     return F, (time.perf_counter() - t0) / Y.shape[1]
 
 
-def scene_rows(label: str, preset: list[str], n: int, per_stack: bool, max_nodes: int):
+def scene_rows(label, preset, n, per_stack, max_nodes, rows_wanted=None):
     cache = f"corpus.basis_cache={CACHE}"
     assumed = compose([*PROTOCOL, *preset, cache])
     config = OmegaConf.to_container(assumed, resolve=True)
@@ -82,6 +89,8 @@ def scene_rows(label: str, preset: list[str], n: int, per_stack: bool, max_nodes
     cells = tuple(assumed.scene.target.cells)
     rows = []
     for name, overrides in ROWS.items():
+        if rows_wanted and name not in rows_wanted:
+            continue
         over = [o.format(**values(assumed)) for o in overrides]
         truth = Sampler(compose([*PROTOCOL, *preset, *over, cache]))
         samples = [truth.sample(int(i)) for i in idx]
@@ -90,13 +99,21 @@ def scene_rows(label: str, preset: list[str], n: int, per_stack: bool, max_nodes
         decoders = {"as assumed": LatticeDecoder(like, max_nodes=max_nodes)}
         cal = SelfCalibratingDecoder(like, config, SPREAD, 0.05, basis_cache=str(CACHE))
         t0 = time.perf_counter()
-        joint = cal.calibrate(Y)
-        joint_s = time.perf_counter() - t0
+        cal.calibrate(Y)
+        joint_time = {id(cal): time.perf_counter() - t0}  # each joint fit's seconds
         decoders["self-calibrated (joint, then per-stack gain)"] = cal
         if per_stack:
             decoders["self-calibrated per stack"] = SelfCalibratingDecoder(
                 like, config, SPREAD, 0.05, basis_cache=str(CACHE)
             )
+        if "sideways" in name:  # the lateral offset fitted too
+            wide = SelfCalibratingDecoder(
+                like, config, SPREAD | LATERAL, 0.05, basis_cache=str(CACHE)
+            )
+            t1 = time.perf_counter()
+            wide.calibrate(Y)
+            joint_time[id(wide)] = time.perf_counter() - t1
+            decoders["self-calibrated, lateral offset fitted too"] = wide
         for dname, dec in decoders.items():
             F, sec = decode_all(dec, Y)
             sc = score(F, T, cells, (256, 256))
@@ -111,7 +128,7 @@ def scene_rows(label: str, preset: list[str], n: int, per_stack: bool, max_nodes
                     + f", gain {np.mean(gains):.4f} +- {np.std(gains):.4f}, assumed kept {kept:.2f}"
                 )
                 if dec.joint is not None:
-                    sec += joint_s / Y.shape[1]
+                    sec += joint_time.get(id(dec), 0.0) / Y.shape[1]
             rows.append(
                 {
                     "scene": label,
@@ -122,7 +139,7 @@ def scene_rows(label: str, preset: list[str], n: int, per_stack: bool, max_nodes
                     "psnr": sc["psnr"],
                     "seconds_per_stack": sec,
                     "fitted": fitted,
-                    "joint": joint if dec is cal else None,
+                    "joint": dec.joint if isinstance(dec, SelfCalibratingDecoder) else None,
                 }
             )
             print(
@@ -147,13 +164,15 @@ def main() -> None:
         default=2_000_000,
         help="the as-assumed decoder's search budget (its default: 2e7)",
     )
+    ap.add_argument("--rows", nargs="+", choices=list(ROWS), help="a subset of the rows")
+    ap.add_argument("--stem", default="mismatch", help="results/<stem>.{md,json}")
     args = ap.parse_args()
     quiet()
     t0 = time.perf_counter()
     rows = []
     for label in args.scenes:
         n = args.default_targets if label.startswith("default") else args.targets
-        rows += scene_rows(label, SCENES[label], n, args.per_stack, args.max_nodes)
+        rows += scene_rows(label, SCENES[label], n, args.per_stack, args.max_nodes, args.rows)
     md = "# The lattice decoder against calibration error: as assumed and self-calibrated\n\n"
     md += (
         f"{args.targets} test targets per row ({args.default_targets} in the default scene), "
@@ -167,7 +186,7 @@ def main() -> None:
     for label in args.scenes:
         md += f"\n## {label}\n\n" + table([r for r in rows if r["scene"] == label], COLUMNS, FMT)
     md += f"\nBenchmark wall time {time.perf_counter() - t0:.0f} s (2 cores).\n"
-    write_results("mismatch", md, {"rows": rows, "args": vars(args)})
+    write_results(args.stem, md, {"rows": rows, "args": vars(args)})
 
 
 if __name__ == "__main__":

@@ -14,8 +14,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from nlos_render import io
 from nlos_render.corpus.config import CALIBRATION_OFFSETS as OFFSETS
-from nlos_render.corpus.config import spread_of
-from nlos_render.corpus.config import config_hash
+from nlos_render.corpus.config import config_hash, spread_of
 from nlos_render.corpus.manifest import (
     DATA,
     FORMAT,

@@ -12,8 +12,7 @@ Per camera ray, from the wall point it sees, one vertex v per iteration of a sym
 
 - next-event estimation toward every spot (one AOV per spot) when v is not on the wall and the
   path has met a lit cell (v itself or an earlier vertex). Wall vertices are skipped: the spot
-  emitters lie 0.1 mm above the wall facing away from it, so a wall point sees them at grazing
-  incidence (both cosines ~1e-4 m / distance: < 1e-6 of the cells' irradiance);
+  emitters lie in the wall's plane (filling its holes), so no wall point sees them;
 - the next vertex from one of two disjoint parts of the surfaces, each estimate divided by the
   probability of choosing its part: with probability ``CELL_FRACTION`` a point on the lit cells,
   area-sampled (cell by area x albedo, as ``targeted``), kept if it is the first hit; otherwise

@@ -1,7 +1,7 @@
 """Path-traced stacks with Mitsuba 3: the same validated scene, rendered.
 
-Scene: the wall (diffuse rectangle), one small emitting rectangle per spot 0.1 mm above the wall
-(black BSDF, radiance rho_w E(s)/pi from the spot profile, so the spot is the wall's own
+Scene: the wall (diffuse rectangle), one small emitting rectangle per spot filling a hole in the
+wall (black BSDF, radiance rho_w E(s)/pi from the spot profile, so the spot is the wall's own
 reflection of the beam), the board's lit cells (diffuse, albedo rho_t f_j) on a black board, the
 occluder, and a perspective camera whose sensor is parallel to the wall (shifted principal point)
 so that its pixels see exactly the wall points of ``meta.json``.
@@ -493,10 +493,7 @@ class MitsubaTransport:
             if self.estimator == "targeted"
             else [f"paths longer than max_depth={self.max_depth}"]
             + (
-                [
-                    "light that never meets a lit cell (what background subtraction removes)",
-                    "spot light reaching a wall point from the wall (grazing, < 1e-6)",
-                ]
+                ["light that never meets a lit cell (what background subtraction removes)"]
                 if self.estimator == "cell_paths"
                 else []
             )

@@ -1,0 +1,86 @@
+"""A learned reconstructor against calibration error: ``experiment=demo`` (the SubspaceMLP, 8
+epochs of 1024 attainable-scene targets at the 32 px protocol) trained in the nominal scene and
+with the ``calibration=user`` spread drawn per sample (board +-1 cm, yaw and pitch +-1 deg,
+gain +-5%, spot width +-20%: nlos_render/corpus/calibration.py), each scored on 64 test
+targets of every mismatched scene of bench_mismatch.py, as ``nlos-eval corpus_dir=`` scores
+them (the model's own assumed scene; the summary's mismatch names what differs).
+
+    .venv/bin/python benchmarks/bench_mismatch_learned.py      # ~10 min on 2 cores
+
+Writes benchmarks/results/mismatch_learned.{md,json}.
+"""
+
+from __future__ import annotations
+
+import shutil
+import time
+from pathlib import Path
+
+from _common import quiet, table, write_results
+from bench_light_learned import DEMO
+from bench_mismatch import ROWS, values
+
+from nlos_learn.config import compose
+from nlos_learn.evaluate import evaluate
+from nlos_learn.train import train
+from nlos_render.corpus.config import compose as compose_corpus
+from nlos_render.corpus.writer import generate
+
+ROOT = Path(__file__).resolve().parents[1]
+WORK = ROOT / "outputs" / "bench" / "mismatch_learned"
+TRAININGS = {"nominal": [], "calibration=user spread": ["calibration=user"]}
+FMT = {"ssim": "{:.4f}", "psnr": "{:.2f}", "minutes": "{:.1f}"}
+
+
+def data_list(extra: list[str]) -> str:
+    return "[" + ",".join(f'"{o}"' for o in [*DEMO, *extra]) + "]"
+
+
+def main() -> None:
+    quiet()
+    t0 = time.perf_counter()
+    shutil.rmtree(WORK, ignore_errors=True)
+    cache = WORK / "basis"
+    v = values(compose_corpus([*DEMO]))
+    corpora = {}
+    for row, over in ROWS.items():
+        corpora[row] = WORK / "test" / "".join(c if c.isalnum() else "_" for c in row)
+        cfg = compose_corpus([*DEMO, *(o.format(**v) for o in over), f"corpus.basis_cache={cache}"])
+        generate(cfg, corpora[row])
+    rows = []
+    for trained, extra in TRAININGS.items():
+        run = WORK / ("run-" + ("spread" if extra else "nominal"))
+        cfg = compose(
+            ["experiment=demo", f"data.generate={data_list(extra)}", f"data.basis_cache={cache}"]
+        )
+        t1 = time.perf_counter()
+        train(cfg, run)
+        minutes = (time.perf_counter() - t1) / 60
+        for tested, corpus in corpora.items():
+            over = [f"run_dir={run}", "checkpoint=last", "figure=0", f"corpus_dir={corpus}"]
+            over += ["metric_size=[256,256]", f"out_dir={run / 'eval' / corpus.name}"]
+            s = evaluate(compose(over, config_name="eval"))
+            rows.append(
+                {
+                    "trained": trained,
+                    "row": tested,
+                    "ssim": s["ssim_mean"],
+                    "psnr": s["psnr_mean"],
+                    "minutes": minutes,
+                }
+            )
+            print(rows[-1], flush=True)
+    md = (
+        "# A learned reconstructor against calibration error\n\n"
+        "`benchmarks/bench_mismatch_learned.py`: `experiment=demo` (SubspaceMLP, 8 epochs, 1024 "
+        "attainable-scene targets, 32 px protocol) trained in the nominal scene and with the "
+        "`calibration=user` spread drawn per sample, scored on 64 test targets of each "
+        "mismatched scene (`minutes`: the training's).\n\n"
+        + table(rows, ["trained", "row", "ssim", "psnr", "minutes"], FMT)
+        + f"\nBenchmark wall time {time.perf_counter() - t0:.0f} s (2 cores).\n"
+    )
+    write_results("mismatch_learned", md, {"rows": rows})
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,208 @@
+"""Path-traced test sets: the stacks Mitsuba sends, every path through a lit cell up to the
+depth ``transport=auto`` picks (``transport.estimator=cell_paths``), at the paper's protocol
+(32 px stacks of 8 x 8 binned sensor pixels), decoded beside the same targets rendered by the
+radiosity model and the three-bounce form, with the same camera-noise draws.
+
+    .venv/bin/python benchmarks/bench_path_traced.py                   # 3 scenes, ~1 h
+    .venv/bin/python benchmarks/bench_path_traced.py --scenes default --targets 200 \
+        --spp 1280 --stem path_traced_default              # a full test set, ~1 h
+
+Per scene it reports the render time per stack, the estimator's agreement with the radiosity
+model (total light, in standard errors), and its Monte Carlo noise against the camera's: both
+per pixel, MC from a second render (another seed) of the first ``--noise-stacks`` stacks, the
+camera from two noise draws of the same clean stack; the ratio is sqrt(mean var_MC / mean
+var_camera). Then the lattice decoder of the three-bounce model and the pair-term decoder
+(every order) on each light. Stacks are kept in outputs/bench/path_traced/<scene>.npz
+(reused when their settings match). Writes benchmarks/results/<--stem>.{md,json}.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import time
+from pathlib import Path
+
+import numpy as np
+from _common import quiet, table, write_results
+from bench_light import CACHE, PROTOCOL, model
+
+from nlos_learn.bayes.bound import score, test_indices
+from nlos_learn.decoders.interreflection import PairTermDecoder
+from nlos_learn.decoders.refine import LatticeDecoder
+from nlos_render.corpus.config import compose
+from nlos_render.corpus.sampler import Sampler
+from nlos_render.mitsuba.transport import MitsubaTransport
+from nlos_render.transport.auto import depth_for, omitted_light
+
+ROOT = Path(__file__).resolve().parents[1]
+STACKS = ROOT / "outputs" / "bench" / "path_traced"
+SCENES = {
+    "attainable": ["scene=attainable"],
+    "0.3 m": ["scene.target.distance=0.3"],
+    "default": [],
+}
+RENDER_COLUMNS = [
+    "scene",
+    "max_depth",
+    "spp",
+    "targets",
+    "seconds_per_stack",
+    "total_vs_model",
+    "z",
+    "mc_over_camera",
+]
+DECODE_COLUMNS = ["scene", "light", "decoder", "exact", "ssim", "psnr", "seconds_per_stack"]
+FMT = {
+    "seconds_per_stack": "{:.2f}",
+    "total_vs_model": "{:.4f}",
+    "z": "{:+.1f}",
+    "mc_over_camera": "{:.2f}",
+    "exact": "{:.3f}",
+    "ssim": "{:.4f}",
+    "psnr": "{:.2f}",
+}
+
+
+def render_set(label, preset, n, spp, cap, noise_stacks):
+    """(truth Sampler, indices, path-traced clean stacks (T, L, H, W), the render row)."""
+    cfg = compose([*PROTOCOL, *preset, "transport.orders=-1", f"corpus.basis_cache={CACHE}"])
+    truth = Sampler(cfg)
+    idx = test_indices(cfg, n)
+    _, f0, _ = truth.target_of(int(idx[0]))
+    _, tail = omitted_light(cfg, f0.reshape(-1))
+    depth = depth_for(tail, float(compose(["transport=auto"]).transport.tolerance), cap)
+    pt = MitsubaTransport.from_config(
+        cfg, estimator="cell_paths", max_depth=depth, spp=spp, sampler="independent"
+    )
+    path = STACKS / f"{label.replace(' ', '_')}.npz"
+    key = np.array([n, spp, depth, noise_stacks])
+    if path.exists() and np.array_equal(np.load(path)["key"], key):
+        z = np.load(path)
+        Y, Y2, sec = z["Y"], z["Y2"], float(z["seconds"])
+    else:
+        pt.render(f0.reshape(-1), seed=1)  # compile the kernel outside the timing
+        t0 = time.perf_counter()
+        Y = np.stack([pt.render(truth.target_of(int(i))[1].reshape(-1), seed=int(i)) for i in idx])
+        sec = (time.perf_counter() - t0) / n
+        Y2 = np.stack(
+            [
+                pt.render(truth.target_of(int(i))[1].reshape(-1), seed=int(i) + 2**30)
+                for i in idx[:noise_stacks]
+            ]
+        )
+        STACKS.mkdir(parents=True, exist_ok=True)
+        np.savez(path.with_suffix(".tmp.npz"), Y=Y, Y2=Y2, seconds=sec, key=key)
+        path.with_suffix(".tmp.npz").replace(path)
+    # agreement of the totals with the model, in standard errors of the paired MC difference
+    # the radiosity model truncated at the same depth (orders = (depth - 3) / 2)
+    closed = truth.factors.transport.with_orders((depth - 3) // 2)
+    model_tot = np.array([closed.render(truth.target_of(int(i))[1]).sum() for i in idx])
+    ratio = Y.sum((1, 2, 3)) / model_tot
+    se_one = np.std(Y[: len(Y2)].sum((1, 2, 3)) - Y2.sum((1, 2, 3)), ddof=1) / np.sqrt(2)
+    se = np.sqrt(np.mean((se_one / model_tot) ** 2) / n)
+    # MC noise against the camera's, per pixel
+    mc_var = np.mean((Y[: len(Y2)] - Y2) ** 2) / 2
+    cam = []
+    for i, y in zip(idx[: len(Y2)], Y[: len(Y2)], strict=True):
+        a, _ = truth.capture(y, int(i))
+        b, _ = truth.capture(y, int(i) + 2**30)
+        cam.append(np.mean((a - b) ** 2) / 2)
+    row = {
+        "scene": label,
+        "max_depth": depth,
+        "spp": spp,
+        "targets": n,
+        "seconds_per_stack": sec,
+        "total_vs_model": float(ratio.mean()),
+        "z": float((ratio.mean() - 1) / se),
+        "mc_over_camera": float(np.sqrt(mc_var / np.mean(cam))),
+    }
+    print(row, flush=True)
+    return truth, idx, Y, row
+
+
+def decode_rows(label, preset, truth, idx, Y, max_nodes):
+    """Each decoder on the path-traced stacks and on the two models' stacks of the same targets
+    with the same noise draws."""
+    _, like3, _ = model(preset, 0)
+    _, like_ir, s_ir = model(preset, -1)
+    three = Sampler(compose([*PROTOCOL, *preset, f"corpus.basis_cache={CACHE}"]))
+    traced = [truth.capture(y, int(i))[0] for i, y in zip(idx, Y, strict=True)]
+    lights = {
+        "path traced (cell_paths)": traced,
+        "radiosity model": [truth.sample(int(i)).y for i in idx],
+        "three-bounce model": [three.sample(int(i)).y for i in idx],
+    }
+    decoders = {
+        "three-bounce lattice": (lambda: LatticeDecoder(like3, max_nodes=max_nodes), like3),
+        "pair-term decoder": (
+            lambda: PairTermDecoder(like_ir, s_ir.factors, max_nodes=max_nodes),
+            like_ir,
+        ),
+    }
+    T = np.stack([(truth.target_of(int(i))[1].reshape(-1) > 0.5) for i in idx]).astype(float)
+    cells = tuple(truth.cfg.scene.target.cells)
+    rows = []
+    for light, stacks in lights.items():
+        for name, (make, like) in decoders.items():
+            dec = make()
+            t0 = time.perf_counter()
+            F = np.stack([dec(np.asarray(y, np.float64).reshape(-1) / like.peak) for y in stacks])
+            sec = (time.perf_counter() - t0) / len(stacks)
+            sc = score(F, T, cells, (256, 256))
+            row = {
+                "scene": label,
+                "light": light,
+                "decoder": name,
+                "exact": float(np.mean(np.all((F > 0.5) == (T > 0.5), axis=1))),
+                "ssim": sc["ssim"],
+                "psnr": sc["psnr"],
+                "seconds_per_stack": sec,
+            }
+            rows.append(row)
+            print(row, flush=True)
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--scenes", nargs="+", default=list(SCENES), choices=list(SCENES))
+    ap.add_argument("--targets", type=int, default=200)
+    ap.add_argument("--spp", type=int, default=64, help="samples per 32 px stack pixel")
+    ap.add_argument("--max-depth", type=int, default=9, help="cap on auto's depth")
+    ap.add_argument("--noise-stacks", type=int, default=8)
+    ap.add_argument("--max-nodes", type=int, default=2_000_000, help="lattice search budget")
+    ap.add_argument("--stem", default="path_traced", help="results/<stem>.{md,json}")
+    args = ap.parse_args()
+    quiet()
+    t0 = time.perf_counter()
+    renders, decodes = [], []
+    for label in args.scenes:
+        preset = SCENES[label]
+        truth, idx, Y, row = render_set(
+            label, preset, args.targets, args.spp, args.max_depth, args.noise_stacks
+        )
+        renders.append(row)
+        decodes += decode_rows(label, preset, truth, idx, copy.deepcopy(Y), args.max_nodes)
+    md = (
+        "# Path-traced test sets\n\n"
+        f"{args.targets} test targets per scene at the paper's protocol (32 px, binning 8, "
+        "SNR 15.76 dB), `transport.estimator=cell_paths`, independent sampler, "
+        f"{args.spp} spp, the "
+        "depth `transport=auto` picks (capped at "
+        f"{args.max_depth}); `benchmarks/bench_path_traced.py`. `total_vs_model`: the path-traced"
+        " light over the radiosity model's at the same depth (z: its distance from 1 in "
+        "standard errors); "
+        "`mc_over_camera`: the Monte Carlo noise per pixel over the camera's.\n\n"
+        "## Rendering\n\n" + table(renders, RENDER_COLUMNS, FMT) + "\n## Decoding\n\n"
+        "The same targets and camera-noise draws on each light; every decoder knows the scene "
+        f"exactly. Lattice search budget {args.max_nodes:g} nodes.\n\n"
+        + table(decodes, DECODE_COLUMNS, FMT)
+        + f"\nBenchmark wall time {time.perf_counter() - t0:.0f} s (2 cores).\n"
+    )
+    write_results(args.stem, md, {"renders": renders, "decodes": decodes, "args": vars(args)})
+
+
+if __name__ == "__main__":
+    main()
