@@ -13,6 +13,7 @@ Writes benchmarks/results/light_learned.{md,json}.
 from __future__ import annotations
 
 import shutil
+import time
 from pathlib import Path
 
 from _common import quiet, table, write_results
@@ -37,8 +38,25 @@ LIGHTS = {"three-bounce": 0, "every order": -1}
 FMT = {"ssim": "{:.4f}", "psnr": "{:.2f}"}
 
 
-def data_list(orders: int) -> str:
-    return "[" + ",".join(f'"{o}"' for o in [*DEMO, f"transport.orders={orders}"]) + "]"
+def data_list(extra: list[str]) -> str:
+    """``data.generate`` of the demo's data with ``extra`` overrides, as one Hydra value."""
+    return "[" + ",".join(f'"{o}"' for o in [*DEMO, *extra]) + "]"
+
+
+def train_demo(run: Path, extra: list[str], cache: Path) -> float:
+    """Train ``experiment=demo`` on its data with ``extra`` overrides into ``run``; minutes."""
+    cfg = compose(
+        ["experiment=demo", f"data.generate={data_list(extra)}", f"data.basis_cache={cache}"]
+    )
+    t0 = time.perf_counter()
+    train(cfg, run)
+    return (time.perf_counter() - t0) / 60
+
+
+def score_on(run: Path, corpus: Path, out: Path) -> dict:
+    """nlos-eval's summary of the run's last checkpoint on the test split of ``corpus``."""
+    over = [f"run_dir={run}", "checkpoint=last", "figure=0", f"corpus_dir={corpus}"]
+    return evaluate(compose([*over, "metric_size=[256,256]", f"out_dir={out}"], "eval"))
 
 
 def main() -> None:
@@ -53,14 +71,9 @@ def main() -> None:
     rows = []
     for trained, k in LIGHTS.items():
         run = WORK / f"run-{k}"
-        cfg = compose(
-            ["experiment=demo", f"data.generate={data_list(k)}", f"data.basis_cache={cache}"]
-        )
-        train(cfg, run)
+        train_demo(run, [f"transport.orders={k}"], cache)
         for tested, corpus in corpora.items():
-            over = [f"run_dir={run}", "checkpoint=last", "figure=0", f"corpus_dir={corpus}"]
-            over += ["metric_size=[256,256]", f"out_dir={run / 'eval' / str(tested)}"]
-            s = evaluate(compose(over, config_name="eval"))
+            s = score_on(run, corpus, run / "eval" / str(tested))
             rows.append(
                 {
                     "trained on": trained,

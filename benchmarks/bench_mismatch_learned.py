@@ -17,12 +17,9 @@ import time
 from pathlib import Path
 
 from _common import quiet, table, write_results
-from bench_light_learned import DEMO
+from bench_light_learned import DEMO, score_on, train_demo
 from bench_mismatch import ROWS, values
 
-from nlos_learn.config import compose
-from nlos_learn.evaluate import evaluate
-from nlos_learn.train import train
 from nlos_render.corpus.config import compose as compose_corpus
 from nlos_render.corpus.writer import generate
 
@@ -30,10 +27,6 @@ ROOT = Path(__file__).resolve().parents[1]
 WORK = ROOT / "outputs" / "bench" / "mismatch_learned"
 TRAININGS = {"nominal": [], "calibration=user spread": ["calibration=user"]}
 FMT = {"ssim": "{:.4f}", "psnr": "{:.2f}", "minutes": "{:.1f}"}
-
-
-def data_list(extra: list[str]) -> str:
-    return "[" + ",".join(f'"{o}"' for o in [*DEMO, *extra]) + "]"
 
 
 def main() -> None:
@@ -50,16 +43,9 @@ def main() -> None:
     rows = []
     for trained, extra in TRAININGS.items():
         run = WORK / ("run-" + ("spread" if extra else "nominal"))
-        cfg = compose(
-            ["experiment=demo", f"data.generate={data_list(extra)}", f"data.basis_cache={cache}"]
-        )
-        t1 = time.perf_counter()
-        train(cfg, run)
-        minutes = (time.perf_counter() - t1) / 60
+        minutes = train_demo(run, extra, cache)
         for tested, corpus in corpora.items():
-            over = [f"run_dir={run}", "checkpoint=last", "figure=0", f"corpus_dir={corpus}"]
-            over += ["metric_size=[256,256]", f"out_dir={run / 'eval' / corpus.name}"]
-            s = evaluate(compose(over, config_name="eval"))
+            s = score_on(run, corpus, run / "eval" / corpus.name)
             rows.append(
                 {
                     "trained": trained,
