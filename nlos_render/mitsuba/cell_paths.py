@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from nlos_render.mitsuba.targeted import cell_point
 from nlos_render.mitsuba.variant import mitsuba
 from nlos_render.scene.geometry import Rectangle, Scene
 
@@ -124,26 +125,6 @@ def register_cell_paths() -> None:
     _REGISTERED = True
 
 
-def _cell_point(integrator, cells, sampler, si, active):
-    """A point on the lit cells (PositionSample3f), its area density (pmf / area) and the
-    cell's shape pointer."""
-    u = sampler.next_1d(active)
-    if integrator.cdf is not None:
-        cdf = integrator.cdf
-        index = dr.binary_search(
-            0, len(cells) - 1, lambda i: dr.gather(mi.Float, cdf, i, active) <= u
-        )
-        pmf = dr.gather(mi.Float, integrator.pmf, index, active)
-    else:
-        areas = np.array([s.surface_area()[0] for s in cells], dtype=np.float64)
-        index, _, pmf = mi.DiscreteDistribution(mi.Float(areas / areas.sum())).sample_reuse_pmf(
-            u, active
-        )
-    ptrs = dr.gather(mi.ShapePtr, mi.ShapePtr(cells), index, active)
-    ps = ptrs.sample_position(si.time, sampler.next_2d(active), active)
-    return ps, pmf * ps.pdf, ptrs
-
-
 def _choose_rectangle(mask, a, b):
     """(centre, half_u, half_v) as mi.Vector3f: rectangle a where ``mask``, else b (each a
     triple of 3-lists)."""
@@ -210,7 +191,8 @@ def _walk(self, scene, sampler, si, alive, shapes, first):
         to_cells = alive & (sampler.next_1d(alive) < p)
         rest = alive & ~to_cells
         # the cells' part: a lit cell point by area
-        ps, pdf_a, ptrs = _cell_point(self, cells, sampler, si, to_cells)
+        ps, pmf, ptrs = cell_point(self, cells, sampler, si, to_cells)
+        pdf_a = pmf * ps.pdf  # area density: pmf / area
         ray_a = si.spawn_ray_to(ps.p)  # aimed from the offset origin (see targeted)
         # the rest: the BSDF, or a relay rectangle's area (from the wall the occluder, from
         # the occluder the wall the cells light), one-sample MIS

@@ -50,22 +50,7 @@ def register_targeted() -> None:
             on_wall = active & si_w.is_valid() & (si_w.shape == mi.ShapePtr(wall))
             if not shapes:
                 return mi.Spectrum(0.0), on_wall, [zero] * self.n_spots
-            u = sampler.next_1d(on_wall)  # consumed in every mode: the same sample dimensions
-            if self.only is not None:
-                index = dr.zeros(mi.UInt32, dr.width(on_wall)) + self.only
-                pmf = mi.Float(1.0)
-            elif self.cdf is not None:
-                cdf = self.cdf
-                index = dr.binary_search(
-                    0, len(shapes) - 1, lambda i: dr.gather(mi.Float, cdf, i, on_wall) <= u
-                )
-                pmf = dr.gather(mi.Float, self.pmf, index, on_wall)
-            else:
-                areas = np.array([s.surface_area()[0] for s in shapes], dtype=np.float64)
-                dist = mi.DiscreteDistribution(mi.Float(areas / areas.sum()))
-                index, _, pmf = dist.sample_reuse_pmf(u, on_wall)
-            ptrs = dr.gather(mi.ShapePtr, mi.ShapePtr(shapes), index, on_wall)
-            ps = ptrs.sample_position(si_w.time, sampler.next_2d(on_wall), on_wall)
+            ps, pmf, ptrs = cell_point(self, shapes, sampler, si_w, on_wall)
             to_x = ps.p - si_w.p
             dist2 = dr.squared_norm(to_x)
             dir_x = dr.normalize(to_x)
@@ -94,3 +79,31 @@ def register_targeted() -> None:
 
     mi.register_integrator("nlos_targeted", lambda props: TargetedThreeBounce(props))
     _REGISTERED = True
+
+
+def cell_point(integrator, cells, sampler, si, active):
+    """(PositionSample3f, pmf, shape pointer): a point on one of the target shapes ``cells``,
+    the shape chosen by the integrator's opaque ``only`` index (basis passes), else by its
+    ``pmf``/``cdf`` (area x albedo), else by area; the point by area on it. Draws one 1D and
+    one 2D sample in every mode (the same sample dimensions). Shared by nlos_targeted and
+    nlos_cell_paths."""
+    mi = _mi()
+    import drjit as dr
+
+    u = sampler.next_1d(active)
+    if getattr(integrator, "only", None) is not None:
+        index = dr.zeros(mi.UInt32, dr.width(active)) + integrator.only
+        pmf = mi.Float(1.0)
+    elif integrator.cdf is not None:
+        cdf = integrator.cdf
+        index = dr.binary_search(
+            0, len(cells) - 1, lambda i: dr.gather(mi.Float, cdf, i, active) <= u
+        )
+        pmf = dr.gather(mi.Float, integrator.pmf, index, active)
+    else:
+        areas = np.array([s.surface_area()[0] for s in cells], dtype=np.float64)
+        dist = mi.DiscreteDistribution(mi.Float(areas / areas.sum()))
+        index, _, pmf = dist.sample_reuse_pmf(u, active)
+    ptrs = dr.gather(mi.ShapePtr, mi.ShapePtr(cells), index, active)
+    ps = ptrs.sample_position(si.time, sampler.next_2d(active), active)
+    return ps, pmf, ptrs
