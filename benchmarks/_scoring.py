@@ -64,6 +64,14 @@ def bayes_rows(stream, idx, cells) -> list[dict]:
     return rows
 
 
+def cell_scores(F: np.ndarray, T: np.ndarray, cells) -> dict:
+    """{"exact", "ssim", "psnr"} of (S, J) cell estimates against (S, J) binary truths: the
+    fraction recovered exactly, and SSIM / PSNR at 256 px as nlos-eval scores them."""
+    sc = score(F, T, cells, (256, 256))
+    exact = float(np.mean(np.all((F > 0.5) == (T > 0.5), axis=1)))
+    return {"exact": exact, "ssim": sc["ssim"], "psnr": sc["psnr"]}
+
+
 def method_row(name: str, method, items, cells, extra=None) -> tuple[dict, list]:
     """Score ``method`` (x (1, C, H, W) -> image) on ``items`` [(x, f)], timing every call."""
     preds, truth = [], []

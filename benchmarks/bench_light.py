@@ -26,9 +26,10 @@ from pathlib import Path
 
 import numpy as np
 from _common import quiet, table, write_results
+from _scoring import cell_scores
 from omegaconf import OmegaConf
 
-from nlos_learn.bayes.bound import score, test_indices
+from nlos_learn.bayes.bound import test_indices
 from nlos_learn.decoders.calibrate import SelfCalibratingDecoder
 from nlos_learn.decoders.interreflection import PairTermDecoder
 from nlos_learn.decoders.refine import LatticeDecoder, LikelihoodSearch
@@ -100,8 +101,7 @@ def scene_rows(label: str, preset: list[str], n: int, max_nodes: int) -> list[di
             dec = make(Y)
             F = np.stack([dec(y) for y in Y.T])
             sec = (time.perf_counter() - t0) / len(samples)
-            sc = score(F, T, cells, (256, 256))
-            exact = float(np.mean(np.all((F > 0.5) == (T > 0.5), axis=1)))
+            scores = cell_scores(F, T, cells)
             note = "-"
             if isinstance(dec, SelfCalibratingDecoder):
                 gains = [h["gain"] for h in dec.history]
@@ -110,9 +110,7 @@ def scene_rows(label: str, preset: list[str], n: int, max_nodes: int) -> list[di
                 "scene": label,
                 "light": light,
                 "decoder": name,
-                "exact": exact,
-                "ssim": sc["ssim"],
-                "psnr": sc["psnr"],
+                **scores,
                 "seconds_per_stack": sec,
                 "note": note,
             }

@@ -22,9 +22,10 @@ from pathlib import Path
 
 import numpy as np
 from _common import quiet, table, write_results
+from _scoring import cell_scores
 from omegaconf import OmegaConf
 
-from nlos_learn.bayes.bound import score, test_indices
+from nlos_learn.bayes.bound import test_indices
 from nlos_learn.decoders.calibrate import SelfCalibratingDecoder
 from nlos_learn.decoders.refine import LatticeDecoder, LikelihoodSearch
 from nlos_render.corpus.config import compose
@@ -116,8 +117,7 @@ def scene_rows(label, preset, n, per_stack, max_nodes, rows_wanted=None):
             decoders["self-calibrated, lateral offset fitted too"] = wide
         for dname, dec in decoders.items():
             F, sec = decode_all(dec, Y)
-            sc = score(F, T, cells, (256, 256))
-            exact = float(np.mean(np.all((F > 0.5) == (T > 0.5), axis=1)))
+            scores = cell_scores(F, T, cells)
             fitted = "-"
             if isinstance(dec, SelfCalibratingDecoder):
                 gains = [h["gain"] for h in dec.history]
@@ -134,17 +134,15 @@ def scene_rows(label, preset, n, per_stack, max_nodes, rows_wanted=None):
                     "scene": label,
                     "row": name,
                     "decoder": dname,
-                    "exact": exact,
-                    "ssim": sc["ssim"],
-                    "psnr": sc["psnr"],
+                    **scores,
                     "seconds_per_stack": sec,
                     "fitted": fitted,
                     "joint": dec.joint if isinstance(dec, SelfCalibratingDecoder) else None,
                 }
             )
             print(
-                f"{label} | {name} | {dname}: exact {exact:.3f}, SSIM {sc['ssim']:.4f}, "
-                f"{sec:.2f} s/stack; {fitted}",
+                f"{label} | {name} | {dname}: exact {scores['exact']:.3f}, "
+                f"SSIM {scores['ssim']:.4f}, {sec:.2f} s/stack; {fitted}",
                 flush=True,
             )
     return rows

@@ -25,9 +25,10 @@ from pathlib import Path
 
 import numpy as np
 from _common import quiet, table, write_results
+from _scoring import cell_scores
 from bench_light import CACHE, PROTOCOL, model
 
-from nlos_learn.bayes.bound import score, test_indices
+from nlos_learn.bayes.bound import test_indices
 from nlos_learn.decoders.interreflection import PairTermDecoder
 from nlos_learn.decoders.refine import LatticeDecoder
 from nlos_render.corpus.config import compose
@@ -150,16 +151,8 @@ def decode_rows(label, preset, truth, idx, Y, max_nodes):
             t0 = time.perf_counter()
             F = np.stack([dec(np.asarray(y, np.float64).reshape(-1) / like.peak) for y in stacks])
             sec = (time.perf_counter() - t0) / len(stacks)
-            sc = score(F, T, cells, (256, 256))
-            row = {
-                "scene": label,
-                "light": light,
-                "decoder": name,
-                "exact": float(np.mean(np.all((F > 0.5) == (T > 0.5), axis=1))),
-                "ssim": sc["ssim"],
-                "psnr": sc["psnr"],
-                "seconds_per_stack": sec,
-            }
+            row = {"scene": label, "light": light, "decoder": name}
+            row |= cell_scores(F, T, cells) | {"seconds_per_stack": sec}
             rows.append(row)
             print(row, flush=True)
     return rows
