@@ -146,7 +146,11 @@ class CalibrateConfig:
     each with the 1-sigma ``spread`` a user's calibration leaves (m, deg; "a.0": element 0 of
     the list a); the stack's gain is integrated out with relative spread ``gain_sigma``.
     ``joint``: first fit the keys jointly over the evaluated stacks (one setup);
-    ``per_stack``: then refit each stack's own geometry too (or only, without ``joint``)."""
+    ``per_stack``: then refit each stack's own geometry too (or only, without ``joint``).
+    ``known``: the split's first ``known`` samples are captures of known targets (a
+    calibration capture: their truths are given to the fit, they are not scored); the fit
+    then includes the lateral offset ``scene.target.center`` (only known targets pin it: the
+    stacks of unknown ones leave it free; docs/reconstruction.md)."""
 
     enabled: bool = True
     fit: list[str] = field(
@@ -165,6 +169,7 @@ class CalibrateConfig:
     joint: bool = True
     per_stack: bool = False
     rounds: int = 3  # per_stack: decode / refit rounds at most
+    known: int = 0  # the split's first samples taken as known calibration targets
 
 
 @dataclass
@@ -290,6 +295,14 @@ def validate_eval(cfg: DictConfig) -> None:
             raise ConfigError("calibrate.fit", plain(cal.fit), f"{key} has no calibrate.spread")
     if cal.rounds < 1:
         raise ConfigError("calibrate.rounds", cal.rounds, "must be >= 1")
+    if cal.known < 0:
+        raise ConfigError("calibrate.known", cal.known, "must be >= 0")
+    if cal.known and not (cal.enabled and cfg.method == "lattice"):
+        raise ConfigError(
+            "calibrate.known", cal.known, "needs method=lattice and calibrate.enabled=true"
+        )
+    if cal.known and not cal.fit:
+        raise ConfigError("calibrate.known", cal.known, "needs calibrate.fit keys to fit")
     geo = plain(cfg.geometry.candidates)
     if geo and cfg.method != "lattice":
         raise ConfigError("geometry.candidates", geo, "only with method=lattice")

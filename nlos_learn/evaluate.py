@@ -189,16 +189,28 @@ def prepare(cfg: DictConfig):
     data = parts[cfg.split]
     if cfg.targets or cfg.seed is not None:
         data = other_targets(cfg, data_cfg, info)
+    known = None  # calibrate.known: the first samples, known targets, not scored
+    if cfg.method == "lattice" and cfg.calibrate.enabled and cfg.calibrate.known:
+        n_known = int(cfg.calibrate.known)
+        if n_known >= len(data):
+            raise ConfigError(
+                "calibrate.known", n_known, f"leaves none of the split's {len(data)} samples"
+            )
+        known, data = Subset(data, range(n_known)), Subset(data, range(n_known, len(data)))
     if cfg.limit and cfg.limit < len(data):
         data = Subset(data, range(int(cfg.limit)))
     differs = mismatch(assumed, info.corpus_config)
     peak = reference_peak(assumed, data_cfg.basis_cache) if differs else info.reference_peak
     data = InAssumedUnits(data, info.reference_peak / peak)
+    if known is not None:
+        known = InAssumedUnits(known, info.reference_peak / peak)
     if data_cfg.physics:
         A = analytic_matrix(assumed, data_cfg.spots, data_cfg.basis_cache)
         data = Backprojection(data, A, info.cells)
         info = dataclasses.replace(info, channels=info.channels + 1)
     assumption = {"mismatch": differs, "assume": plain(cfg.assume) or {}, "peak_ratio": data.factor}
+    if known is not None:  # the split's samples 0 .. known - 1 calibrated, the rest scored
+        assumption["calibration_targets"] = len(known)
     device = torch.device(cfg.device)
     if cfg.method == "model":
         ckpt = run_dir / "checkpoints" / f"{cfg.checkpoint}.pt"
@@ -275,7 +287,7 @@ def prepare(cfg: DictConfig):
             search = {k: kw[k] for k in ("lam", "max_nodes", "counts")}
             decoder = pair_term_decoder(assumed, data_cfg.spots, data_cfg.basis_cache, **search)
         elif cfg.calibrate.enabled:
-            decoder = self_calibrating(cfg.calibrate, assumed, data, data_cfg, kw)
+            decoder = self_calibrating(cfg.calibrate, assumed, data, data_cfg, kw, known)
         else:
             likelihood = LikelihoodSearch(assumed, data_cfg.spots, data_cfg.basis_cache)
             decoder = LatticeDecoder(likelihood, **kw)
@@ -321,17 +333,22 @@ def prepare(cfg: DictConfig):
     return data, info, method, provenance | assumption
 
 
-def self_calibrating(cal, assumed: dict, data, data_cfg, lattice: dict):
-    """The lattice decoder under a scene fitted to the stacks (``calibrate``): jointly over
-    every stack of ``data`` first when ``cal.joint`` (one setup), the gain per stack."""
-    from nlos_learn.decoders.calibrate import SelfCalibratingDecoder
+def self_calibrating(cal, assumed: dict, data, data_cfg, lattice: dict, known=None):
+    """The lattice decoder under a scene fitted to the stacks (``calibrate``): to the samples
+    ``known`` (stacks and truths: known calibration targets) first when given, then jointly
+    over every stack of ``data`` when ``cal.joint`` (one setup), the gain per stack. Known
+    targets fit the lateral offset too (``LATERAL``, where ``calibrate.spread`` has it)."""
+    from nlos_learn.decoders.calibrate import LATERAL, SelfCalibratingDecoder
     from nlos_learn.decoders.refine import LikelihoodSearch
 
+    keys = list(cal.fit)
+    if known is not None:
+        keys += [k for k in LATERAL if k in cal.spread and k not in keys]
     likelihood = LikelihoodSearch(assumed, data_cfg.spots, data_cfg.basis_cache)
     decoder = SelfCalibratingDecoder(
         likelihood,
         assumed,
-        {key: float(cal.spread[key]) for key in cal.fit},
+        {key: float(cal.spread[key]) for key in keys},
         cal.gain_sigma,
         data_cfg.spots,
         data_cfg.basis_cache,
@@ -339,9 +356,17 @@ def self_calibrating(cal, assumed: dict, data, data_cfg, lattice: dict):
         per_stack=bool(cal.per_stack),
         **lattice,
     )
-    if cal.joint:
-        n = likelihood.A.shape[0] // (data[0][0].shape[1] * data[0][0].shape[2])
-        decoder.calibrate(np.stack([stack_of(data[k][0][None], n) for k in range(len(data))], 1))
+    n = likelihood.A.shape[0] // (data[0][0].shape[1] * data[0][0].shape[2])
+
+    def stacks(d):
+        return np.stack([stack_of(d[k][0][None], n) for k in range(len(d))], 1)
+
+    targets = None
+    if known is not None:
+        F = np.stack([known[k][1][0].double().numpy().reshape(-1) for k in range(len(known))])
+        targets = (stacks(known), F)
+    if cal.joint or targets is not None:
+        decoder.calibrate(stacks(data) if cal.joint else None, known=targets)
     return decoder
 
 
@@ -370,7 +395,7 @@ def _evaluate(cfg: DictConfig) -> dict:
         target = target_images(f[None], [info.size])[0][0, 0].numpy()
         scored = (upsample(v.astype(np.float64), metric_size) for v in (pred, target))
         exact = np.array_equal(cell_values(pred, info.cells) > 0.5, f[0].numpy() > 0.5)
-        name = names[k] if names else k
+        name = names[k] if names else k + provenance.get("calibration_targets", 0)
         rows.append({"index": name, **image_metrics(*scored), "exact": int(exact)})
         bar.update(1)
         if k < cfg.figure:

@@ -100,6 +100,8 @@ class DecoderMethod:
                 "kept_assumed_rate": float(np.mean([bool(h.get("assumed")) for h in history])),
                 "last": history[-1],
             }
+            if self.decoder.known_gains:  # calibrate.known: the known captures' fitted gains
+                out["calibration"]["known_gains"] = self.decoder.known_gains
         chosen = getattr(self.decoder, "chosen", None)
         if chosen:  # GeometrySearch: how often each candidate value was picked
             values, counts = np.unique(chosen, return_counts=True)

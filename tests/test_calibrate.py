@@ -11,7 +11,12 @@ from omegaconf import OmegaConf
 from scipy.optimize import minimize_scalar
 
 from nlos_learn.bayes.posterior import UnitsPrior
-from nlos_learn.decoders.calibrate import SelfCalibratingDecoder, value_of, with_values
+from nlos_learn.decoders.calibrate import (
+    SelfCalibratingDecoder,
+    fit_known,
+    value_of,
+    with_values,
+)
 from nlos_learn.decoders.lattice import lattice_map
 from nlos_learn.decoders.refine import LatticeDecoder, LikelihoodSearch, gain_marginal
 
@@ -88,7 +93,13 @@ TINY = [
 ]
 
 
-def test_self_calibration_survives_a_moved_board_and_a_weaker_laser(tmp_path):
+@pytest.fixture(scope="module")
+def tiny_cache(tmp_path_factory):
+    """One basis cache for this module's tiny scenes (the assumed one is shared)."""
+    return str(tmp_path_factory.mktemp("basis"))
+
+
+def test_self_calibration_survives_a_moved_board_and_a_weaker_laser(tiny_cache):
     """Stacks of a board 5 mm further than assumed and a laser 5% weaker: the lattice decoder
     under the assumption recovers none of 8 test targets; calibrated jointly from the same 8
     stacks (distance, yaw, pitch; the gain per stack) it recovers every one, with the distance
@@ -97,7 +108,7 @@ def test_self_calibration_survives_a_moved_board_and_a_weaker_laser(tmp_path):
     from nlos_render.corpus.config import compose
     from nlos_render.corpus.sampler import Sampler
 
-    cache = str(tmp_path / "basis")
+    cache = tiny_cache
     assumed = compose([*TINY, f"corpus.basis_cache={cache}"])
     truth = Sampler(
         compose(
@@ -129,3 +140,76 @@ def test_self_calibration_survives_a_moved_board_and_a_weaker_laser(tmp_path):
         if sampler is truth:
             assert joint["scene.target.distance"] == pytest.approx(0.105, abs=1e-3)
             assert np.mean([h["gain"] for h in dec.history]) == pytest.approx(0.95, abs=0.02)
+
+
+def test_one_known_target_pins_the_lateral_offset_that_unknown_ones_leave_free(tiny_cache):
+    """A board 1 cm sideways of where it is assumed (a tenth of a cell): the lattice decoder as
+    assumed recovers at most 2 of 8 targets; calibrated from the stacks alone (distance, yaw,
+    pitch and both lateral offsets), the offset stays > 5 mm off and the decodes stay wrong (a
+    shifted board is another f); one capture of a known target first pins the offset to 1 mm,
+    and the other 7 stacks decode exactly."""
+    from nlos_learn.datasets import split_indices
+    from nlos_render.corpus.config import compose
+    from nlos_render.corpus.sampler import Sampler
+
+    cache = tiny_cache
+    assumed = compose([*TINY, f"corpus.basis_cache={cache}"])
+    moved = [*TINY, "scene.target.center=[0.01,0.0]", f"corpus.basis_cache={cache}"]
+    config = OmegaConf.to_container(assumed, resolve=True)
+    like = LikelihoodSearch(config, "all", cache)
+    samples = [Sampler(compose(moved)).sample(int(i)) for i in split_indices(assumed, "test")]
+    Y = np.stack([s.y.reshape(-1).astype(np.float64) / like.peak for s in samples], 1)
+    T = np.stack([s.f.reshape(-1) > 0.5 for s in samples])
+    nominal = LatticeDecoder(like)
+    assert sum(np.array_equal(nominal(y) > 0.5, t) for y, t in zip(Y.T, T, strict=True)) <= 2
+    lateral = {"scene.target.center.0": 0.01, "scene.target.center.1": 0.01}
+    spread = {"scene.target.distance": 0.01, "scene.target.yaw": 1.0, "scene.target.pitch": 1.0}
+    rest, truths = Y[:, 1:], T[1:]
+    for known in (None, (Y[:, :1], T[:1] * like.prior.value)):
+        dec = SelfCalibratingDecoder(like, config, spread | lateral, 0.05, basis_cache=cache)
+        joint = dec.calibrate(rest, known=known)
+        exact = sum(np.array_equal(dec(y) > 0.5, t) for y, t in zip(rest.T, truths, strict=True))
+        if known is None:
+            assert abs(joint["scene.target.center.0"] - 0.01) > 5e-3 and exact <= 2
+        else:
+            assert joint["scene.target.center.0"] == pytest.approx(0.01, abs=1e-3)
+            assert joint["scene.target.center.1"] == pytest.approx(0.0, abs=1e-3)
+            assert exact == len(truths) and len(dec.known_gains) == 1
+
+
+class _Linear:
+    """A(theta) = A + sum_k theta_k D_k exactly: what fit_known sees of a LinearScene."""
+
+    def __init__(self, A, D):
+        self.A, self.D = A, D
+
+    def matrix(self, theta):
+        return self.A + np.tensordot(theta, self.D, 1)
+
+
+def test_fit_known_is_unbiased_and_its_precision_is_the_spread_it_leaves():
+    """y_s = g_s A(theta) f_s + unit noise, A(theta) linear in theta, f_s known, three stacks:
+    over 300 noise draws the estimates of theta and of the gains centre on the truth (within 4
+    standard errors) and (theta_hat - theta) has the covariance the returned precision says,
+    within 20% on its diagonal (the prior negligible: sigma 1e3 times the data's spread)."""
+    rng = np.random.default_rng(11)
+    M, J, K, S = 60, 6, 2, 3
+    lin = _Linear(rng.normal(size=(M, J)), 0.3 * rng.normal(size=(K, M, J)))
+    theta, gains = np.array([0.2, -0.1]), np.array([0.97, 1.02, 1.0])
+    F = (rng.random((S, J)) < 0.5).astype(np.float64)
+    F[:, 0] = 1.0
+    clean = np.stack([g * lin.matrix(theta) @ f for g, f in zip(gains, F, strict=True)], 1)
+    W2 = np.ones((M, S))
+    est, gest, covs = [], [], []
+    for _ in range(300):
+        Y = clean + rng.normal(size=(M, S))
+        t, g, H = fit_known(lin, Y, F, W2, np.zeros(K), np.ones(S), [1e3] * K, 1e3)
+        est.append(t)
+        gest.append(g)
+        covs.append(np.linalg.inv(H))
+    est, gest = np.array(est), np.array(gest)
+    se = est.std(0) / np.sqrt(len(est))
+    assert np.all(np.abs(est.mean(0) - theta) < 4 * se)
+    assert np.all(np.abs(gest.mean(0) - gains) < 4 * gest.std(0) / np.sqrt(len(gest)))
+    predicted = np.mean(covs, 0)
+    assert np.allclose(np.diag(np.cov(est.T)), np.diag(predicted), rtol=0.2)

@@ -479,6 +479,42 @@ def test_eval_builds_decoders_from_the_assumed_scene(noisy_run, tmp_path):
             evaluate(compose([*common, f"assume.{key}=5"], config_name="eval"))
 
 
+def test_eval_calibrates_on_known_targets_and_scores_the_rest(noisy_run, tmp_path):
+    """A test corpus whose board sits 2 cm sideways of the run's: with the lateral offset among
+    the fitted keys, from the stacks alone the offset stays within 5 mm of the assumption and a
+    target is missed; with ``calibrate.known=1`` (which adds the lateral offset to the fit) the
+    first test sample's truth calibrates the decoder and is not scored (n one less, indices
+    from 1), the offset moves more than 1 cm toward the truth (one 16 px capture pins it to a
+    few mm here) and every other target is recovered. Too many known samples, or a method
+    that does not calibrate: one line."""
+    from nlos_render.corpus.config import compose as compose_corpus
+    from nlos_render.corpus.writer import generate
+
+    run_dir, cfg = noisy_run
+    moved = [*GEN4_LIST, "noise.snr_db=30", "scene.target.center=[0.02,0.0]"]
+    corpus_dir = tmp_path / "sideways"
+    generate(compose_corpus([*moved, f"corpus.basis_cache={cfg.data.basis_cache}"]), corpus_dir)
+    common = [f"run_dir={run_dir}", "method=lattice", "figure=0", "fps_iters=1", "warmup=0"]
+    common += [f"corpus_dir={corpus_dir}", "calibrate.fit=[scene.target.distance]"]
+    lateral = "calibrate.fit=[scene.target.distance,scene.target.center.0,scene.target.center.1]"
+    alone = evaluate(
+        compose([*common, lateral, f"out_dir={tmp_path / 'alone'}"], config_name="eval")
+    )
+    assert abs(alone["calibration"]["joint"]["scene.target.center.0"]) < 5e-3
+    assert alone["exact_rate"] < 1.0 and "calibration_targets" not in alone
+    out = tmp_path / "known"
+    got = evaluate(compose([*common, "calibrate.known=1", f"out_dir={out}"], config_name="eval"))
+    assert got["mismatch"] == {"scene.target.center": [[0.0, 0.0], [0.02, 0.0]]}
+    assert got["calibration_targets"] == 1 and got["n"] == 3 and got["exact_rate"] == 1.0
+    assert 0.01 < got["calibration"]["joint"]["scene.target.center.0"] < 0.03
+    assert len(got["calibration"]["known_gains"]) == 1
+    assert (out / "metrics.csv").read_text().splitlines()[1].startswith("1,")
+    with pytest.raises(ConfigError, match=r"^calibrate\.known=4: leaves none of the split's 4"):
+        evaluate(compose([*common, "calibrate.known=4"], config_name="eval"))
+    with pytest.raises(ConfigError, match=r"^calibrate\.known=1: needs method=lattice"):
+        compose([*common, "calibrate.known=1", "method=tikhonov"], config_name="eval")
+
+
 def test_eval_decodes_interreflected_light_with_the_pair_term_decoder(noisy_run, tmp_path):
     """A test corpus with every wall <-> board order (transport.orders=-1): as assumed (three
     bounces) the mismatch says so; assuming the radiosity model, the lattice method is the

@@ -42,6 +42,8 @@ SPREAD = {
     "scene.target.yaw": 1.0,  # deg
     "scene.target.pitch": 1.0,  # deg
 }
+# the lateral offset: only a fit to known targets (fit_known) pins it
+LATERAL = ("scene.target.center.0", "scene.target.center.1")
 STEP = {
     "scene.target.distance": 2e-3,
     "scene.target.center.0": 2e-3,
@@ -126,6 +128,7 @@ def fit_geometry(
     f_mean: float = 0.0,
     f_var: float = 1.0,
     iterations: int = 30,
+    precision=None,
 ) -> np.ndarray:
     """theta (K,) minimising sum_s |P_perp(theta) W^1/2 y_s|^2 / s^2 + |(theta - mean) / sigma|^2
     over the stacks Y (M, S), W = diag(w^2) (w (M,)); s^2 the residual's mean square per degree
@@ -133,14 +136,15 @@ def fit_geometry(
     offsets. Gauss-Newton from ``mean`` with Kaufman's Jacobian -P_perp (W^1/2 D_k) f_s, f_s
     each stack's ridge estimate under the prior f ~ (f_mean, f_var I) (the unconstrained least
     squares would carry cond(A)^2 times the noise into it); a step that does not lower the
-    objective is halved."""
+    objective is halved. ``precision`` (K, K), when given, replaces diag(sigma^-2) in the prior
+    (e.g. what a fit to known targets left); sigma still bounds the steps."""
     sigma = np.asarray(sigma, dtype=np.float64)
     mean = np.zeros(len(sigma)) if mean is None else np.asarray(mean, dtype=np.float64)
     theta = mean.copy()
     Yw = Y * w[:, None]
     M, S = Y.shape
     J = lin.A.shape[1]
-    prior = np.diag(1.0 / sigma**2)
+    prior = np.diag(1.0 / sigma**2) if precision is None else np.asarray(precision)
 
     def at(th):
         Q, R = np.linalg.qr(lin.matrix(th) * w[:, None])
@@ -175,28 +179,69 @@ def fit_geometry(
     return theta
 
 
+def fit_known(
+    lin: LinearScene,
+    Y: np.ndarray,
+    F: np.ndarray,
+    W2: np.ndarray,
+    theta,
+    gains,
+    sigma,
+    gain_sigma: float,
+    mean=None,
+    iterations: int = 10,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(theta (K,), gains (S,), the precision (K, K) of theta with the gains eliminated)
+    minimising sum_s |W_s^1/2 (y_s - g_s A(theta) f_s)|^2 + |(theta - mean) / sigma|^2 +
+    sum_s ((g_s - 1) / gain_sigma)^2 over stacks Y (M, S) of known targets F (S, J), W_s =
+    diag(W2[:, s]) (the noise's inverse variance). Gauss-Newton, the gains eliminated by their
+    Schur complement (one scalar per stack), each step kept within 3 sigma of ``mean``.
+
+    With f known the residual is smooth in every key, the lateral offset too: the projection
+    of :func:`fit_geometry` leaves that one flat (a shifted board is another f), and the
+    lattice decoder under a 1 mm lateral error already decodes other states."""
+    sigma = np.asarray(sigma, dtype=np.float64)
+    K, S = len(sigma), Y.shape[1]
+    mean = np.zeros(K) if mean is None else np.asarray(mean, dtype=np.float64)
+    theta = np.asarray(theta, dtype=np.float64).copy()
+    gains = np.asarray(gains, dtype=np.float64).copy()
+    DF = [np.stack([Dk @ F[s] for Dk in lin.D], axis=-1) for s in range(S)] if K else []
+    if not K:
+        DF = [np.zeros((Y.shape[0], 0))] * S  # the gains alone
+    AF = [lin.A @ F[s] for s in range(S)]
+    pg = 1.0 / gain_sigma**2
+    H = np.diag(1.0 / sigma**2)
+    for _ in range(iterations):
+        H = np.diag(1.0 / sigma**2)
+        b = -(theta - mean) / sigma**2
+        cross = []
+        for s in range(S):
+            w2, g = W2[:, s], gains[s]
+            Af = AF[s] + DF[s] @ theta
+            r = Y[:, s] - g * Af
+            Jt = g * DF[s]
+            htg, hgg = Jt.T @ (w2 * Af), float(Af @ (w2 * Af)) + pg
+            bg = float(Af @ (w2 * r)) - pg * (g - 1.0)
+            H += Jt.T @ (w2[:, None] * Jt) - np.outer(htg, htg) / hgg
+            b += Jt.T @ (w2 * r) - htg * bg / hgg
+            cross.append((htg, hgg, bg))
+        step = np.linalg.solve(H, b)
+        theta = mean + np.clip(theta + step - mean, -3 * sigma, 3 * sigma)
+        dg = np.array([(bg - htg @ step) / hgg for htg, hgg, bg in cross])
+        gains = 1.0 + np.clip(gains + dg - 1.0, -3 * gain_sigma, 3 * gain_sigma)
+        if np.all(np.abs(step) < 1e-5 * sigma) and np.all(np.abs(dg) < 1e-7):
+            break
+    return theta, gains, H
+
+
 def refine_with_f(
     lin: LinearScene, y, f, w2, theta, gain, sigma, gain_sigma, mean=None, iterations: int = 10
 ) -> tuple[np.ndarray, float]:
-    """(theta, gain) minimising |W^1/2 (y - g A(theta) f)|^2 + |(theta - mean) / sigma|^2 +
-    ((g - 1) / gain_sigma)^2 for a known f (J,); W = diag(w2) (the noise's inverse variance)."""
-    prior = np.diag(np.concatenate([1.0 / np.asarray(sigma) ** 2, [1.0 / gain_sigma**2]]))
-    centre = np.concatenate([np.zeros(len(theta)) if mean is None else mean, [0.0]])
-    x = np.concatenate([theta, [gain - 1.0]])
-    K = len(theta)
-    Df = np.stack([Dk @ f for Dk in lin.D], axis=1) if K else np.zeros((len(y), 0))
-    for _ in range(iterations):
-        th, g = x[:K], 1.0 + x[K]
-        Af = lin.A @ f + Df @ th
-        r = y - g * Af
-        Jm = np.concatenate([g * Df, Af[:, None]], axis=1)
-        H = Jm.T @ (w2[:, None] * Jm) + prior
-        step = np.linalg.solve(H, Jm.T @ (w2 * r) - prior @ (x - centre))
-        bound = 3 * np.concatenate([np.asarray(sigma), [gain_sigma]])
-        x = centre + np.clip(x + step - centre, -bound, bound)
-        if np.all(np.abs(step[:K]) < 1e-5 * np.asarray(sigma)) and abs(step[K]) < 1e-7:
-            break
-    return x[:K], 1.0 + float(x[K])
+    """(theta, gain) of :func:`fit_known` for one stack y (M,) and its decoded f (J,)."""
+    theta, gains, _ = fit_known(
+        lin, y[:, None], f[None], w2[:, None], theta, [gain], sigma, gain_sigma, mean, iterations
+    )
+    return theta, float(gains[0])
 
 
 class SelfCalibratingDecoder:
@@ -242,19 +287,62 @@ class SelfCalibratingDecoder:
         self.history: list[dict] = []
         self.last = None
         self.joint: dict | None = None
+        self.known_gains: list[float] = []  # calibrate(known=...): each known capture's gain
+        self.posterior = None  # (centre, precision) of the keys after a fit to known targets
 
-    def calibrate(self, Y: np.ndarray) -> dict:
-        """Fit the calibrated keys jointly over the stacks Y (M, S), re-linearise the bases at
-        the estimate and fit again; later stacks start from there. Returns {key: value}."""
-        Y = np.asarray(Y, dtype=np.float64)
-        for _ in range(self.relinearise if len(self.sigma) else 0):
-            theta = fit_geometry(self.lin, Y, self.w, self.sigma, self.mean, *self.f_prior)
-            self.lin = self.lin.moved(theta)
-            self.mean = self.mean - theta
-            if np.all(np.abs(theta) < 0.02 * self.sigma):  # the linearisation's bias is gone
-                break
+    def calibrate(self, Y: np.ndarray | None, known=None) -> dict:
+        """Fit the calibrated keys jointly over a set of stacks of one setup; later stacks
+        start from there. Returns {key: value}.
+
+        ``known`` = (Yk (M, S'), Fk (S', J)): captures of known targets (Fk the cells' values,
+        as the decoder returns them) fitted first, gains and all keys with f known
+        (:func:`fit_known`), the only fit that pins the lateral offset; what it leaves, its
+        precision, is then the prior of the fit to the stacks Y (M, S) of unknown targets
+        (:func:`fit_geometry`, by projection). Each fit re-linearises the bases exactly at its
+        estimate and fits again until the step is below 2% of the spread."""
+        if known is not None and len(self.sigma):
+            Yk = np.asarray(known[0], dtype=np.float64)
+            Fk = np.asarray(known[1], dtype=np.float64) / self.prior.value
+            W2 = np.stack([1.0 / self.likelihood.noise_variance(y) for y in Yk.T], axis=1)
+            gains = np.ones(Yk.shape[1])
+            for _ in range(self.relinearise):
+                theta, gains, precision = fit_known(
+                    self.lin,
+                    Yk,
+                    Fk,
+                    W2,
+                    np.zeros(len(self.sigma)),
+                    gains,
+                    self.sigma,
+                    self.gain_sigma,
+                    self.mean,
+                )
+                self._move(theta)
+                if np.all(np.abs(theta) < 0.02 * self.sigma):
+                    break
+            # from here on the prior is what the known targets left: centred on their fit
+            self.posterior = (np.zeros(len(self.sigma)), precision)
+            self.known_gains = gains.tolist()
+        if Y is not None and np.size(Y) and len(self.sigma):
+            Y = np.asarray(Y, dtype=np.float64)
+            centre, precision = self.posterior or (self.mean, None)
+            for _ in range(self.relinearise):
+                theta = fit_geometry(
+                    self.lin, Y, self.w, self.sigma, centre, *self.f_prior, precision=precision
+                )
+                self._move(theta)
+                centre, precision = self.posterior or (self.mean, None)
+                if np.all(np.abs(theta) < 0.02 * self.sigma):  # the linearisation's bias is gone
+                    break
         self.joint = dict(zip(self.lin.keys, self.lin.centre.tolist(), strict=True))
         return self.joint
+
+    def _move(self, theta) -> None:
+        """Re-linearise at ``theta``: the assumption and the prior's centre follow."""
+        self.lin = self.lin.moved(theta)
+        self.mean = self.mean - theta
+        if self.posterior is not None:
+            self.posterior = (self.posterior[0] - theta, self.posterior[1])
 
     def _decode(self, y: np.ndarray, A: np.ndarray, gain: float, sigma=None, **budget):
         """(f (J,) 0/1, its gain, the likelihood, the search) of y under A, the gain integrated
@@ -279,7 +367,10 @@ class SelfCalibratingDecoder:
         y = np.asarray(y, dtype=np.float64).reshape(-1)
         theta = np.zeros(len(self.sigma))
         if len(self.sigma) and (self.joint is None or self.per_stack):  # this stack's geometry
-            theta = fit_geometry(self.lin, y[:, None], self.w, self.sigma, self.mean, *self.f_prior)
+            centre, precision = self.posterior or (self.mean, None)
+            theta = fit_geometry(
+                self.lin, y[:, None], self.w, self.sigma, centre, *self.f_prior, precision=precision
+            )
         A = self.lin.matrix(theta)
         f, gain, like, last = self._decode(y, A, 1.0)
         rounds = 1
@@ -287,7 +378,15 @@ class SelfCalibratingDecoder:
             rounds += 1
             w2 = 1.0 / like.noise_variance(y / gain) / gain**2
             theta, gain = refine_with_f(
-                self.lin, y, f, w2, theta, gain, self.sigma, self.gain_sigma, self.mean
+                self.lin,
+                y,
+                f,
+                w2,
+                theta,
+                gain,
+                self.sigma,
+                self.gain_sigma,
+                self.mean if self.posterior is None else self.posterior[0],
             )
             A = self.lin.matrix(theta)
             g, gain, like, last = self._decode(y, A, gain)
