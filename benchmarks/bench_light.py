@@ -25,7 +25,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _common import quiet, table, write_results
+from _common import PROTOCOL, quiet, table, write_results
 from _scoring import cell_scores
 from omegaconf import OmegaConf
 
@@ -38,7 +38,6 @@ from nlos_render.corpus.sampler import Sampler
 
 ROOT = Path(__file__).resolve().parents[1]
 CACHE = ROOT / "outputs" / "bench" / "light" / "basis"
-PROTOCOL = ["corpus=units_paper", "scene.camera.resolution=[32,32]", "scene.camera.binning=8"]
 SCENES = {"attainable": ["scene=attainable"], "default": []}
 LIGHTS = {"three-bounce model (orders 0)": 0, "radiosity, every order (orders -1)": -1}
 SPREAD = {"scene.target.distance": 0.01, "scene.target.yaw": 1.0, "scene.target.pitch": 1.0}

@@ -21,6 +21,7 @@ from _common import quiet, table, write_results
 from nlos_learn.config import compose
 from nlos_learn.evaluate import evaluate
 from nlos_learn.train import train
+from nlos_render.config.schema import REFERENCE_SETTINGS
 from nlos_render.corpus.config import compose as compose_corpus
 from nlos_render.corpus.writer import generate
 
@@ -33,6 +34,7 @@ DEMO = [
     "corpus.split.test=64",
     "scene.camera.resolution=[32,32]",
     "scene.camera.binning=8",
+    *REFERENCE_SETTINGS,  # as conf/experiment/demo.yaml
 ]
 LIGHTS = {"three-bounce": 0, "every order": -1}
 FMT = {"ssim": "{:.4f}", "psnr": "{:.2f}"}

@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _common import quiet, table, write_results
+from _common import PROTOCOL, quiet, table, write_results
 from omegaconf import OmegaConf
 
 from nlos_learn.bayes.bound import test_indices
@@ -33,7 +33,6 @@ from nlos_render.corpus.sampler import Sampler
 
 ROOT = Path(__file__).resolve().parents[1]
 CACHE = ROOT / "outputs" / "bench" / "reduction" / "basis"
-PROTOCOL = ["corpus=units_paper", "scene.camera.resolution=[32,32]", "scene.camera.binning=8"]
 SCENES = {"default (board 0.5 m)": [], "board 0.3 m": ["scene.target.distance=0.3"]}
 REDUCTIONS = {
     "hand-written LLL (delta 0.99)": lll_reduce,

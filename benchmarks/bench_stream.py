@@ -6,9 +6,9 @@ disk speed). Everything in one run, interleaved, so the ratios hold on a noisy m
 
 Sections:
 1. one stream sample (``BasisStream[i]``, paper layout, noise on) per second on one process,
-   ``noise.sampler=exact`` vs ``hybrid`` vs ``fast`` (and ``vector``, fast's law by the
-   vectorised float32 kernel, with the fastest settings), each with a background capture per
-   sample (the default) and once per corpus (``noise.background_capture=once``: one capture
+   ``noise.sampler=exact`` vs ``fast`` (and ``vector``, fast's law by the vectorised float32
+   kernel, with the fastest settings, which are the defaults), each with a background capture
+   per sample (the old default) and once per corpus (``noise.background_capture=once``: one capture
    per sample, no per-sample calibration; with ``fast`` the stream goes image by image), at
    the 32 px protocol (binning 8) and at 256 px (median of 5 interleaved rounds);
 2. the trainer's loader over the stream (``nlos_learn.data.PaperLoader``: a DataLoader whose
@@ -22,9 +22,10 @@ Sections:
    sampler, against writing the same number of bytes with a plain ``write`` + ``fsync`` on the
    same disk, buffered and with O_DIRECT (as nlos-generate writes its shards), each timed in
    the same run just before and just after, the fastest of the four counted: the ratio the
-   issue's goal is stated in (the fastest settings also with ``corpus.checksum=blake3``);
-4. ``nlos-generate`` of 10^4 samples at the 32 px protocol, the defaults against fast + once
-   and the fastest settings with ``fast`` and with ``vector``.
+   issue's goal is stated in (the fastest settings also with ``corpus.checksum=blake3``, and
+   the defaults with no flags, which are those);
+4. ``nlos-generate`` of 10^4 samples at the 32 px protocol, the old defaults against fast + once,
+   the fastest settings with ``fast`` and with ``vector``, and the defaults.
 
 Writes benchmarks/results/stream.{md,json}.
 """
@@ -55,14 +56,20 @@ PROTOCOL = [
     "corpus.split.train_val=[19,1]",
 ]
 SMALL = ["scene.camera.resolution=[32,32]", "scene.camera.binning=8"]
-# noise variants: label -> overrides (the first is the reference of vs_exact)
+# noise variants: label -> overrides (the first is the reference of vs_exact), each spelled
+# out in full: the defaults are the last one (DEFAULTS)
+PER_SAMPLE = [
+    "noise.exact_below=3",
+    "noise.background_capture=per_sample",
+    "corpus.factor_tol=null",
+]
+ONCE = ["noise.exact_below=3", "noise.background_capture=once", "corpus.factor_tol=null"]
+SHA = ["corpus.checksum=sha256"]
 VARIANTS = {
-    "exact": ["noise.sampler=exact"],
-    "hybrid": ["noise.sampler=hybrid"],
-    "fast": ["noise.sampler=fast"],
-    "exact, background once": ["noise.sampler=exact", "noise.background_capture=once"],
-    "hybrid, background once": ["noise.sampler=hybrid", "noise.background_capture=once"],
-    "fast, background once": ["noise.sampler=fast", "noise.background_capture=once"],
+    "exact": ["noise.sampler=exact", *PER_SAMPLE, *SHA],  # the defaults before 2026-12-20
+    "fast": ["noise.sampler=fast", *PER_SAMPLE, *SHA],
+    "exact, background once": ["noise.sampler=exact", *ONCE, *SHA],
+    "fast, background once": ["noise.sampler=fast", *ONCE, *SHA],
     # and y_clean from the basis's factors (corpus.factor_tol, transport/basis_factors.py),
     # the Cornish-Fisher branch from 1 e- (at the camera's 2 e- read noise within 8.3e-5)
     "fast from 1 e-, once, factored": [
@@ -70,6 +77,7 @@ VARIANTS = {
         "noise.exact_below=1",
         "noise.background_capture=once",
         "corpus.factor_tol=1e-6",
+        *SHA,
     ],
     # the same law by the vectorised float32 kernel (nlos_render/camera/vector_capture.py)
     "vector from 1 e-, once, factored": [
@@ -77,16 +85,20 @@ VARIANTS = {
         "noise.exact_below=1",
         "noise.background_capture=once",
         "corpus.factor_tol=1e-6",
+        *SHA,
     ],
 }
 FAST_FASTEST = "fast from 1 e-, once, factored"
 FASTEST = "vector from 1 e-, once, factored"
 # and the shard files' checksums by blake3 instead of sha256 (nlos_render/corpus/checksums.py)
 BLAKE3_FASTEST = "vector from 1 e-, once, factored, blake3"
-VARIANTS[BLAKE3_FASTEST] = [*VARIANTS[FASTEST], "corpus.checksum=blake3"]
-# the 256 px DataLoader rows: the defaults, and the samplers with one exposure
+VARIANTS[BLAKE3_FASTEST] = [*VARIANTS[FASTEST][:-1], "corpus.checksum=blake3"]
+# no flags at all: vector from 1 e-, once, factor_tol=auto (1e-6 here), blake3
+DEFAULTS = "the defaults (no flags)"
+VARIANTS[DEFAULTS] = []
+# the 256 px DataLoader rows: the old defaults, and the samplers with one exposure
 PAPER_VARIANTS = ("exact", "exact, background once", "fast, background once", FAST_FASTEST, FASTEST)
-# 256 px generation (hybrid: no gain at 256 px, section 1)
+# 256 px generation
 GENERATION_VARIANTS = (
     "exact",
     "fast",
@@ -94,6 +106,7 @@ GENERATION_VARIANTS = (
     FAST_FASTEST,
     FASTEST,
     BLAKE3_FASTEST,
+    DEFAULTS,
 )
 GENERATION_COLS = [
     "case",
@@ -425,7 +438,8 @@ def generation(n: int, work: Path, variants=GENERATION_VARIANTS) -> list[dict]:
 
 def generation_32(n: int, work: Path) -> list[dict]:
     """Section 4: ``nlos-generate`` of the 32 px protocol's corpus (n samples, 2 workers),
-    the defaults against fast + once, the basis cached beforehand."""
+    the old defaults against fast + once, the fastest settings and the defaults, the basis
+    cached beforehand."""
     cache = work / "basis32"
     args = [*PROTOCOL, *SMALL, f"corpus.n={n}", f"corpus.split.test={min(400, n // 25)}"]
     args += ["corpus.workers=2", f"corpus.basis_cache={cache}"]
@@ -439,7 +453,7 @@ def generation_32(n: int, work: Path) -> list[dict]:
         f"hydra.run.dir={work / 'warm32'}",
     )
     rows = []
-    for name in ("exact", "fast, background once", FAST_FASTEST, FASTEST):
+    for name in ("exact", "fast, background once", FAST_FASTEST, FASTEST, DEFAULTS):
         out = work / "g32"
         seconds = _cli(*args, *VARIANTS[name], f"hydra.run.dir={out}")
         rows.append(
@@ -488,8 +502,9 @@ def main() -> None:
         "--corpus-1e4",
         action="store_true",
         help="only the issue's goal itself: a 10^4-sample 256 px corpus (33 GB) by the fastest "
-        "settings (noise.sampler=vector) with sha256 and with blake3 checksums, each beside a "
-        "plain write of its bytes, into results/stream_1e4.{md,json} (~20 min)",
+        "settings (noise.sampler=vector, blake3 checksums) spelled out and by the defaults "
+        "(no flags), each beside a plain write of its bytes, into results/stream_1e4.{md,json} "
+        "(~20 min)",
     )
     ap.add_argument(
         "--loader-rounds",
@@ -512,7 +527,7 @@ def main() -> None:
         write_results("stream_loader", md, {"rows": rows, "machine": machine()})
         return
     if args.corpus_1e4:
-        rows = generation(10_000, work, (FASTEST, BLAKE3_FASTEST))
+        rows = generation(10_000, work, (BLAKE3_FASTEST, DEFAULTS))
         cols = GENERATION_COLS[:-1]  # measured, so nothing extrapolated
         md = f"# A 10^4-sample 256 px corpus against a plain write ({machine()})\n\n"
         md += table(rows, cols, {}) + f"\nBenchmark wall time {time.perf_counter() - t0:.0f} s.\n"

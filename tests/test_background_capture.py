@@ -19,9 +19,11 @@ import pytest
 from nlos_learn.data import BasisStream, CorpusDataset
 from nlos_render.camera.noise import NoiseModel, model_kwargs
 from nlos_render.config import ConfigError
+from nlos_render.corpus.checksums import algorithm_of
 from nlos_render.corpus.config import compose
 from nlos_render.corpus.layout import check_capture
 from nlos_render.corpus.manifest import CorpusError
+from nlos_render.corpus.reader import Corpus
 from nlos_render.corpus.sampler import Sampler
 from nlos_render.corpus.writer import generate
 
@@ -51,7 +53,10 @@ def once(tmp_path_factory):
 def test_one_gain_calibrated_over_the_first_stacks(once):
     _, cfg, sampler = once
     model, captured = sampler.once
-    stacks = [sampler.stack(sampler.target(s)[0]) for s in seeds(cfg, 16)]
+    # calibration_stacks=16, but the corpus has 12 samples: it calibrates on all 12
+    count = min(cfg.noise.calibration_stacks, cfg.corpus.n)
+    assert count == 12
+    stacks = [sampler.stack(sampler.target(s)[0]) for s in seeds(cfg, count)]
     b = sampler.background
     # the mean over stacks of each stack's average SNR, by the closed form, is the request
     snr = np.mean([NoiseModel(k=model.k, **model_kwargs(cfg)).snr_db(y, b) for y in stacks])
@@ -68,7 +73,10 @@ def test_calibration_in_threads_is_the_same_gain(once):
     """The corpus calibrates in threads, from functions that make the stacks: the same k,
     to the bit, as one thread summing the stacks themselves."""
     _, cfg, sampler = once
-    stacks = [sampler.stack(sampler.target(s)[0]) for s in seeds(cfg, 16)]
+    # calibration_stacks=16, but the corpus has 12 samples: it calibrates on all 12
+    count = min(cfg.noise.calibration_stacks, cfg.corpus.n)
+    assert count == 12
+    stacks = [sampler.stack(sampler.target(s)[0]) for s in seeds(cfg, count)]
     b, kw = sampler.background, model_kwargs(cfg)
     serial = NoiseModel.calibrated_over(20.0, stacks, b, **kw).k
     makers = [lambda y=y: y for y in stacks]
@@ -139,25 +147,21 @@ def test_corpus_records_the_capture_and_matches_the_stream(once, tmp_path):
     assert m["config"]["noise"]["background_capture"] == "once"
     # per_sample: another corpus (other noise), the same targets
     other = tmp_path / "e" / "corpus"
-    generate(cfg_of(tmp, "noise.calibration_stacks=16"), other)
+    generate(cfg_of(tmp, "noise.background_capture=per_sample"), other)
     m2 = json.loads((other / "manifest.json").read_text())
     assert "background_capture" not in m2 and digests(other) != digests(out)
 
 
 def digests(corpus_dir: Path) -> dict:
-    """{shard file: sha256} from a corpus's manifest."""
+    """{shard file: checksum} from a corpus's manifest (each entry's own algorithm)."""
     m = json.loads((corpus_dir / "manifest.json").read_text())
-    return {rel: f["sha256"] for sh in m["shards"] for rel, f in sh["files"].items()}
+    return {rel: f[algorithm_of(f)] for sh in m["shards"] for rel, f in sh["files"].items()}
 
 
 @pytest.mark.parametrize(
     "extra, key",
     [
         (["noise.background_capture=twice"], "noise.background_capture"),
-        (
-            ["noise.background_capture=once", "noise.background_subtraction=ideal"],
-            "noise.background_capture",
-        ),
         (["noise.calibration_stacks=0"], "noise.calibration_stacks"),
     ],
 )
@@ -165,3 +169,26 @@ def test_bad_values_name_their_key(tmp_path, extra, key):
     with pytest.raises(ConfigError) as err:
         cfg_of(tmp_path, *extra)
     assert str(err.value).startswith(key) and "\n" not in str(err.value)
+
+
+def test_once_without_a_captured_background_is_one_exposure(tmp_path):
+    """background_capture=once with ideal subtraction: one gain for the corpus (no capture to
+    draw), recorded in the manifest without a capture's checksum, the corpus equal to the
+    stream; each stack's noise is one capture's (ideal subtracts the expectation)."""
+    cfg = cfg_of(tmp_path, *ONCE, "noise.background_subtraction=ideal")
+    sampler = Sampler(cfg)
+    model, captured = sampler.once
+    assert captured is None and model.background_subtraction == "ideal"
+    out = tmp_path / "c" / "corpus"
+    generate(cfg, out)
+    rec = json.loads((out / "manifest.json").read_text())["background_capture"]
+    assert rec["mode"] == "once" and rec["noise_k"] == model.k and "sha256" not in rec
+    check_capture(Sampler(cfg, cfg.corpus.basis_cache, once=model), out)  # nothing to check
+    corpus, stream = CorpusDataset(out, split=None), BasisStream(cfg)
+    assert all(np.array_equal(corpus[i][0].numpy(), stream[i][0].numpy()) for i in (0, 5, 11))
+    stored = Corpus(out)
+    assert {float(stored.read_array("noise_k", i)) for i in range(12)} == {model.k}
+    y_clean = sampler.sample(0).y_clean
+    e = np.stack([sampler.capture(y_clean, s)[0] - y_clean for s in range(200)])
+    z = e.mean(0) / np.sqrt(model.variance(y_clean, sampler.background) / len(e))
+    assert abs(z.mean()) < 5 / math.sqrt(z.size) and 0.85 < np.mean(z * z) < 1.15

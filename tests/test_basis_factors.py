@@ -127,16 +127,40 @@ def test_corpus_records_the_factors_and_equals_the_stream(tmp_path):
 
 
 def test_null_keeps_the_config_hash():
-    cfg = compose(SMALL)
+    """null (the basis summed) is left out of the identity, as corpora made before the key;
+    auto (the default) and a tolerance are in it."""
+    cfg = compose([*SMALL, "corpus.factor_tol=null"])
     assert cfg.corpus.factor_tol is None and "factor_tol" not in identity(cfg)["corpus"]
-    assert config_hash(cfg) != config_hash(compose([*SMALL, "corpus.factor_tol=1e-5"]))
+    assert compose(SMALL).corpus.factor_tol == "auto"
+    hashes = {config_hash(compose([*SMALL, f"corpus.factor_tol={t}"])) for t in ("auto", 1e-5)}
+    assert len(hashes | {config_hash(cfg)}) == 3
+
+
+def test_auto_factors_where_the_basis_has_them(tmp_path):
+    """factor_tol=auto composes from the factors at AUTO_FACTOR_TOL where the three-bounce
+    basis has them (its stacks then within that of the plain sum), and sums the basis where
+    a calibration spread is drawn; the composition says which."""
+    from nlos_render.corpus.sampler import AUTO_FACTOR_TOL
+
+    auto = Sampler(cfg_of(tmp_path))
+    assert auto.factors is not None and auto.basis_info["factors"]["tol"] == AUTO_FACTOR_TOL
+    plain = Sampler(cfg_of(tmp_path, "corpus.factor_tol=null"))
+    assert plain.factors is None
+    f = auto.sample(3).f.reshape(-1)
+    cols = np.asarray(plain._cols, dtype=np.float64)
+    exact = f @ cols  # linearity: each cell alone within tol x the peak (as above)
+    bound = f.sum() * AUTO_FACTOR_TOL * np.abs(cols).max() + 1e-6 * np.abs(exact).max()
+    assert np.abs(auto.stack(f).reshape(-1) - exact).max() <= bound
+    spread = Sampler(cfg_of(tmp_path, "calibration=user"))
+    assert spread.factors is None and spread.spread_bases is not None
 
 
 @pytest.mark.parametrize(
     "overrides, message",
     [
-        (["corpus.factor_tol=0"], "corpus.factor_tol=0.0: must lie in"),
-        (["corpus.factor_tol=0.5"], "corpus.factor_tol=0.5: must lie in"),
+        (["corpus.factor_tol=0"], "corpus.factor_tol=0: must be auto, lie in"),
+        (["corpus.factor_tol=0.5"], "corpus.factor_tol=0.5: must be auto, lie in"),
+        (["corpus.factor_tol=exact"], "corpus.factor_tol='exact': must be auto, lie in"),
         (["corpus.factor_tol=1e-5", "corpus.compose=render"], "needs corpus.compose=basis"),
     ],
 )

@@ -39,6 +39,7 @@ SMALL = [
     "corpus.shard_size=4",
     "corpus.dtype=float16",
     "corpus.split.test=4",
+    "corpus.checksum=sha256",  # what sha256sum checks; the default, blake3: below
 ]
 
 
@@ -173,8 +174,8 @@ def test_same_bytes_with_a_pool_of_workers(corpus, tmp_path, method):
     report = generate(cfg, tmp_path / "corpus", overrides=SMALL, progress=seen.append)
     assert report.complete and report.written == list(range(6)) and sorted(seen) == report.written
     assert shard_digests(tmp_path / "corpus") == shard_digests(path)
-    with pytest.raises(ConfigError, match="corpus.workers=0"):
-        small(tmp, "corpus.workers=0")
+    with pytest.raises(ConfigError, match=r"corpus.workers=-1: must be >= 0 \(0: one per CPU"):
+        small(tmp, "corpus.workers=-1")
     with pytest.raises(ConfigError, match="corpus.start_method='forkserver'"):
         small(tmp, "corpus.start_method=forkserver")
 

@@ -17,6 +17,7 @@ import pytest
 from scipy import stats
 from test_background_capture import ONCE
 from test_background_capture import SMALL as BACKGROUND_SMALL
+from test_background_capture import digests as digests_of
 
 from nlos_render.camera.noise import NoiseModel
 from nlos_render.config import ConfigError
@@ -242,7 +243,12 @@ def test_stream_by_image_is_the_corpus(tmp_path, dtype, factors, monkeypatch):
     assert torch.equal(got, torch.stack([CorpusDataset(out, split=None)[i][0] for i in range(12)]))
     # and the regular path (per-sample background) is not taken by image
     per_sample = compose(
-        [*BACKGROUND_SMALL, "noise.sampler=fast", f"corpus.basis_cache={tmp_path / 'b'}"]
+        [
+            *BACKGROUND_SMALL,
+            "noise.sampler=fast",
+            "noise.background_capture=per_sample",
+            f"corpus.basis_cache={tmp_path / 'b'}",
+        ]
     )
     assert not Sampler(per_sample).by_image
 
@@ -252,7 +258,6 @@ def test_worker_pool_takes_the_parent_exposure(tmp_path, sampler):
     """fast (or vector) + once with corpus.workers=2: the workers inherit (forked) or receive
     (spawned, which draw the background capture again and check it) the parent's calibrated
     gain and background capture, and the corpus is the single process's, byte for byte."""
-    import json
 
     from nlos_render.corpus.writer import generate
 
@@ -262,6 +267,5 @@ def test_worker_pool_takes_the_parent_exposure(tmp_path, sampler):
         out = tmp_path / f"w{workers}{method}" / "corpus"
         over = [f"corpus.workers={workers}", f"corpus.start_method={method}"]
         generate(compose([*SMALL, cache, *over, f"noise.sampler={sampler}"]), out)
-        m = json.loads((out / "manifest.json").read_text())
-        digests.append({r: f["sha256"] for sh in m["shards"] for r, f in sh["files"].items()})
+        digests.append(digests_of(out))
     assert digests[0] == digests[1] == digests[2] and len(digests[0]) > 0

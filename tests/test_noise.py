@@ -184,3 +184,24 @@ def test_stack_terms_image_by_image_are_the_whole_stacks(snr_image, shape):
             np.testing.assert_array_equal(got[0], s2)
             np.testing.assert_array_equal(got[1], s1)
             assert got[2] == n and got[3] == model.saturation_k(y64, b, yb)
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        (
+            "noise.sampler=normal",
+            "noise.sampler='normal': choose one of ['exact', 'fast', 'vector']",
+        ),
+        ("noise.read_noise=0.5", "noise.read_noise=0.5: noise.sampler=vector needs >= 1 e-"),
+        ("noise.exact_below=0.5", "noise.exact_below=0.5: must lie in [1.0, 200.0]"),
+    ],
+)
+def test_sampler_config_errors(override, message):
+    """The sampler's keys are checked at load time, one line naming the key (the default
+    sampler, vector, needs a read noise that hides the Poisson lattice)."""
+    from nlos_render.corpus.config import compose
+
+    with pytest.raises(ConfigError) as err:
+        compose(["corpus=units_small", override])
+    assert str(err.value).startswith(message) and "\n" not in str(err.value)

@@ -19,6 +19,7 @@ from nlos_learn.models.registry import build_model
 from nlos_learn.models.unet import output_sizes, target_images
 from nlos_learn.train import learning_rate, torch_settings, train
 from nlos_render.config import ConfigError
+from nlos_render.config.schema import REFERENCE_SETTINGS
 
 GEN = '["corpus=units_small","scene.camera.resolution=[16,16]","corpus.n=20","corpus.split.test=4"]'
 TINY = [
@@ -331,6 +332,10 @@ def test_cli_sweep_over_models_and_loss_weights(tmp_path):
     assert seen == {(m, a) for m in ("unet_cpu", "subspace_mlp") for a in (0.0, 0.2)}
 
 
+# presets whose runs gave the benchmarks' recorded numbers (REFERENCE_SETTINGS pinned)
+RECORDED = ("best_cpu", "best_cpu_paper", "demo", "nlos_ot_cpu", "unet_ss_cpu", "units_cpu")
+
+
 @pytest.mark.parametrize(
     "preset",
     sorted(p.stem for p in (Path(__file__).parents[1] / "conf" / "experiment").glob("*.yaml")),
@@ -338,7 +343,8 @@ def test_cli_sweep_over_models_and_loss_weights(tmp_path):
 def test_every_experiment_preset_composes_and_validates(preset, tmp_path):
     """Each README preset is a valid training config (a corpus-fed one given a directory with
     a manifest), and a streamed one's corpus config is a valid nlos-generate config (so the
-    stream builds; the fast presets' samplers are named)."""
+    stream builds; the fast presets' samplers are named, the recorded ones pin the reference
+    settings)."""
     from nlos_learn.datasets import generate_config
 
     (tmp_path / "manifest.json").write_text("{}")
@@ -349,3 +355,6 @@ def test_every_experiment_preset_composes_and_validates(preset, tmp_path):
         if preset.endswith(("_fast", "_stream")):
             assert gen.noise.sampler in ("fast", "vector")
             assert gen.noise.background_capture == "once"
+        elif preset in RECORDED:  # the settings their recorded numbers were measured with
+            assert set(REFERENCE_SETTINGS) <= set(cfg.data.generate)
+            assert gen.noise.sampler == "exact" and gen.corpus.factor_tol is None

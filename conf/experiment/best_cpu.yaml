@@ -25,6 +25,12 @@ data:
     - corpus.split.train_val=[19,1]
     - scene.camera.resolution=[32,32]
     - scene.camera.binning=8
+    # the noise and composition its recorded numbers were measured with (REFERENCE_SETTINGS
+    # in nlos_render/config/schema.py; the defaults are faster: docs/corpora.md)
+    - noise.sampler=exact
+    - noise.exact_below=3
+    - noise.background_capture=per_sample
+    - corpus.factor_tol=null
   workers: 2
   limit_val: 400
 train:

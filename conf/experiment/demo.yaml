@@ -16,6 +16,12 @@ data:
     - corpus.split.test=64
     - scene.camera.resolution=[32,32]
     - scene.camera.binning=8
+    # the noise and composition its recorded numbers were measured with (REFERENCE_SETTINGS
+    # in nlos_render/config/schema.py; the defaults are faster: docs/corpora.md)
+    - noise.sampler=exact
+    - noise.exact_below=3
+    - noise.background_capture=per_sample
+    - corpus.factor_tol=null
 train:
   epochs: 8
   batch_size: 8

@@ -7,7 +7,16 @@ defaults:
   - override /data: units_small
 name: nlos_ot_cpu
 data:
-  generate: [corpus=units_small, corpus.n=512, corpus.split.test=32]
+  generate:
+    - corpus=units_small
+    - corpus.n=512
+    - corpus.split.test=32
+    # the noise and composition its recorded numbers were measured with (REFERENCE_SETTINGS
+    # in nlos_render/config/schema.py; the defaults are faster: docs/corpora.md)
+    - noise.sampler=exact
+    - noise.exact_below=3
+    - noise.background_capture=per_sample
+    - corpus.factor_tol=null
 train:
   epochs: 10
   batch_size: 4

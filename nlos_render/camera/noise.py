@@ -25,19 +25,11 @@ sum's Gaussian limit N(0, n q^2 / 12) and the sum saturates at n full wells (per
 is not modelled). The value returned is the per-sensor-pixel mean, so its variance is 1/n of a
 sensor pixel's, while ``snr_db`` and calibration refer to sensor pixels (k is per sensor pixel).
 
-Samplers (``noise.sampler``): ``exact`` draws the Poisson electrons and each Gaussian term as
-written. ``hybrid`` draws one standard normal z per value and, where the mean electron count
-lam = n (k L + dark) is at least ``normal_above``, returns lam + sqrt(lam + f) z, f = n read^2
-(+ n q^2 / 12 binned): the same mean and variance as the exact sum, its skewness
-gamma = lam / (lam + f)^1.5 dropped (Edgeworth: sup |F - Phi| ~ gamma / (6 sqrt(2 pi)), <= 0.0021
-at lam = 1000; quantiles within +-3 sd move by <= (9 - 1) / 6 gamma sd <= 1.33 e- of the sum,
-1.33 / n e- per sensor pixel: 0.008 quantisation steps at the protocol's binning 8). Below the
-threshold it is exact: Poisson(lam) + sqrt(f) z with the same z. Saturation and (unbinned)
-rounding follow as in ``exact``. tests/test_noise_sampler.py compares the two samplers' mean,
-variance, skewness and a KS test on pooled standardised values. ``fast`` is exact below
-``exact_below`` and the second-order Cornish-Fisher quantile of the exact law above, in one
-compiled pass (nlos_render/camera/fast_capture.py, tests/test_fast_sampler.py). ``vector`` draws the
-same law by a vectorised float32 kernel (its own bytes: interleaved generators, normals by
+Samplers (``noise.sampler``): ``exact``, the reference, draws the Poisson electrons and each
+Gaussian term as written. ``fast`` is exact below ``exact_below`` and the second-order
+Cornish-Fisher quantile of the exact law above, in one compiled pass
+(nlos_render/camera/fast_capture.py, tests/test_fast_sampler.py). ``vector``, the default, draws
+the same law by a vectorised float32 kernel (its own bytes: interleaved generators, normals by
 inversion; nlos_render/camera/vector_capture.py, tests/test_vector_sampler.py);
 benchmarks/bench_stream.py times them.
 """
@@ -81,8 +73,7 @@ class NoiseModel:
     background_subtraction: str = "captured"
     pixels: int = 1  # sensor pixels summed into one value (binning^2)
     snr_image: str = "subtracted"  # what snr_db and calibration read: "subtracted" or "raw"
-    sampler: str = "exact"  # "exact", "hybrid", "fast" or "vector" (KERNEL_SAMPLERS)
-    normal_above: float = 1000.0  # e- of a summed value: hybrid's switch to the normal limit
+    sampler: str = "exact"  # "exact", "fast" or "vector" (KERNEL_SAMPLERS)
     exact_below: float = 3.0  # e- of a summed value: fast's switch to Cornish-Fisher
 
     @property
@@ -148,8 +139,6 @@ class NoiseModel:
             return self._kernel_apply(radiance, 0.0, rng, None, np.float64, none=True)
         n = self.pixels
         mean_e = n * (self.k * np.asarray(radiance, dtype=np.float64) + self.dark_current)
-        if self.sampler == "hybrid":
-            return self._hybrid(mean_e, rng)
         e = rng.poisson(mean_e).astype(np.float64)
         if self.read_noise > 0:
             e += rng.normal(0.0, self.read_noise * math.sqrt(n), size=e.shape)
@@ -160,20 +149,6 @@ class NoiseModel:
             e = np.round(e / self.step) * self.step
         elif self.bits:  # the sum of n independent rounding errors, uniform on +-q/2 each
             e += rng.normal(0.0, self.step * math.sqrt(n / 12.0), size=e.shape)
-        return (e / n - self.dark_current) / self.k
-
-    def _hybrid(self, mean_e: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """``capture`` by the hybrid sampler (module docstring), from the mean electrons."""
-        n = self.pixels
-        floor = n * self.read_noise**2 + (n * self.step**2 / 12.0 if n > 1 else 0.0)
-        z = rng.standard_normal(mean_e.shape)
-        e = mean_e + np.sqrt(mean_e + floor) * z
-        low = mean_e < self.normal_above
-        if np.any(low):
-            e[low] = rng.poisson(mean_e[low]) + math.sqrt(floor) * z[low]
-        e = np.minimum(e, n * self.full_well)
-        if self.bits and n == 1:
-            e = np.round(e / self.step) * self.step
         return (e / n - self.dark_current) / self.k
 
     def apply(
@@ -330,7 +305,6 @@ def model_kwargs(cfg: DictConfig) -> dict:
         pixels=int(cfg.scene.camera.binning) ** 2,
         snr_image=str(n.get("snr_image", "subtracted")),
         sampler=str(n.get("sampler", "exact")),
-        normal_above=float(n.get("normal_above", 1000.0)),
         exact_below=float(n.get("exact_below", 3.0)),
     )
 

@@ -17,6 +17,16 @@ GLYPHS = tuple("0123456789AHVXFLKZ")
 # noise.sampler values drawn by a compiled kernel, each image from its own generator
 # (nlos_render/camera/fast_capture.py, nlos_render/camera/vector_capture.py)
 KERNEL_SAMPLERS = ("fast", "vector")
+# the settings of results measured before the defaults became vector, once and factored
+# (2026-12-20): the reference sampler, a background capture (and gain) per sample, the basis
+# summed; the benchmarks and the experiments with recorded numbers pin them
+# (conf/experiment/*.yaml list the same overrides)
+REFERENCE_SETTINGS = (
+    "noise.sampler=exact",
+    "noise.exact_below=3",
+    "noise.background_capture=per_sample",
+    "corpus.factor_tol=null",
+)
 
 
 # --------------------------------------------------------------------------------------------
@@ -185,31 +195,30 @@ class NoiseConfig:
     # projected image (signal y, the variance of the subtracted value); "raw", one capture
     # before subtraction (signal y + b, its own shot and floor noise).
     snr_image: str = "subtracted"
-    # How captures are drawn (nlos_render/camera/noise.py): "exact" Poisson and Gaussian terms;
-    # "hybrid": exact below normal_above mean electrons (of a binned value), the normal with
-    # the same mean and variance above (1.2x per stream sample at the 32 px protocol, no gain
-    # at 256 px unbinned; tested equal in distribution, tests/test_noise_sampler.py); "fast":
-    # exact below exact_below mean electrons, the second-order Cornish-Fisher quantile (the
-    # sum's mean, variance, skewness and kurtosis) above, in one compiled pass (CDF within
-    # 3.2e-4 of the exact law; ~3x per stream sample, 7-7.5x with background_capture=once:
-    # benchmarks/results/stream.md; needs read_noise >= 1 e-; nlos_render/camera/fast_capture.py,
-    # tests/test_fast_sampler.py); "vector": fast's law by a vectorised float32 kernel, with
-    # bytes of its own (interleaved generators, normals by inversion; the fastest sampler,
-    # benchmarks/results/stream.md; camera/vector_capture.py, tests/test_vector_sampler.py)
-    sampler: str = "exact"
-    normal_above: float = 1000.0
-    # e- of a summed value: fast is exact below, Cornish-Fisher above (at 3: CDF within
-    # 3.2e-4 at read_noise 1 e-; at the camera's 2 e- read noise 1 keeps it within 8.3e-5 at
-    # every count and skips the exact branch's cost: -15% a 256 px sample)
-    exact_below: float = 3.0
+    # How captures are drawn (nlos_render/camera/noise.py): "exact", the reference: Poisson
+    # and Gaussian terms as written; "fast": exact below exact_below mean electrons (of a
+    # binned value), the second-order Cornish-Fisher quantile (the sum's mean, variance,
+    # skewness and kurtosis) above, in one compiled pass (CDF within 3.2e-4 of the exact law
+    # at read_noise 1 e-; nlos_render/camera/fast_capture.py, tests/test_fast_sampler.py);
+    # "vector" (the default): fast's law by a vectorised float32 kernel, with bytes of its own
+    # (interleaved generators, normals by inversion; camera/vector_capture.py,
+    # tests/test_vector_sampler.py). fast and vector need read_noise >= 1 e-. Measured side by
+    # side in benchmarks/results/stream.md (vector the fastest per sample and per corpus).
+    sampler: str = "vector"
+    # e- of a summed value: fast and vector are exact below, Cornish-Fisher above (at the
+    # camera's 2 e- read noise, 1 keeps the CDF within 8.3e-5 at every count and skips the
+    # exact branch's cost; at read_noise 1 e-, 3 keeps it within 3.2e-4)
+    exact_below: float = 1.0
     # The background capture of a corpus (or stream) with background_subtraction=captured:
-    # "per_sample", a fresh one per sample, each sample with its own gain k (its stack
-    # calibrated to snr_db); "once" (paper, Sec. 3.2.2), one exposure for the corpus, k
+    # "once" (the default, as the paper does, Sec. 3.2.2), one exposure for the corpus, k
     # calibrated so that the first calibration_stacks samples' clean stacks average snr_db,
     # and one background capture at it, drawn from the corpus seed, subtracted from every
-    # stack (docs/corpora.md measures the difference in the noise)
-    background_capture: str = "per_sample"
-    calibration_stacks: int = 256  # sd of the corpus mean SNR ~2.4 dB / sqrt(256) = 0.15 dB
+    # stack (with ideal or no subtraction: the one exposure, no capture); "per_sample", a
+    # fresh capture per sample, each sample with its own gain k (its stack calibrated to
+    # snr_db). docs/corpora.md measures the difference in the noise.
+    background_capture: str = "once"
+    # (at most corpus.n) sd of the corpus mean SNR ~2.4 dB / sqrt(256) = 0.15 dB
+    calibration_stacks: int = 256
 
 
 # --------------------------------------------------------------------------------------------

@@ -177,7 +177,7 @@ def _validate_noise(cfg: DictConfig) -> None:
     _in_range(cfg, "noise.bits", 0, 24)
     _choice(cfg, "noise.background_subtraction", ("captured", "ideal", "none"))
     _choice(cfg, "noise.snr_image", ("subtracted", "raw"))
-    _choice(cfg, "noise.sampler", ("exact", "hybrid", *KERNEL_SAMPLERS))
+    _choice(cfg, "noise.sampler", ("exact", *KERNEL_SAMPLERS))
     if n.sampler in KERNEL_SAMPLERS and n.read_noise < 1.0:
         raise ConfigError(
             "noise.read_noise",
@@ -186,17 +186,7 @@ def _validate_noise(cfg: DictConfig) -> None:
             "Cornish-Fisher branch does not draw); use noise.sampler=exact",
         )
     _in_range(cfg, "noise.exact_below", 1.0, 200.0)
-    if not OmegaConf.select(cfg, "noise.normal_above") >= 100:
-        raise ConfigError(
-            "noise.normal_above", cfg.noise.normal_above, "must be >= 100 e- (skewness <= 0.1)"
-        )
     _choice(cfg, "noise.background_capture", ("per_sample", "once"))
-    if n.background_capture == "once" and n.background_subtraction != "captured":
-        raise ConfigError(
-            "noise.background_capture",
-            "once",
-            f"needs noise.background_subtraction=captured (got {n.background_subtraction!r})",
-        )
     _in_range(cfg, "noise.calibration_stacks", 1, 100_000)
     if "export" in cfg:
         _choice(cfg, "export", ("none", "xml"))

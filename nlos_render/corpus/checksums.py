@@ -1,10 +1,10 @@
 """A corpus's file checksums: each file's entry in its shard's done-marker and the manifest is
 {"<algorithm>": hex digest, "bytes": size}, the algorithm ``corpus.checksum``'s:
 
-- ``sha256`` (the default): what ``sha256sum`` prints;
-- ``blake3``: what ``b3sum`` prints; ~4x faster here (5.6 against 1.3 GB/s on one core, with
-  SHA-NI), ~1.8 ms less a 256 px float16 sample, where the shard's hash is the largest cost
-  after the sample itself (nlos_render/corpus/shard_file.py).
+- ``blake3`` (the default): what ``b3sum`` prints; ~4x faster here (5.6 against 1.3 GB/s on
+  one core, with SHA-NI), ~1.8 ms less a 256 px float16 sample, where the shard's hash is the
+  largest cost after the sample itself (nlos_render/corpus/shard_file.py);
+- ``sha256``: what ``sha256sum`` prints.
 
 Both are cryptographic: either detects any change to a file. A corpus resumed with another
 ``corpus.checksum`` keeps its done shards' entries; every entry names its own algorithm.

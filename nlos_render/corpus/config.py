@@ -81,10 +81,12 @@ class CorpusConfig:
     # analytic and the basis fits in basis_max_bytes).
     compose: str = "auto"
     # Basis-composed corpora: compose from the basis's rank-r factors U V instead of summing it
-    # (nlos_render/transport/basis_factors.py: r the least rank that keeps every cell's stack within
-    # factor_tol x the basis peak; at 256 px 3x faster, the 420 MB basis as 8.6 MB), or null:
-    # sum the basis itself. Left out of the config hash while null.
-    factor_tol: float | None = None  # noqa: UP007
+    # (nlos_render/transport/basis_factors.py: r the least rank that keeps every cell's stack
+    # within factor_tol x the basis peak; at 256 px 3x faster, the 420 MB basis as 8.6 MB);
+    # null: sum the basis itself; "auto" (the default): 1e-6 where the three-bounce basis has
+    # such factors and no calibration spread is drawn, else the basis (the manifest's
+    # composition says which and why). Left out of the config hash while null.
+    factor_tol: Any = "auto"
     basis_max_bytes: int = 4_000_000_000
     basis_cache: str = "~/.cache/nlos/basis"  # bases keyed by the transport-relevant config
     split: SplitConfig = field(default_factory=SplitConfig)
@@ -92,19 +94,19 @@ class CorpusConfig:
     # Execution (not part of the corpus identity):
     job: int | None = None  # noqa: UP007  this process's job; None: every pending shard
     shards_per_job: int = 1  # shards per job when ``job`` is set
-    # processes writing shards at once (each one torch thread); the bytes are the same for
-    # any count
-    workers: int = 1
+    # processes writing shards at once (each one torch thread), 0: one per usable CPU core;
+    # the bytes are the same for any count
+    workers: int = 0
     # how the workers start: "fork" (copies of this process, its sampler and calibrated
     # exposure inherited: ~2.5 s sooner at 256 px), "spawn" (fresh interpreters that build
     # their own) or "auto" (fork on Linux for a basis-composed corpus, else spawn)
     start_method: str = "auto"
     verify: bool = True  # on resume, check done shards' checksums before skipping them
     repair: bool = False  # regenerate shards whose checksum fails instead of stopping
-    # the files' checksums in the done-markers and the manifest: "sha256" (sha256sum checks
-    # them) or "blake3" (b3sum; ~4x faster, ~1.8 ms less a 256 px sample here:
-    # nlos_render/corpus/checksums.py)
-    checksum: str = "sha256"
+    # the files' checksums in the done-markers and the manifest: "blake3" (the default; b3sum
+    # checks them; ~4x faster, ~1.8 ms less a 256 px sample here) or "sha256" (sha256sum):
+    # nlos_render/corpus/checksums.py
+    checksum: str = "blake3"
 
 
 # the offsets of a calibration spread, in the order params/calibration stores them
@@ -250,10 +252,11 @@ def validate_generate(cfg: DictConfig) -> None:
         "corpus.shard_size",
         "corpus.shards_per_job",
         "corpus.basis_max_bytes",
-        "corpus.workers",
     ):
         if OmegaConf.select(cfg, key) <= 0:
             raise ConfigError(key, OmegaConf.select(cfg, key), "must be > 0")
+    if c.workers < 0:
+        raise ConfigError("corpus.workers", c.workers, "must be >= 0 (0: one per CPU core)")
     if c.dtype not in ("float16", "float32"):
         raise ConfigError("corpus.dtype", c.dtype, "choose one of ['float16', 'float32']")
     if c.compression not in ("none", "zstd"):
@@ -267,8 +270,12 @@ def validate_generate(cfg: DictConfig) -> None:
     if c.compose not in ("auto", "basis", "render"):
         raise ConfigError("corpus.compose", c.compose, "choose one of ['auto', 'basis', 'render']")
     tol = c.get("factor_tol")
-    if tol is not None and not 0 < tol <= 1e-2:
-        raise ConfigError("corpus.factor_tol", tol, "must lie in (0, 1e-2], or null")
+    if tol == "auto":
+        tol = None  # applied where it can be (Sampler)
+    elif tol is not None and (
+        isinstance(tol, (bool, str)) or not isinstance(tol, (int, float)) or not 0 < tol <= 1e-2
+    ):
+        raise ConfigError("corpus.factor_tol", tol, "must be auto, lie in (0, 1e-2], or null")
     if tol is not None and c.compose == "render":
         raise ConfigError("corpus.factor_tol", tol, "needs corpus.compose=basis or auto")
     if c.compose == "basis" and cfg.transport.kind != "analytic":

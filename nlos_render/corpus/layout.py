@@ -161,13 +161,17 @@ def manifest_base(
             "mode": "once",
             "noise_k": float(model.k),
             "calibration": f"k gives the clean stacks of the first "
-            f"{cfg.noise.calibration_stacks} samples an average SNR of noise.snr_db "
+            f"{min(cfg.noise.calibration_stacks, cfg.corpus.n)} samples an average SNR of "
+            "noise.snr_db "
             "(null: the camera's physical k)",
-            "noise": f"numpy.random.default_rng([seed, {STREAM_BACKGROUND}])",
-            "sha256": capture_digest(captured),
-            "sha256_of": "the capture's float64 radiance (L, H, W), C order",
-            "mean": float(np.mean(captured)),
         }
+        if captured is not None:  # background_subtraction=captured
+            m["background_capture"] |= {
+                "noise": f"numpy.random.default_rng([seed, {STREAM_BACKGROUND}])",
+                "sha256": capture_digest(captured),
+                "sha256_of": "the capture's float64 radiance (L, H, W), C order",
+                "mean": float(np.mean(captured)),
+            }
     if cfg.transport.kind == "mitsuba":
         meta = sampler.transport.to_meta()
         m["mitsuba"] = {
@@ -188,7 +192,7 @@ def capture_digest(captured: np.ndarray) -> str:
 def check_capture(sampler: Sampler, corpus_dir: Path) -> None:
     """Raise CorpusError unless ``sampler``'s background capture (if it has one) is the one the
     manifest of ``corpus_dir`` records (a worker's, drawn again from the corpus seed)."""
-    if sampler.once is None:
+    if sampler.once is None or sampler.once[1] is None:
         return
     want = read_manifest(corpus_dir)["background_capture"]["sha256"]
     if capture_digest(sampler.once[1]) != want:

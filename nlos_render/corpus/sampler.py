@@ -32,6 +32,9 @@ from nlos_render.transport.basis_factors import BasisFactors, FactorError
 log = logging.getLogger(__name__)
 
 RADIOSITY_TOL = 1e-6  # factors of a radiosity corpus without corpus.factor_tol (x K's peak)
+# corpus.factor_tol=auto (the default): the three-bounce basis's factors within this (x the
+# basis peak: far below float32 stacks' rounding), where the basis has them; else the basis
+AUTO_FACTOR_TOL = 1e-6
 BY_IMAGE_VALUES = 2**19  # stack values (2 MB of float32) above which samples go by image
 FLOAT16_PEAK = 1024.0  # the all-cells-on stack's peak maps below this after scaling
 
@@ -47,13 +50,18 @@ class Sample:
     noise_k: float  # e- per W m^-2 sr^-1 (0 without noise)
 
 
-def calibration_threads() -> int:
-    """Threads that make a corpus's calibration stacks: the cores this process may use
-    (at most 8; the calibration runs before any worker starts)."""
+def usable_cores() -> int:
+    """The CPU cores this process may use (its affinity where the OS has one)."""
     cores = (
         os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else range(os.cpu_count() or 1)
     )
-    return max(1, min(8, len(cores)))
+    return max(1, len(cores))
+
+
+def calibration_threads() -> int:
+    """Threads that make a corpus's calibration stacks: the cores this process may use
+    (at most 8; the calibration runs before any worker starts)."""
+    return min(8, usable_cores())
 
 
 class Sampler:
@@ -95,6 +103,8 @@ class Sampler:
         # corpus.factor_tol: y_clean from the basis's low-rank factors (basis_factors.py)
         self.factors: BasisFactors | None = None
         tol = cfg.corpus.get("factor_tol")
+        auto = tol == "auto"  # factors where they apply (AUTO_FACTOR_TOL), else the basis
+        tol = None if auto else tol
         # calibration spread (corpus/calibration.py): each sample's own offsets, its stack
         # composed from the nominal basis and the bases at the spread's ends
         self.spread = spread_of(cfg)
@@ -114,13 +124,15 @@ class Sampler:
             if self.radiosity:
                 self.factors = radiosity_factors(closed, tol)
                 self.basis_info["factors"] = self.factors.meta()
-            elif tol is not None:
+            elif tol is not None or (auto and not self.spread):
                 try:
                     self.factors, self.basis_info["factors"] = cached_factors(
-                        self._cols, self.basis_info, L, float(tol)
+                        self._cols, self.basis_info, L, AUTO_FACTOR_TOL if auto else float(tol)
                     )
                 except FactorError as err:
-                    raise ConfigError("corpus.factor_tol", tol, str(err)) from None
+                    if not auto:
+                        raise ConfigError("corpus.factor_tol", tol, str(err)) from None
+                    self.basis_info["factors"] = {"used": False, "why": str(err)}
         else:
             if tol is not None:
                 raise ConfigError(
@@ -135,14 +147,15 @@ class Sampler:
         self._fov = self.scene.fov_rectangle().center
         self._noise_kw = model_kwargs(cfg) if cfg.noise.enabled else None
         # noise.background_capture=once: the corpus's one exposure (NoiseModel) and its one
-        # background capture (L, H, W) float64 radiance, subtracted from every stack
-        self.once: tuple[NoiseModel, np.ndarray] | None = None
+        # background capture (L, H, W) float64 radiance, subtracted from every stack (None
+        # without background_subtraction=captured)
+        self.once: tuple[NoiseModel, np.ndarray | None] | None = None
         if cfg.noise.enabled and cfg.noise.get("background_capture", "per_sample") == "once":
             model = self._corpus_exposure() if once is None else once
-            self.once = (
-                model,
-                model.capture(self.background, rng_for(self._seed, STREAM_BACKGROUND)),
-            )
+            captured = None  # ideal or no subtraction: the one exposure, no capture
+            if cfg.noise.background_subtraction == "captured":
+                captured = model.capture(self.background, rng_for(self._seed, STREAM_BACKGROUND))
+            self.once = (model, captured)
 
     @property
     def exposure(self) -> NoiseModel | None:
@@ -151,13 +164,15 @@ class Sampler:
 
     def _corpus_exposure(self) -> NoiseModel:
         """One exposure for the corpus: k calibrated so that the clean stacks of its first
-        ``noise.calibration_stacks`` samples have an average SNR of ``noise.snr_db`` (or the
+        ``noise.calibration_stacks`` samples (all of them in a smaller corpus) have an average
+        SNR of ``noise.snr_db`` (or the
         camera's physical k); the background is captured once at it, from the corpus seed."""
         n, b = self.cfg.noise, self.background
         if n.snr_db is None:
             model = noise_from_config(self.cfg, b, b, self.scene.pixel_area, self._fov)
         else:
-            count = int(n.calibration_stacks)
+            # a corpus smaller than calibration_stacks calibrates on all of its samples
+            count = min(int(n.calibration_stacks), int(self.cfg.corpus.n))
             closed = None
             if self.compose != "basis":  # one closed form for every calibration stack
                 from nlos_render.transport.analytic import AnalyticTransport
@@ -331,7 +346,8 @@ class Sampler:
         def images():  # the basis image by image
             for l in range(L):
                 y = self._compose(flat, slice(l * n, (l + 1) * n)).reshape(H, W)
-                yield model.apply(y, b[l], rng, background=captured[l], dtype=np.float32)
+                given = None if captured is None else captured[l]
+                yield model.apply(y, b[l], rng, background=given, dtype=np.float32)
 
         return f.astype(np.float32), params, images()
 

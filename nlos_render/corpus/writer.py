@@ -39,7 +39,7 @@ from nlos_render.corpus.manifest import (
     read_manifest,
 )
 from nlos_render.corpus.memory import keep_freed_memory
-from nlos_render.corpus.sampler import Sampler, encode, storage_scale
+from nlos_render.corpus.sampler import Sampler, encode, storage_scale, usable_cores
 from nlos_render.corpus.seeds import SPLITS, sample_seed, split_codes
 from nlos_render.corpus.shard_file import ShardStream, encoded_chunks, write_shard_file
 from nlos_render.progress import Progress
@@ -222,7 +222,7 @@ def generate(
             if progress is not None:
                 progress(s)
 
-        workers = min(int(cfg.corpus.get("workers", 1)), len(pending))
+        workers = min(int(cfg.corpus.get("workers", 1)) or usable_cores(), len(pending))
         if workers <= 1:
             keys = _chunk_keys(group, layout, cfg)
             for s in pending:
