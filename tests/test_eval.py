@@ -32,6 +32,9 @@ GEN4_LIST = [
     "corpus.split.test=4",
 ]
 GEN4 = "[" + ",".join(f'"{o}"' for o in GEN4_LIST) + "]"
+# every stack at SNR 30 dB (a gain per sample): the decoders' tests then do not depend on how
+# many cells a target lights, as they do under one exposure per corpus (the default)
+PER_STACK_30DB = ["noise.snr_db=30", "noise.background_capture=per_sample"]
 
 
 @pytest.fixture(scope="module")
@@ -217,7 +220,7 @@ def test_jvc_and_fista_tv_run_in_the_harness(run, method):
 def noisy_run(tmp_path_factory):
     """A streamed 4x4-cell run on noisy stacks (SNR 30 dB), one epoch."""
     tmp = tmp_path_factory.mktemp("noisy")
-    noisy = [*GEN4_LIST, "noise.snr_db=30"]
+    noisy = [*GEN4_LIST, *PER_STACK_30DB]
     gen = "[" + ",".join(f'"{o}"' for o in noisy) + "]"
     cfg = tiny(tmp, "train.epochs=1", f"data.generate={gen}")
     train(cfg, tmp / "run")
@@ -457,7 +460,7 @@ def test_eval_builds_decoders_from_the_assumed_scene(noisy_run, tmp_path):
     run_dir, cfg = noisy_run
     d0 = float(split_datasets(cfg.data)[1].corpus_config["scene"]["target"]["distance"])
     d1 = round(d0 + 0.1, 6)
-    moved = [*GEN4_LIST, "noise.snr_db=30", f"scene.target.distance={d1}"]
+    moved = [*GEN4_LIST, *PER_STACK_30DB, f"scene.target.distance={d1}"]
     corpus_dir = tmp_path / "moved"
     generate(compose_corpus([*moved, f"corpus.basis_cache={cfg.data.basis_cache}"]), corpus_dir)
     common = [f"run_dir={run_dir}", "method=lattice", "figure=0", "fps_iters=1", "warmup=0"]
@@ -480,28 +483,22 @@ def test_eval_builds_decoders_from_the_assumed_scene(noisy_run, tmp_path):
 
 
 def test_eval_calibrates_on_known_targets_and_scores_the_rest(noisy_run, tmp_path):
-    """A test corpus whose board sits 2 cm sideways of the run's: with the lateral offset among
-    the fitted keys, from the stacks alone the offset stays within 5 mm of the assumption and a
-    target is missed; with ``calibrate.known=1`` (which adds the lateral offset to the fit) the
-    first test sample's truth calibrates the decoder and is not scored (n one less, indices
-    from 1), the offset moves more than 1 cm toward the truth (one 16 px capture pins it to a
-    few mm here) and every other target is recovered. Too many known samples, or a method
-    that does not calibrate: one line."""
+    """A test corpus whose board sits 2 cm sideways of the run's: with ``calibrate.known=1``
+    (which adds the lateral offset to the fitted keys) the first test sample's truth
+    calibrates the decoder and is not scored (n one less, indices from 1), the offset moves
+    more than 1 cm toward the truth (one 16 px capture pins it to a few mm here) and every
+    other target is recovered (from the stacks alone the offset stays put and targets are
+    missed: tests/test_calibrate.py). Too many known samples, or a method that does not
+    calibrate: one line."""
     from nlos_render.corpus.config import compose as compose_corpus
     from nlos_render.corpus.writer import generate
 
     run_dir, cfg = noisy_run
-    moved = [*GEN4_LIST, "noise.snr_db=30", "scene.target.center=[0.02,0.0]"]
+    moved = [*GEN4_LIST, *PER_STACK_30DB, "scene.target.center=[0.02,0.0]"]
     corpus_dir = tmp_path / "sideways"
     generate(compose_corpus([*moved, f"corpus.basis_cache={cfg.data.basis_cache}"]), corpus_dir)
     common = [f"run_dir={run_dir}", "method=lattice", "figure=0", "fps_iters=1", "warmup=0"]
     common += [f"corpus_dir={corpus_dir}", "calibrate.fit=[scene.target.distance]"]
-    lateral = "calibrate.fit=[scene.target.distance,scene.target.center.0,scene.target.center.1]"
-    alone = evaluate(
-        compose([*common, lateral, f"out_dir={tmp_path / 'alone'}"], config_name="eval")
-    )
-    assert abs(alone["calibration"]["joint"]["scene.target.center.0"]) < 5e-3
-    assert alone["exact_rate"] < 1.0 and "calibration_targets" not in alone
     out = tmp_path / "known"
     got = evaluate(compose([*common, "calibrate.known=1", f"out_dir={out}"], config_name="eval"))
     assert got["mismatch"] == {"scene.target.center": [[0.0, 0.0], [0.02, 0.0]]}
@@ -524,7 +521,7 @@ def test_eval_decodes_interreflected_light_with_the_pair_term_decoder(noisy_run,
     from nlos_render.corpus.writer import generate
 
     run_dir, cfg = noisy_run
-    lit = [*GEN4_LIST, "noise.snr_db=30", "transport.orders=-1"]
+    lit = [*GEN4_LIST, *PER_STACK_30DB, "transport.orders=-1"]
     corpus_dir = tmp_path / "lit"
     generate(compose_corpus([*lit, f"corpus.basis_cache={cfg.data.basis_cache}"]), corpus_dir)
     common = [f"run_dir={run_dir}", "method=lattice", "figure=0", "fps_iters=1", "warmup=0"]

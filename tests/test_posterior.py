@@ -78,15 +78,18 @@ def test_split_rhat_cases():
 @pytest.mark.parametrize("block", [0, 2])
 def test_posterior_mean_and_map_match_enumeration(block):
     """Chains from independent prior draws agree (R-hat < 1.05) and reproduce the exact
-    posterior marginals: 4 groups x 1200 kept sweeps; with an integrated autocorrelation of
-    <= 4 sweeps (these chains mix in a few) a marginal's sd is <= 0.5 / sqrt(1200) ~ 0.015,
-    so 0.06 is 4 sd for the worst of the 36 marginals."""
+    posterior marginals: 16 groups x 360 kept sweeps (many short chains: a move costs the
+    same for 4 or 16, the chains mix in a few sweeps); with an integrated autocorrelation of
+    <= 4 sweeps a marginal's sd is <= 0.5 / sqrt(16 x 360 / 4) ~ 0.013, so 0.06 is 4.6 sd
+    for the worst of the 36 marginals (measured: 0.026 and 0.018 off, blocks 0 and 2)."""
     prior, A, y, var, truth = _problem()
     post = GaussianPosterior.from_stacks(A, y, var, prior)
     states = _enumerated(prior)
     U = post.neg_log_posterior(states[None].expand(3, -1, -1))
     exact = torch.softmax(-U, dim=1) @ states
-    pt = ParallelTempering(sweeps=1500, burn=300, temperatures=4, beta_min=0.05, block=block)
+    pt = ParallelTempering(
+        sweeps=450, burn=90, temperatures=4, beta_min=0.05, block=block, groups=16
+    )
     res = pt.run(post, truth)
     assert np.abs(res.mean - exact.numpy()).max() < 0.06
     assert np.all(res.rhat < 1.05)
@@ -150,9 +153,9 @@ def test_nlos_bound_writes_its_record(tmp_path, engine):
         "noise.snr_db=30",
         f"bound.engine={engine}",
         "bound.targets=6",
-        "bound.sweeps=200",
-        "bound.burn=60",
-        "bound.temperatures=8",
+        "bound.sweeps=60",  # the record's keys, not the sampler's accuracy (tested above)
+        "bound.burn=20",
+        "bound.temperatures=4",
         "bound.block=2",
         "bound.metric_size=[16,16]",
         f"bound.out_dir={tmp_path / 'out'}",
@@ -211,13 +214,13 @@ def test_search_restores_corrupted_proposals(tmp_path):
     stacks (the decoder estimates the noise scale itself): back to the truth for all 20 (the
     search only ever lowers U, and here the truth is the posterior's mode)."""
     from omegaconf import OmegaConf
-    from test_eval import GEN4_LIST
+    from test_eval import GEN4_LIST, PER_STACK_30DB
 
     from nlos_learn.data import BasisStream
     from nlos_learn.decoders.refine import LikelihoodSearch
     from nlos_render.corpus.config import compose
 
-    cfg = compose([*GEN4_LIST, "noise.snr_db=30", f"corpus.basis_cache={tmp_path}"])
+    cfg = compose([*GEN4_LIST, *PER_STACK_30DB, f"corpus.basis_cache={tmp_path}"])
     stream = BasisStream(cfg, basis_cache=str(tmp_path))
     search = LikelihoodSearch(OmegaConf.to_container(cfg, resolve=True), basis_cache=str(tmp_path))
     rng = np.random.default_rng(0)
