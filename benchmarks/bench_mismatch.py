@@ -1,13 +1,17 @@
 """How far the scene a decoder assumes may be off: the lattice decoder under the assumption
 against the self-calibrating one (nlos_learn/decoders/calibrate.py), on test stacks of scenes
-that differ from it by one calibration error each (board further, tilted, laser weaker, spot
-wider), under the paper's protocol at CPU size (5-20 of 8x8 units, 25 spots, SNR 15.76 dB, a
-256 px sensor read out 8x8-binned into 32 px stacks).
+that differ from it by one calibration error each (board further, sideways, tilted, laser
+weaker, spot wider), and against the one calibrated on a capture of one known target first (the
+only fit that pins a sideways board), under the paper's protocol at CPU size (5-20 of 8x8
+units, 25 spots, SNR 15.76 dB, a 256 px sensor read out 8x8-binned into 32 px stacks; the
+reference noise: the exact sampler, a background capture per sample).
 
     .venv/bin/python benchmarks/bench_mismatch.py     # both scenes, 60 and 20 targets a row
     .venv/bin/python benchmarks/bench_mismatch.py --targets 200 --per-stack
     .venv/bin/python benchmarks/bench_mismatch.py --rows "board 5 mm sideways" \
-        --stem mismatch_lateral                        # one row, its own results file
+        --stem mismatch_one_row                        # one row, its own results file
+    .venv/bin/python benchmarks/bench_mismatch.py --scenes "attainable (board 0.1 m)" \
+        --rows matched "board 5 mm sideways" --targets 8 # a quick look (~2 min)
 
 Every decoder is built from the *assumed* scene only; the stacks come from the mismatched one
 and reach the decoders as radiance over the assumed scene's reference peak (as nlos-eval
@@ -21,7 +25,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _common import quiet, table, write_results
+from _common import PROTOCOL, quiet, table, write_results
 from _scoring import cell_scores
 from omegaconf import OmegaConf
 
@@ -33,7 +37,6 @@ from nlos_render.corpus.sampler import Sampler
 
 ROOT = Path(__file__).resolve().parents[1]
 CACHE = ROOT / "outputs" / "bench" / "mismatch" / "basis"
-PROTOCOL = ["corpus=units_paper", "scene.camera.resolution=[32,32]", "scene.camera.binning=8"]
 SCENES = {"attainable (board 0.1 m)": ["scene=attainable"], "default (board 0.5 m)": []}
 # row label -> overrides of the scene the stacks are made in (the decoders assume the preset);
 # "spot width +20%": the wavelength x 1.2 widens the diffraction spot (Gaussian far field and
@@ -49,9 +52,15 @@ ROWS = {
     "spot width +20%": ["scene.laser.wavelength={w120}"],
     "board +5 mm, gain -5%": ["scene.target.distance={d5}", "scene.laser.power={p95}"],
     "board 5 mm sideways": ["scene.target.center=[{x5},{y0}]"],
+    "5 mm sideways, +5 mm, gain -5%": [
+        "scene.target.center=[{x5},{y0}]",
+        "scene.target.distance={d5}",
+        "scene.laser.power={p95}",
+    ],
 }
-# rows whose self-calibration also fits the lateral offset (1 cm spread), beside the default fit
+# the lateral offset (1 cm spread): fitted by the decoder calibrated on a known target too
 LATERAL = {"scene.target.center.0": 0.01, "scene.target.center.1": 0.01}
+KNOWN = 1  # captures of known targets (from the same scene as the row's stacks)
 SPREAD = {"scene.target.distance": 0.01, "scene.target.yaw": 1.0, "scene.target.pitch": 1.0}
 COLUMNS = ["row", "decoder", "exact", "ssim", "psnr", "seconds_per_stack", "fitted"]
 FMT = {"exact": "{:.3f}", "ssim": "{:.4f}", "psnr": "{:.2f}", "seconds_per_stack": "{:.2f}"}
@@ -75,6 +84,12 @@ def values(cfg) -> dict:
     }
 
 
+def short(key: str) -> str:
+    """A fitted key's label: distance, yaw, pitch, x, y."""
+    tail = key.removeprefix("scene.target.")
+    return {"center.0": "x", "center.1": "y"}.get(tail, tail)
+
+
 def decode_all(decoder, Y) -> tuple[np.ndarray, float]:
     t0 = time.perf_counter()
     F = np.stack([decoder(y) for y in Y.T])
@@ -86,7 +101,7 @@ def scene_rows(label, preset, n, per_stack, max_nodes, rows_wanted=None):
     assumed = compose([*PROTOCOL, *preset, cache])
     config = OmegaConf.to_container(assumed, resolve=True)
     like = LikelihoodSearch(config, "all", str(CACHE))
-    idx = test_indices(assumed, n)
+    idx = test_indices(assumed, n + KNOWN)  # the last KNOWN: the known calibration targets
     cells = tuple(assumed.scene.target.cells)
     rows = []
     for name, overrides in ROWS.items():
@@ -97,6 +112,8 @@ def scene_rows(label, preset, n, per_stack, max_nodes, rows_wanted=None):
         samples = [truth.sample(int(i)) for i in idx]
         Y = np.stack([s.y.reshape(-1).astype(np.float64) / like.peak for s in samples], 1)
         T = np.stack([(s.f.reshape(-1) > 0.5).astype(np.float64) for s in samples])
+        known = (Y[:, n:], T[n:] * like.prior.value)
+        Y, T = Y[:, :n], T[:n]
         decoders = {"as assumed": LatticeDecoder(like, max_nodes=max_nodes)}
         cal = SelfCalibratingDecoder(like, config, SPREAD, 0.05, basis_cache=str(CACHE))
         t0 = time.perf_counter()
@@ -107,14 +124,11 @@ def scene_rows(label, preset, n, per_stack, max_nodes, rows_wanted=None):
             decoders["self-calibrated per stack"] = SelfCalibratingDecoder(
                 like, config, SPREAD, 0.05, basis_cache=str(CACHE)
             )
-        if "sideways" in name:  # the lateral offset fitted too
-            wide = SelfCalibratingDecoder(
-                like, config, SPREAD | LATERAL, 0.05, basis_cache=str(CACHE)
-            )
-            t1 = time.perf_counter()
-            wide.calibrate(Y)
-            joint_time[id(wide)] = time.perf_counter() - t1
-            decoders["self-calibrated, lateral offset fitted too"] = wide
+        wide = SelfCalibratingDecoder(like, config, SPREAD | LATERAL, 0.05, basis_cache=str(CACHE))
+        t1 = time.perf_counter()
+        wide.calibrate(Y, known=known)
+        joint_time[id(wide)] = time.perf_counter() - t1
+        decoders[f"self-calibrated after {KNOWN} known target, lateral offset too"] = wide
         for dname, dec in decoders.items():
             F, sec = decode_all(dec, Y)
             scores = cell_scores(F, T, cells)
@@ -124,7 +138,7 @@ def scene_rows(label, preset, n, per_stack, max_nodes, rows_wanted=None):
                 kept = np.mean([bool(h.get("assumed")) for h in dec.history])
                 geo = dec.joint or {k: np.mean([h[k] for h in dec.history]) for k in SPREAD}
                 fitted = (
-                    ", ".join(f"{k.split('.')[-1]} {v:.4g}" for k, v in geo.items())
+                    ", ".join(f"{short(k)} {v:.4g}" for k, v in geo.items())
                     + f", gain {np.mean(gains):.4f} +- {np.std(gains):.4f}, assumed kept {kept:.2f}"
                 )
                 if dec.joint is not None:
@@ -178,7 +192,11 @@ def main() -> None:
         "from the assumed scene, the stacks from the mismatched one. Self-calibrated: distance, "
         "yaw and pitch (1-sigma spread 1 cm, 1 deg, 1 deg) fitted jointly over the row's stacks "
         "by variable projection, the gain integrated out per stack (sigma 5%), the assumed "
-        "scene kept where it explains a stack better. `benchmarks/bench_mismatch.py`; as-assumed "
+        "scene kept where it explains a stack better. After a known target: the same, first "
+        f"fitted with the lateral offset (x, y; spread 1 cm) and per-capture gains to {KNOWN} "
+        "capture of a known target from the row's scene (one more test target, not scored), "
+        "which pins the lateral offset the stacks of unknown targets leave free. "
+        "`benchmarks/bench_mismatch.py`; as-assumed "
         f"search budget {args.max_nodes:g} nodes.\n"
     )
     for label in args.scenes:
