@@ -189,9 +189,10 @@ class _Linear:
 
 def test_fit_known_is_unbiased_and_its_precision_is_the_spread_it_leaves():
     """y_s = g_s A(theta) f_s + unit noise, A(theta) linear in theta, f_s known, three stacks:
-    over 300 noise draws the estimates of theta and of the gains centre on the truth (within 4
+    over 800 noise draws the estimates of theta and of the gains centre on the truth (within 4
     standard errors) and (theta_hat - theta) has the covariance the returned precision says,
-    within 20% on its diagonal (the prior negligible: sigma 1e3 times the data's spread)."""
+    within 20% on its diagonal (a variance over 800 draws: sd 5%; the prior negligible: sigma
+    1e3 times the data's spread)."""
     rng = np.random.default_rng(11)
     M, J, K, S = 60, 6, 2, 3
     lin = _Linear(rng.normal(size=(M, J)), 0.3 * rng.normal(size=(K, M, J)))
@@ -201,7 +202,7 @@ def test_fit_known_is_unbiased_and_its_precision_is_the_spread_it_leaves():
     clean = np.stack([g * lin.matrix(theta) @ f for g, f in zip(gains, F, strict=True)], 1)
     W2 = np.ones((M, S))
     est, gest, covs = [], [], []
-    for _ in range(300):
+    for _ in range(800):
         Y = clean + rng.normal(size=(M, S))
         t, g, H = fit_known(lin, Y, F, W2, np.zeros(K), np.ones(S), [1e3] * K, 1e3)
         est.append(t)
