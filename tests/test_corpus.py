@@ -463,7 +463,9 @@ KILL = [
 ]
 
 
-@pytest.mark.parametrize("workers", ["1", "2", "2 spawn"])
+# spawned workers: their pool's bytes are tested in make test (test_same_bytes_with_a_pool_of_
+# workers), their death with a killed parent only in make test-all (16 s)
+@pytest.mark.parametrize("workers", ["1", "2", pytest.param("2 spawn", marks=pytest.mark.slow)])
 def test_kill_mid_way_then_resume(tmp_path, workers):
     """SIGKILL mid-way (with a worker pool, forked or spawned, the workers die with their
     parent), then the same command resumes: done shards untouched, the bytes of an

@@ -184,6 +184,22 @@ def test_nlos_bound_writes_its_record(tmp_path, engine):
     assert "nlos-bound: 6 test targets" in proc.stdout
 
 
+def test_nlos_bound_bad_value_one_line(tmp_path):
+    """A bad value: nlos-bound exits 2 with one line naming the key, nothing written."""
+    cmd = [
+        sys.executable,
+        "-m",
+        "nlos_learn.cli.bound",
+        "bound.burn=2000",
+        f"hydra.run.dir={tmp_path / 'r'}",
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("nlos-bound: invalid config: bound.burn=")
+    assert not (tmp_path / "r").exists()
+
+
 @pytest.mark.parametrize(
     "override, key",
     [
@@ -194,19 +210,19 @@ def test_nlos_bound_writes_its_record(tmp_path, engine):
         ("bound.lam=0", "bound.lam"),
     ],
 )
-def test_nlos_bound_bad_value_one_line(tmp_path, override, key):
-    cmd = [
-        sys.executable,
-        "-m",
-        "nlos_learn.cli.bound",
-        override,
-        f"hydra.run.dir={tmp_path / 'r'}",
-    ]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith(f"nlos-bound: invalid config: {key}=")
-    assert not (tmp_path / "r").exists()
+def test_nlos_bound_validation_names_the_key(override, key):
+    """What nlos-bound validates before it writes (the CLI path above), in this process."""
+    from hydra import compose, initialize_config_dir
+
+    from nlos_learn.config import register_bound_configs, validate_bound
+    from nlos_render.config import CONF_DIR, ConfigError
+
+    register_bound_configs()
+    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
+        cfg = compose(config_name="bound", overrides=[override])
+    with pytest.raises(ConfigError) as err:
+        validate_bound(cfg)
+    assert str(err.value).startswith(f"{key}=") and "\n" not in str(err.value)
 
 
 def test_search_restores_corrupted_proposals(tmp_path):
