@@ -10,12 +10,8 @@ from nlos_render.config.schema import REFERENCE_SETTINGS
 RESULTS = Path(__file__).resolve().parent / "results"
 # the paper's protocol at CPU size (25 spots, a 256 px sensor read out 8x8-binned into 32 px
 # stacks) under the noise the recorded decoder results were measured with (REFERENCE_SETTINGS)
-PROTOCOL = [
-    "corpus=units_paper",
-    "scene.camera.resolution=[32,32]",
-    "scene.camera.binning=8",
-    *REFERENCE_SETTINGS,
-]
+CPU_STACKS = ["scene.camera.resolution=[32,32]", "scene.camera.binning=8"]
+PROTOCOL = ["corpus=units_paper", *CPU_STACKS, *REFERENCE_SETTINGS]
 
 
 def table(rows: list[dict], cols: list[str], fmt: dict) -> str:

@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _common import quiet, table, write_results
+from _common import CPU_STACKS, quiet, table, write_results
 from _scoring import cell_scores
 
 from nlos_learn.bayes.bound import test_indices
@@ -33,7 +33,6 @@ from nlos_render.corpus.sampler import Sampler
 
 ROOT = Path(__file__).resolve().parents[1]
 CACHE = ROOT / "outputs" / "bench" / "noise_defaults" / "basis"
-SIZE = ["corpus=units_paper", "scene.camera.resolution=[32,32]", "scene.camera.binning=8"]
 SCENES = {"attainable (board 0.1 m)": ["scene=attainable"], "default (board 0.5 m)": []}
 NOISE = {
     "reference: exact sampler, capture and gain per sample": list(REFERENCE_SETTINGS),
@@ -54,7 +53,8 @@ def rows_of(label: str, preset: list[str], n: int, max_nodes: int) -> list[dict]
     rows = []
     for name, noise in NOISE.items():
         t0 = time.perf_counter()
-        cfg = compose([*SIZE, *preset, *noise, f"corpus.basis_cache={CACHE}"])
+        cache = f"corpus.basis_cache={CACHE}"
+        cfg = compose(["corpus=units_paper", *CPU_STACKS, *preset, *noise, cache])
         sampler = Sampler(cfg)
         like = LikelihoodSearch(cfg, "all", str(CACHE), sampler=sampler)
         decoder = LatticeDecoder(like, max_nodes=max_nodes)

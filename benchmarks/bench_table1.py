@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from _common import RESULTS, quiet, table
+from _common import CPU_STACKS, PROTOCOL, RESULTS, quiet, table
 from _scoring import PAPER, hand_made
 from omegaconf import OmegaConf
 
@@ -50,15 +50,12 @@ from nlos_learn.metrics import floored_psnr
 from nlos_learn.models.unet import target_images
 from nlos_learn.train import train
 from nlos_render import io
-from nlos_render.config.schema import REFERENCE_SETTINGS
 from nlos_render.corpus.config import compose as compose_corpus
 from nlos_render.corpus.writer import generate
 
 ROOT = Path(__file__).resolve().parents[1]
 WORK = ROOT / "outputs" / "bench" / "table1"
 METRIC = "metric_size=[256,256]"
-CPU_STACKS = ["scene.camera.resolution=[32,32]", "scene.camera.binning=8"]
-PROTOCOL = ["corpus=units_paper", *CPU_STACKS, *REFERENCE_SETTINGS]
 # label, nlos-train overrides (experiment presets), uses the train limit
 LEARNED = [
     ("Ours (paper UNet)", ["experiment=units_cpu"], True),
