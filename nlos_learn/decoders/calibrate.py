@@ -325,17 +325,21 @@ class SelfCalibratingDecoder:
             self.known_gains = gains.tolist()
         if Y is not None and np.size(Y) and len(self.sigma):
             Y = np.asarray(Y, dtype=np.float64)
-            centre, precision = self.posterior or (self.mean, None)
             for _ in range(self.relinearise):
+                centre, precision = self._prior()
                 theta = fit_geometry(
                     self.lin, Y, self.w, self.sigma, centre, *self.f_prior, precision=precision
                 )
                 self._move(theta)
-                centre, precision = self.posterior or (self.mean, None)
                 if np.all(np.abs(theta) < 0.02 * self.sigma):  # the linearisation's bias is gone
                     break
         self.joint = dict(zip(self.lin.keys, self.lin.centre.tolist(), strict=True))
         return self.joint
+
+    def _prior(self) -> tuple[np.ndarray, np.ndarray | None]:
+        """(centre, precision) of the keys' prior in ``self.lin``'s offsets: what a fit to
+        known targets left, else the assumption with diag(sigma^-2) (precision None)."""
+        return self.posterior or (self.mean, None)
 
     def _move(self, theta) -> None:
         """Re-linearise at ``theta``: the assumption and the prior's centre follow."""
@@ -367,7 +371,7 @@ class SelfCalibratingDecoder:
         y = np.asarray(y, dtype=np.float64).reshape(-1)
         theta = np.zeros(len(self.sigma))
         if len(self.sigma) and (self.joint is None or self.per_stack):  # this stack's geometry
-            centre, precision = self.posterior or (self.mean, None)
+            centre, precision = self._prior()
             theta = fit_geometry(
                 self.lin, y[:, None], self.w, self.sigma, centre, *self.f_prior, precision=precision
             )
@@ -386,7 +390,7 @@ class SelfCalibratingDecoder:
                 gain,
                 self.sigma,
                 self.gain_sigma,
-                self.mean if self.posterior is None else self.posterior[0],
+                self._prior()[0],
             )
             A = self.lin.matrix(theta)
             g, gain, like, last = self._decode(y, A, gain)
