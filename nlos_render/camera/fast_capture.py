@@ -288,7 +288,7 @@ def _captures_minus(lam, d, exact, floor, k, dark, n, full, step, minus, v):
         v[i] = _radiance(e, k, dark, n, full, step) - minus[i]
 
 
-@njit(**_JIT, inline="always")
+@njit(**_JIT)
 def capture_run(
     y, b, given, o, subtract, k, dark, n, read, full, step, exact_below, state, v, work, flags
 ):

@@ -60,6 +60,8 @@ STATE = SPARE + 8  # uint64 words of an image's state
 assert TILE % CHUNK == 0  # tiles start on a chunk
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
+# inline="always" (numba's IR inlining) on the scalar helpers only: on the tile loops it
+# doubled the cold compile (17 against 11 s) for the same speed and bytes; LLVM inlines them.
 F = np.float32
 
 # scripts/fit_normal_quantile.py: g(w) = erfinv(x) / x, lowest coefficient first
@@ -175,7 +177,7 @@ def _radiance(e, cam):
     return fma(e, per_dn, -dark_k)
 
 
-@njit(**_JIT, inline="always")
+@njit(**_JIT)
 def _captures(y, b, U, minus, cam, v, flags):
     """The vectorised pass: v[i] = capture of y[i] + b[i] at the word U[i] minus minus[i],
     by the Cornish-Fisher branch and the central normal; flags[i]: to redo (exact or tail)."""
@@ -187,7 +189,7 @@ def _captures(y, b, U, minus, cam, v, flags):
         flags[i] = (w >= W_SPLIT) | (lam < exact_below)
 
 
-@njit(**_JIT, inline="always")
+@njit(**_JIT)
 def _redo(y, b, U, minus, cam, v, flags, state, spare):
     """The scalar pass over the flagged values in order: the exact draw below exact_below
     (its floor's normal from the spare generator at state[spare:spare + 4]), else the tail.
@@ -248,7 +250,7 @@ def scratch():
             np.empty(TILE, dtype=np.bool_))  # fmt: skip
 
 
-@njit(**_JIT, inline="always")
+@njit(**_JIT)
 def capture_tile(y, b, minus, two, cam, state, words, values, flags, v):
     """v[:m] = captures (float32 radiance) of y + b minus ``minus`` (or, ``two``, minus a
     capture of b) for a tile of m = y.size <= TILE values of one image that starts on a
@@ -269,7 +271,7 @@ def capture_tile(y, b, minus, two, cam, state, words, values, flags, v):
     _redo(y, b, U, minus, cam, v, flags, state, SPARE)
 
 
-@njit(**_JIT, inline="always")
+@njit(**_JIT)
 def tile_minus(subtract, b, given, values, o, m):
     """What :func:`capture_tile` subtracts from the m values at o of flat b and given:
     given's (SUBTRACT_GIVEN), b's (SUBTRACT_EXPECTED), else zeros (values' row 1; with

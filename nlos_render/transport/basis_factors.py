@@ -32,6 +32,8 @@ ROWS = 256  # basis rows per block when reading the memory-mapped basis
 TILE = 1024  # pixels per tile of combine: V's tile (r x 4 kB) stays in cache for all L images
 GROUP = 4  # images a tile of V is combined into at once (combine_group)
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
+# combine_tile and its kin stay inline="always": called, their loops do not vectorise (4 -> 18 ms
+# a 256 px stack of rank 40)
 
 
 class FactorError(ValueError):
