@@ -4,23 +4,29 @@ against Mitsuba's stock ``path`` integrator (background subtracted).
     .venv/bin/python benchmarks/bench_interreflection.py              # ~40 min on 2 cores
     .venv/bin/python benchmarks/bench_interreflection.py --quick      # 0.1 m, 2 targets
     .venv/bin/python benchmarks/bench_interreflection.py --report     # tables from the json
+    .venv/bin/python benchmarks/bench_interreflection.py --only glyph # the mesh rows, ~25 min
 
 The default scene's geometry (occluder included, diffraction spot), 16 x 16 px, the board at
 0.1, 0.2, 0.3 and 0.5 m; targets: one cell, a 4 x 4 block top left, the same bottom right, both
-blocks, random units (the corpus's seed-0 target). Per row ``--seeds`` independent renders at
-``--spp`` each (max_depth 7: two extra wall bounces). Columns: the path tracer's total signal
-over the three-bounce closed form's, with its standard error from the spread of the renders;
-the same ratio for the model at ``orders`` 1, 2 and -1 (all); the relative difference of
-the total, model (orders 2, the same depth) against the path tracer, in standard errors; and
-the per-pixel agreement (``crosscheck.agreement``: per-pixel Bonferroni z, pooled t, NMSE
-within 2x its Monte Carlo expectation). Writes benchmarks/results/interreflection.{md,json,png}.
+blocks, random units (the corpus's seed-0 target), and the glyph K as a foam-board mesh (thin,
+and the default 5 mm thick), its models the glyph corpus's: its area coverage on 32 x 32 cells.
+``--only glyph`` measures the glyph rows alone and puts them into the existing json. Per row
+``--seeds`` independent renders at ``--spp`` each (max_depth 7: two extra wall bounces).
+Columns: the path tracer's total signal over the three-bounce closed form's, with its
+standard error from the spread of the renders; the same ratio for the model at ``orders`` 1,
+2 and -1 (all); the relative difference of the total, model (orders 2, the same depth)
+against the path tracer, in standard errors; and the per-pixel agreement
+(``crosscheck.agreement``: per-pixel Bonferroni z, pooled t, NMSE within 2x its Monte Carlo
+expectation). Writes benchmarks/results/interreflection.{md,json,png}.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 from _common import RESULTS, quiet, table, write_results
@@ -53,48 +59,86 @@ def targets(cfg) -> dict[str, np.ndarray]:
     return {k: np.asarray(v, np.float64).reshape(-1) for k, v in out.items()}
 
 
+GLYPH = {"target.kind": "glyph", "target.glyph": "K", "scene.target.cells": [32, 32]}
+GLYPH_THICKNESS = {"glyph K mesh, thin": 1e-5, "glyph K mesh, 5 mm": 0.005}
+
+
+def _models(cfg):
+    """(scene, spot, the three-bounce form, {orders: model}, seconds to build the radiosity
+    system) of a config; one system serves every orders."""
+    scene, spot = Scene.from_config(cfg), SpotProfile.from_config(cfg.scene.laser)
+    three = AnalyticTransport(scene, spot, dtype="float64")
+    t0 = time.perf_counter()
+    first = AnalyticTransport(scene, spot, dtype="float64", orders=ORDERS[0])
+    first.exchange()
+    build = time.perf_counter() - t0
+    return scene, spot, three, {k: first.with_orders(k) for k in ORDERS}, build
+
+
+def _record(dist, name, render, f, three, models, seeds) -> dict:
+    """The row of one target: ``render(seed)`` the path tracer's stack, f its model target."""
+    ref = three.render(f).numpy()
+    t1 = time.perf_counter()
+    mc = np.stack([render(1000 * s + 1) for s in range(seeds)])
+    seconds = time.perf_counter() - t1
+    totals = mc.reshape(seeds, -1).sum(1) / ref.sum()
+    rec = {
+        "distance": dist,
+        "target": name,
+        "path_ratio": float(totals.mean()),
+        "path_se": float(totals.std(ddof=1) / np.sqrt(seeds)),
+        "path_seconds": seconds,
+        "agreement_three_bounce": _agreement(mc, ref),
+    }
+    for k in ORDERS:
+        y = models[k].render(f).numpy()
+        rec[f"orders_{k}"] = float(y.sum() / ref.sum())
+        if k == 2:
+            rec["agreement"] = _agreement(mc, y)
+    print(rec, flush=True)
+    return rec
+
+
 def measure(args) -> list[dict]:
     """One record per (distance, target): the path tracer's totals and agreement with each
-    model; and per distance the model's build time."""
+    model; and per distance the model's build time (cell targets) or per glyph row."""
     from nlos_render.mitsuba.transport import MitsubaTransport
+    from nlos_render.scene.meshes import glyph_mesh
 
     data = []
+    path_kw = dict(estimator="path", spp=args.spp, max_depth=DEPTH, background="subtract")
     for dist in (0.1,) if args.quick else DISTANCES:
-        cfg = load(**{"scene.target.distance": dist, "scene.camera.resolution": [args.res] * 2})
-        scene, spot = Scene.from_config(cfg), SpotProfile.from_config(cfg.scene.laser)
-        three = AnalyticTransport(scene, spot, dtype="float64")
-        t0 = time.perf_counter()
-        first = AnalyticTransport(scene, spot, dtype="float64", orders=ORDERS[0])
-        first.exchange()
-        build = time.perf_counter() - t0
-        models = {k: first.with_orders(k) for k in ORDERS}  # one radiosity system per scene
-        path = MitsubaTransport(
-            scene, spot, estimator="path", spp=args.spp, max_depth=DEPTH, background="subtract"
-        )
-        items = list(targets(cfg).items())
-        for name, f in items[:2] if args.quick else items:
-            ref = three.render(f).numpy()
-            t1 = time.perf_counter()
-            mc = np.stack([path.render(f, seed=1000 * s + 1) for s in range(args.seeds)])
-            seconds = time.perf_counter() - t1
-            totals = mc.reshape(args.seeds, -1).sum(1) / ref.sum()
-            rec = {
-                "distance": dist,
-                "target": name,
-                "path_ratio": float(totals.mean()),
-                "path_se": float(totals.std(ddof=1) / np.sqrt(args.seeds)),
-                "path_seconds": seconds,
-                "agreement_three_bounce": _agreement(mc, ref),
-            }
-            for k in ORDERS:
-                y = models[k].render(f).numpy()
-                rec[f"orders_{k}"] = float(y.sum() / ref.sum())
-                if k == 2:
-                    rec["agreement"] = _agreement(mc, y)
-            data.append(rec)
-            print(rec, flush=True)
-        data.append({"distance": dist, "model_build_seconds": build})
+        base = {"scene.target.distance": dist, "scene.camera.resolution": [args.res] * 2}
+        if args.only != "glyph":
+            cfg = load(**base)
+            scene, spot, three, models, build = _models(cfg)
+            path = MitsubaTransport(scene, spot, **path_kw)
+            items = list(targets(cfg).items())
+            for name, f in items[:2] if args.quick else items:
+                render = lambda s, f=f, path=path: path.render(f, seed=s)  # noqa: E731
+                data.append(_record(dist, name, render, f, three, models, args.seeds))
+            data.append({"distance": dist, "model_build_seconds": build})
+        if args.only in ("glyph", None) and not args.quick:
+            with tempfile.TemporaryDirectory() as tmp:
+                for name, thickness in GLYPH_THICKNESS.items():
+                    cfg = load(**base, **GLYPH, **{"target.thickness": thickness})
+                    scene, spot, three, models, build = _models(cfg)
+                    mesh = glyph_mesh(cfg, scene, Path(tmp))
+                    path = MitsubaTransport(scene, spot, **path_kw)
+                    f = np.asarray(make_target(cfg, None), np.float64).reshape(-1)
+                    render = lambda s, m=mesh, p=path: p.render_mesh(m, seed=s)  # noqa: E731
+                    rec = _record(dist, name, render, f, three, models, args.seeds)
+                    data.append(rec | {"model_build_seconds": build})
     return data
+
+
+def merged(new: list[dict], old: list[dict]) -> list[dict]:
+    """``old``'s rows with those of the same (distance, target) replaced by ``new``'s, and
+    ``new``'s other rows added, in distance order."""
+    key = lambda r: (r["distance"], r.get("target"))  # noqa: E731
+    fresh = {key(r) for r in new}
+    rows = [r for r in old if key(r) not in fresh] + new
+    return sorted(rows, key=lambda r: r["distance"])  # stable: each run's order kept
 
 
 def _agreement(mc: np.ndarray, y: np.ndarray) -> dict:
@@ -138,8 +182,10 @@ def report(data: list[dict], args) -> str:
         "spread of the renders. `total diff`: the model at orders 2 (the same depth) against "
         "the path tracer; `per pixel`: crosscheck.agreement of the renders with the model "
         "(per-pixel z, pooled t, NMSE within 2x its Monte Carlo expectation); "
-        "`3-bounce per pixel`: the same test against the three-bounce form (it can fail).\n\n"
-        + table(rows, cols, fmt)
+        "`3-bounce per pixel`: the same test against the three-bounce form (it can fail). "
+        "The glyph rows path-trace the glyph's foam-board mesh (thin, and the default 5 mm "
+        "with its edges); their models are the glyph corpus's, the glyph's area coverage on "
+        "32 x 32 cells.\n\n" + table(rows, cols, fmt)
     )
 
 
@@ -150,14 +196,19 @@ def main() -> None:
     ap.add_argument("--res", type=int, default=16)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--report", action="store_true", help="re-write the tables from the json")
+    ap.add_argument("--only", choices=["glyph"], help="these rows, merged into the json")
     args = ap.parse_args()
     quiet()
     stem = "interreflection_quick" if args.quick else "interreflection"
+    old = json.loads((RESULTS / f"{stem}.json").read_text()) if args.report or args.only else {}
+    runs = old.get("runs", [old["args"]] if "args" in old else [])
     if args.report:
-        data = json.loads((RESULTS / f"{stem}.json").read_text())["rows"]
+        data = old["rows"]
     else:
         data = measure(args)
-    write_results(stem, report(data, args), {"rows": data, "args": vars(args)})
+        runs = [*runs, vars(args)] if args.only else [vars(args)]
+        data = merged(data, old["rows"]) if args.only else data
+    write_results(stem, report(data, args), {"rows": data, "args": vars(args), "runs": runs})
     if not args.quick:
         plot(data)
 
