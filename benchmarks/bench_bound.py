@@ -4,6 +4,7 @@ binned from the 256 px sensor, SNR 15.76 dB, 5-20 of 8x8 units), scored at 256 p
 
     .venv/bin/python benchmarks/bench_bound.py              # runs the nlos-bound sweep (~10 min)
     .venv/bin/python benchmarks/bench_bound.py --collect DIR  # tables from an existing sweep
+    .venv/bin/python benchmarks/bench_bound.py --orders -1    # under interreflection (~30 min)
 
 Writes benchmarks/results/bound.{md,json} and bound_sweep.png (SSIM and PSNR of the linear
 MMSE, the posterior mean and the MAP, against the distance). The lattice engine
@@ -43,7 +44,20 @@ COLUMNS = [
     "certified_rate",
     "seconds_per_target",
 ]
-FMT = {c: "{:.3f}" for c in COLUMNS} | {
+# Under interreflection (--orders -1): every wall <-> board order, the pair-term search
+# (nlos_learn/bayes/pair_bound.py), ~4 s a target; the three-bounce rows beside it from bound.json
+PAIR_SWEEP = [
+    "scene.target.distance=0.1,0.2,0.3,0.5",
+    "transport.orders=-1",
+    "bound.engine=lattice",
+    *REFERENCE_SETTINGS,
+]
+PAIR_COLUMNS = ["distance", "lmmse_psnr", "posterior_ssim", "posterior_dataset_psnr"]
+PAIR_COLUMNS += ["map_ssim", "map_psnr", "exact_rate", "better_than_truth_rate", "exact_upper"]
+PAIR_COLUMNS += ["three-bounce exact_rate", "three-bounce posterior_ssim", "seconds_per_target"]
+
+
+FMT = {c: "{:.3f}" for c in COLUMNS + PAIR_COLUMNS} | {
     "cond": "{:.1e}",
     "above_noise": "{}",
     "distance": "{:.2f}",
@@ -55,13 +69,35 @@ FMT = {c: "{:.3f}" for c in COLUMNS} | {
 }
 
 
-def collect(sweep: Path) -> list[dict]:
+def swept(sweep: Path | None, default: Path, overrides: list[str]) -> Path:
+    """``sweep``, or ``default`` after running the nlos-bound sweep of ``overrides`` there."""
+    if sweep is not None:
+        return sweep
+    cmd = [sys.executable, "-m", "nlos_learn.cli.bound", "-m", *overrides]
+    cmd.append(f"hydra.sweep.dir={default}")
+    subprocess.run(cmd, check=True, env=dict(os.environ, OMP_NUM_THREADS="2"))
+    return default
+
+
+def write(stem: str, sweep: Path, rows: list[dict], md: str) -> None:
+    """results/<stem>.json (the rows without per-target lists and configs) and <stem>.md."""
+    slim = [{k: v for k, v in r.items() if k not in ("per_target", "config")} for r in rows]
+    io.write_json(
+        RESULTS / f"{stem}.json", {"sweep_dir": str(sweep), "rows": slim, "versions": io.versions()}
+    )
+    with io.atomic_path(RESULTS / f"{stem}.md") as tmp:
+        tmp.write_text(md)
+
+
+def collect(sweep: Path, engine: str = "lattice") -> list[dict]:
     rows = []
     for path in sorted(sweep.glob("*/bound.json")):
         r = json.loads(path.read_text())
-        if r["config"]["bound"].get("engine") != "lattice":
-            continue  # an older point of the same directory (the tempering engine)
+        if r.get("engine", r["config"]["bound"].get("engine")) != engine:
+            continue  # an older point of the same directory (another engine)
         rows.append({"distance": r["config"]["scene"]["target"]["distance"]} | r)
+    if not rows:  # nothing to tabulate: keep the recorded results as they are
+        raise SystemExit(f"bench_bound: no {engine} bound.json under {sweep}")
     return sorted(rows, key=lambda r: r["distance"])
 
 
@@ -148,32 +184,54 @@ def readings(targets: int) -> str:
     return md
 
 
+def interreflection(sweep: Path | None, targets: int) -> str:
+    """The bound under every wall <-> board order by distance, the three-bounce bound's rows
+    (results/bound.json) beside it; writes results/bound_interreflection.{md,json}."""
+    over = [*PAIR_SWEEP, f"bound.targets={targets}", "progress=false"]
+    sweep = swept(sweep, Path("outputs/bound/bench_interreflection"), over)
+    rows = collect(sweep, "pair_terms")
+    three = {r["distance"]: r for r in json.loads((RESULTS / "bound.json").read_text())["rows"]}
+    for r in rows:
+        t = three.get(r["distance"], {})
+        r["three-bounce exact_rate"] = t.get("exact_rate", "-")
+        r["three-bounce posterior_ssim"] = t.get("posterior_ssim", "-")
+    n = sorted({r["targets"] for r in rows})
+    md = (
+        "# What a scene allows under interreflection: nlos-bound transport.orders=-1\n\n"
+        f"{'/'.join(map(str, n))} test targets a distance (the three-bounce columns: 200, "
+        "results/bound.md), paper protocol, each stack at 15.76 dB. The stacks carry every "
+        "wall <-> board order (the radiosity model, which agrees with Mitsuba's stock path "
+        "tracer: results/interreflection.md). Not certified: `exact_rate` is the pair-term "
+        "search's (the decoder, then descents on the exact energy), `better_than_truth_rate` "
+        "the targets where a state more probable than the truth was found (the MAP is not the "
+        "truth there), so the MAP is exact for at most `exact_upper` of them. The posterior "
+        "mean is over the states the search met; `lmmse_psnr` the affine estimator of the "
+        "nonlinear model (moments from 1000 prior draws).\n\n" + table(rows, PAIR_COLUMNS, FMT)
+    )
+    write("bound_interreflection", sweep, rows, md)
+    return md
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--collect", type=Path, help="an existing nlos-bound -m sweep directory")
     ap.add_argument("--readings", type=int, default=0, help="only the SNR readings, n targets")
+    ap.add_argument("--orders", type=int, choices=[0, -1], default=0, help="-1: interreflection")
+    ap.add_argument("--targets", type=int, default=100, help="targets a point with --orders -1")
     args = ap.parse_args()
     if args.readings:
         print(readings(args.readings))
         return
-    sweep = args.collect
-    if sweep is None:
-        sweep = Path("outputs/bound/bench")
-        cmd = [sys.executable, "-m", "nlos_learn.cli.bound", "-m", *SWEEP]
-        cmd.append(f"hydra.sweep.dir={sweep}")
-        subprocess.run(cmd, check=True, env=dict(os.environ, OMP_NUM_THREADS="2"))
+    if args.orders:
+        print(interreflection(args.collect, args.targets))
+        return
+    sweep = swept(args.collect, Path("outputs/bound/bench"), SWEEP)
     rows = collect(sweep)
     md = "# What a scene allows: nlos-bound against the board distance\n\n" + table(
         rows, COLUMNS, FMT
     )
     md += "\nPoints: " + "; ".join(" ".join(r["overrides"]) for r in rows) + "\n"
-    slim = [{k: v for k, v in r.items() if k not in ("per_target", "config")} for r in rows]
-    io.write_json(
-        RESULTS / "bound.json",
-        {"sweep_dir": str(sweep), "rows": slim, "versions": io.versions()},
-    )
-    with io.atomic_path(RESULTS / "bound.md") as tmp:
-        tmp.write_text(md)
+    write("bound", sweep, rows, md)
     plot(rows, RESULTS / "bound_sweep.png")
     print(md)
 

@@ -504,3 +504,10 @@ def validate_bound(cfg: DictConfig) -> None:
         raise ConfigError("target", str(cfg.target.kind), "the Bayes reference needs target=units")
     if not cfg.noise.enabled:
         raise ConfigError("noise", "none", "the bound needs a noise model")
+    orders = int(cfg.transport.get("orders", 0))
+    if orders not in (0, -1):
+        raise ConfigError("transport.orders", orders, "the bound takes 0 or -1 (every order)")
+    if orders and b.engine != "lattice":
+        raise ConfigError(
+            "bound.engine", b.engine, "under transport.orders=-1 the bound decodes by lattice"
+        )

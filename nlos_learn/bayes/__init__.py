@@ -1,2 +1,2 @@
 """The Bayes reference: the units posterior (``posterior``), sampled by parallel tempering
-(``tempering``), descended by local search (``search``); the ``nlos-bound`` sweep (``bound``)."""
+(``tempering``), descended by local search (``search``); nlos-bound (``bound``, ``pair_bound``)."""

@@ -163,7 +163,8 @@ def run_engine(b: DictConfig, post: GaussianPosterior, truth, label: str, progre
 
 
 def measure(cfg: DictConfig) -> dict:
-    """The bound of a bound config (generate config + ``bound`` node) as a dict."""
+    """The bound of a bound config (generate config + ``bound`` node) as a dict (under
+    ``transport.orders=-1``: :func:`nlos_learn.bayes.pair_bound.measure_pair_terms`)."""
     b = cfg.bound
     idx = test_indices(cfg, int(b.targets))
     p = problem(cfg, idx)

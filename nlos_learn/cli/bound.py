@@ -31,6 +31,7 @@ SHOWN = (
     "exact_rate",
     "better_than_truth_rate",
     "certified_rate",  # lattice engine: searches finished (the MAP exact)
+    "exact_upper",  # transport.orders=-1: 1 - better_than_truth_rate
     "rhat_max",  # tempering engine: split R-hat over chain groups
     "converged_rate",
     "seconds_per_target",
@@ -44,6 +45,12 @@ def shown(r: dict) -> dict:
 
 def convergence(r: dict) -> str:
     """One line on how far the engine's numbers can be trusted."""
+    if r.get("engine") == "pair_terms":
+        return (
+            f"no certificate under interreflection: a state more probable than the truth "
+            f"found for {r['better_than_truth_rate']:.0%} (the MAP exact for at most "
+            f"{r['exact_upper']:.0%})"
+        )
     if "certified_rate" in r:
         return (
             f"lattice search finished (MAP exact) for {r['certified_rate']:.0%}, "
@@ -65,9 +72,11 @@ class ValidateBound(ValidatingCallback):
 def run(task: DictConfig, out_dir: Path, overrides=()) -> dict:
     """Measure, then write bound.json and bound.png into ``out_dir`` (atomically)."""
     from nlos_learn.bayes.bound import measure
+    from nlos_learn.bayes.pair_bound import measure_pair_terms
     from nlos_render import io
 
-    result = measure(task)
+    pair_terms = task.transport.get("orders", 0)  # every wall <-> board order: not A f
+    result = measure_pair_terms(task) if pair_terms else measure(task)
     record = shown(result) | result
     record |= {
         "overrides": list(overrides),
