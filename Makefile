@@ -27,9 +27,9 @@ demo: $(STAMP) llvm
 	$(BIN)/python -m nlos_render.demo
 
 # the suite over both cores, each test file on one worker (its module fixtures built once),
-# one BLAS/OpenMP thread a worker
+# one BLAS/OpenMP thread a worker; the 15 slowest listed (what to look at when CI is slow)
 test: $(STAMP) llvm
-	OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q -n 2 --dist loadfile
+	OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q -n 2 --dist loadfile --durations=15
 
 # every test, the `slow` ones too (what `make test` leaves to benchmarks)
 test-all: $(STAMP) llvm
