@@ -24,6 +24,18 @@ def small_cfg(**overrides):
     return load(**{**SMALL, **overrides})
 
 
+def bound_config(*overrides: str):
+    """nlos-bound's composed config (conf/bound.yaml) with Hydra ``overrides``, not validated."""
+    from hydra import compose, initialize_config_dir
+
+    from nlos_learn.config import register_bound_configs
+    from nlos_render.config import CONF_DIR
+
+    register_bound_configs()
+    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
+        return compose(config_name="bound", overrides=list(overrides))
+
+
 def transport_for(cfg, **overrides) -> AnalyticTransport:
     """The config's transport with some ``transport.*`` values replaced."""
     return AnalyticTransport.from_config(cfg, **overrides)

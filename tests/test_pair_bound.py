@@ -28,16 +28,13 @@ OVERRIDES = [
 ]
 
 
-def bound_config(tmp_path, *extra):
-    from hydra import compose, initialize_config_dir
+def pair_bound_config(tmp_path, *extra):
+    """The validated bound config of this file's scene, its basis under ``tmp_path``."""
+    from conftest import bound_config
 
-    from nlos_learn.config import register_bound_configs, validate_bound
-    from nlos_render.config import CONF_DIR
+    from nlos_learn.config import validate_bound
 
-    register_bound_configs()
-    over = [*OVERRIDES, f"corpus.basis_cache={tmp_path / 'basis'}", *extra]
-    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
-        cfg = compose(config_name="bound", overrides=over)
+    cfg = bound_config(*OVERRIDES, f"corpus.basis_cache={tmp_path / 'basis'}", *extra)
     validate_bound(cfg)
     return cfg
 
@@ -49,7 +46,7 @@ def enumerated(tmp_path_factory):
     from nlos_learn.bayes.pair_bound import PairTermBound, measure_pair_terms
     from nlos_render.transport.analytic import AnalyticTransport
 
-    cfg = bound_config(tmp_path_factory.mktemp("pair_bound"))
+    cfg = pair_bound_config(tmp_path_factory.mktemp("pair_bound"))
     pb = PairTermBound(cfg)
     p = pb.prior
     states = np.array(list(itertools.product([0.0, 1.0], repeat=p.cells)))
@@ -124,7 +121,7 @@ def test_pair_bound_refuses_in_one_line(tmp_path, override, key):
     from nlos_render.config import ConfigError
 
     with pytest.raises(ConfigError) as err:
-        bound_config(tmp_path, override)
+        pair_bound_config(tmp_path, override)
     assert str(err.value).startswith(f"{key}=") and "\n" not in str(err.value)
 
 

@@ -212,16 +212,13 @@ def test_nlos_bound_bad_value_one_line(tmp_path):
 )
 def test_nlos_bound_validation_names_the_key(override, key):
     """What nlos-bound validates before it writes (the CLI path above), in this process."""
-    from hydra import compose, initialize_config_dir
+    from conftest import bound_config
 
-    from nlos_learn.config import register_bound_configs, validate_bound
-    from nlos_render.config import CONF_DIR, ConfigError
+    from nlos_learn.config import validate_bound
+    from nlos_render.config import ConfigError
 
-    register_bound_configs()
-    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
-        cfg = compose(config_name="bound", overrides=[override])
     with pytest.raises(ConfigError) as err:
-        validate_bound(cfg)
+        validate_bound(bound_config(override))
     assert str(err.value).startswith(f"{key}=") and "\n" not in str(err.value)
 
 

@@ -59,7 +59,7 @@ def problem(cfg: DictConfig, indices, basis_cache=None, assumed=None) -> dict:
     """A (M, J), y (T, M), var (T, M), truth (T, J) of the corpus samples ``indices``: the
     stacks and truths from ``cfg``, the model (A, noise variance, prior) from the ``assumed``
     corpus config (default ``cfg`` itself)."""
-    from nlos_render.camera.noise import NoiseModel, model_kwargs
+    from nlos_render.camera.noise import model_kwargs
     from nlos_render.corpus.sampler import Sampler
 
     model_cfg = cfg if assumed is None else OmegaConf.create(assumed)
@@ -76,18 +76,38 @@ def problem(cfg: DictConfig, indices, basis_cache=None, assumed=None) -> dict:
     mean_f, _ = prior_moments(prior)
     y_ref = (A @ mean_f).reshape(sampler.stack_shape)
     kw = model_kwargs(model_cfg)
-    ys, var, truth = [], [], []
-    for i in indices:
-        s = data.sample(int(i))
-        ys.append(s.y.reshape(-1).astype(np.float64))
-        var.append(NoiseModel(k=s.noise_k, **kw).variance(y_ref, b).reshape(-1))
-        truth.append((s.f.reshape(-1) > 0).astype(np.float64))
+    ys, var, truth = zip(*(sample_stack(data, int(i), kw, y_ref, b) for i in indices), strict=True)
     return {
         "A": A,
         "y": np.stack(ys),
         "var": np.stack(var),
         "truth": np.stack(truth),
         "prior": prior,
+    }
+
+
+def sample_stack(sampler, index: int, noise_kw: dict, y_ref, background):
+    """(y (M,) W m^-2 sr^-1, var (M,), truth (J,) 0/1) of sample ``index`` of ``sampler``:
+    var the noise model (``noise_kw``, the sample's recorded gain) at the reference stack
+    ``y_ref`` (L, H, W) over ``background``."""
+    from nlos_render.camera.noise import NoiseModel
+
+    s = sampler.sample(index)
+    var = NoiseModel(k=s.noise_k, **noise_kw).variance(y_ref, background).reshape(-1)
+    truth = (s.f.reshape(-1) > 0).astype(np.float64)
+    return s.y.reshape(-1).astype(np.float64), var, truth
+
+
+def spectrum(A, var, value: float) -> dict:
+    """cond(A), ``above_noise`` (whitened singular values > 1) and those values of A (M, J)
+    radiance per unit cell value, whitened by the mean inverse variance of var (T, M)."""
+    w_mean = np.mean(1.0 / var, axis=0)
+    sv = np.linalg.svd(np.sqrt(w_mean)[:, None] * A * value, compute_uv=False)
+    raw = np.linalg.svd(A, compute_uv=False)
+    return {
+        "cond": float(raw[0] / raw[-1]),
+        "above_noise": int(np.sum(sv > 1.0)),
+        "whitened_singular_values": sv.tolist(),
     }
 
 
@@ -99,15 +119,9 @@ def linear_bound(A, var, prior: UnitsPrior) -> dict:
     for w in 1.0 / var:
         E = np.linalg.inv(Ci + A.T @ (w[:, None] * A))
         mses.append(np.trace(E) / A.shape[1])
-    w_mean = np.mean(1.0 / var, axis=0)
-    sv = np.linalg.svd(np.sqrt(w_mean)[:, None] * A * prior.value, compute_uv=False)
-    raw = np.linalg.svd(A, compute_uv=False)
-    return {
-        "cond": float(raw[0] / raw[-1]),
-        "above_noise": int(np.sum(sv > 1.0)),
+    return spectrum(A, var, prior.value) | {
         "lmmse_psnr": float(-10 * np.log10(np.mean(mses))),
         "prior_psnr": float(-10 * np.log10(np.trace(C) / A.shape[1])),
-        "whitened_singular_values": sv.tolist(),
     }
 
 

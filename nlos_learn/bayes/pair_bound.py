@@ -30,7 +30,7 @@ import time
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from nlos_learn.bayes.bound import score, test_indices, units_prior
+from nlos_learn.bayes.bound import sample_stack, score, spectrum, test_indices, units_prior
 from nlos_learn.bayes.posterior import prior_moments
 from nlos_render.config import ConfigError, plain
 from nlos_render.progress import Progress
@@ -145,13 +145,9 @@ class PairTermBound:
 
     def stack(self, index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(y (M,) W m^-2 sr^-1, var (M,), truth (J,) 0/1) of corpus sample ``index``."""
-        from nlos_render.camera.noise import NoiseModel
-
-        s = self.sampler.sample(int(index))
-        noise = NoiseModel(k=s.noise_k, **self._noise_kw)
-        var = noise.variance(self._y_ref, self.sampler.background).reshape(-1)
-        truth = (s.f.reshape(-1) > 0).astype(np.float64)
-        return s.y.reshape(-1).astype(np.float64), var, truth
+        return sample_stack(
+            self.sampler, int(index), self._noise_kw, self._y_ref, self.sampler.background
+        )
 
     def target(self, y, var, truth) -> dict:
         """One target: ``map`` (J,) 0/1 the estimate (decoder, then descent), ``mean`` (J,)
@@ -199,8 +195,6 @@ def measure_pair_terms(cfg: DictConfig) -> dict:
     better = np.array([r["better"] for r in rows])
     w = np.mean(1.0 / V, axis=0)
     A, _ = pb.decoder.tangent(pb.mean_f)  # (M, J) per unit value, / peak
-    sv = np.linalg.svd(np.sqrt(w)[:, None] * A * pb.like.peak * v, compute_uv=False)
-    raw = np.linalg.svd(A, compute_uv=False)
     affine = affine_estimates(pb.factors, prior, Y, w, LMMSE_DRAWS, int(cfg.seed))
     cells, size = (prior.rows, prior.cols), tuple(plain(b.metric_size))
     pm = score(np.stack([r["mean"] for r in rows]), v * T, cells, size)
@@ -209,10 +203,8 @@ def measure_pair_terms(cfg: DictConfig) -> dict:
     return {
         "targets": len(idx),
         "indices": idx.tolist(),
-        "cond": float(raw[0] / raw[-1]),
-        "above_noise": int(np.sum(sv > 1.0)),
+        **spectrum(A * pb.like.peak, V, v),  # of the model's tangent at the prior mean
         "lmmse_psnr": float(-10 * np.log10(np.mean((affine - v * T) ** 2))),
-        "whitened_singular_values": sv.tolist(),
         "posterior_ssim": pm["ssim"],
         "posterior_psnr": pm["psnr"],
         "posterior_dataset_psnr": pm["dataset_psnr"],
