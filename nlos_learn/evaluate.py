@@ -273,19 +273,13 @@ def prepare(cfg: DictConfig):
         elif pair_terms:  # the stacks are not A f
             from nlos_learn.decoders.interreflection import pair_term_decoder
 
-            if cfg.calibrate.enabled:
-                raise ConfigError(
-                    "calibrate.enabled",
-                    True,
-                    "self-calibration models three bounces; the assumed scene has "
-                    "transport.orders="
-                    f"{assumed['transport']['orders']} (set calibrate.enabled=false for the "
-                    "pair-term decoder)",
-                )
             if estimate != "map":
                 raise ConfigError("estimate", estimate, "the pair-term decoder gives the MAP")
             search = {k: kw[k] for k in ("lam", "max_nodes", "counts")}
-            decoder = pair_term_decoder(assumed, data_cfg.spots, data_cfg.basis_cache, **search)
+            if cfg.calibrate.enabled:  # under the radiosity model (calibrate_pairs.py)
+                decoder = self_calibrating(cfg.calibrate, assumed, data, data_cfg, search, known)
+            else:
+                decoder = pair_term_decoder(assumed, data_cfg.spots, data_cfg.basis_cache, **search)
         elif cfg.calibrate.enabled:
             decoder = self_calibrating(cfg.calibrate, assumed, data, data_cfg, kw, known)
         else:
@@ -296,9 +290,9 @@ def prepare(cfg: DictConfig):
         provenance = {"lattice": {k: p[k] for k in keys}, "estimate": estimate}
         if geo.candidates:
             provenance["geometry"] = {"key": geo.key, "values": plain(geo.candidates)}
-        elif pair_terms:
+        if pair_terms and not geo.candidates:
             provenance["pair_terms"] = "re-linearised (nlos_learn/decoders/interreflection.py)"
-        elif cfg.calibrate.enabled:
+        if cfg.calibrate.enabled and not geo.candidates:
             provenance["calibrate"] = OmegaConf.to_container(cfg.calibrate)
     else:
         s = cfg.solver
@@ -337,7 +331,9 @@ def self_calibrating(cal, assumed: dict, data, data_cfg, lattice: dict, known=No
     """The lattice decoder under a scene fitted to the stacks (``calibrate``): to the samples
     ``known`` (stacks and truths: known calibration targets) first when given, then jointly
     over every stack of ``data`` when ``cal.joint`` (one setup), the gain per stack. Known
-    targets fit the lateral offset too (``LATERAL``, where ``calibrate.spread`` has it)."""
+    targets fit the lateral offset too (``LATERAL``, where ``calibrate.spread`` has it). Under
+    ``transport.orders=-1`` the pair-term decoder under the radiosity model's fit
+    (decoders/calibrate_pairs.py), else the three-bounce one (decoders/calibrate.py)."""
     from nlos_learn.decoders.calibrate import LATERAL, SelfCalibratingDecoder
     from nlos_learn.decoders.refine import LikelihoodSearch
 
@@ -345,10 +341,14 @@ def self_calibrating(cal, assumed: dict, data, data_cfg, lattice: dict, known=No
     if known is not None:
         keys += [k for k in LATERAL if k in cal.spread and k not in keys]
     likelihood = LikelihoodSearch(assumed, data_cfg.spots, data_cfg.basis_cache)
-    decoder = SelfCalibratingDecoder(
+    spread = {key: float(cal.spread[key]) for key in keys}
+    cls = SelfCalibratingDecoder
+    if int(assumed["transport"].get("orders", 0)):
+        from nlos_learn.decoders.calibrate_pairs import SelfCalibratingPairDecoder as cls
+    decoder = cls(
         likelihood,
         assumed,
-        {key: float(cal.spread[key]) for key in keys},
+        spread,
         cal.gain_sigma,
         data_cfg.spots,
         data_cfg.basis_cache,

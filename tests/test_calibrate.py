@@ -14,6 +14,7 @@ from nlos_learn.bayes.posterior import UnitsPrior
 from nlos_learn.decoders.calibrate import (
     SelfCalibratingDecoder,
     fit_known,
+    linear_terms,
     value_of,
     with_values,
 )
@@ -185,6 +186,9 @@ class _Linear:
 
     def matrix(self, theta):
         return self.A + np.tensordot(theta, self.D, 1)
+
+    def terms(self, f):
+        return linear_terms(self.A, self.D, f)
 
 
 def test_fit_known_is_unbiased_and_its_precision_is_the_spread_it_leaves():

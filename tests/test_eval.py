@@ -515,8 +515,7 @@ def test_eval_calibrates_on_known_targets_and_scores_the_rest(noisy_run, tmp_pat
 def test_eval_decodes_interreflected_light_with_the_pair_term_decoder(noisy_run, tmp_path):
     """A test corpus with every wall <-> board order (transport.orders=-1): as assumed (three
     bounces) the mismatch says so; assuming the radiosity model, the lattice method is the
-    pair-term decoder and recovers every target; self-calibration, a three-bounce model,
-    refuses that assumption in one line."""
+    pair-term decoder and recovers every target, self-calibrated (calibrate_pairs.py) too."""
     from nlos_render.corpus.config import compose as compose_corpus
     from nlos_render.corpus.writer import generate
 
@@ -532,8 +531,11 @@ def test_eval_decodes_interreflected_light_with_the_pair_term_decoder(noisy_run,
     told = [*off, "assume.transport.orders=-1", f"out_dir={tmp_path / 'b'}"]
     pair = evaluate(compose(told, config_name="eval"))
     assert pair["mismatch"] == {} and pair["exact_rate"] == 1.0
-    with pytest.raises(ConfigError, match=r"^calibrate\.enabled=True: self-calibration"):
-        evaluate(compose([*common, "assume.transport.orders=-1"], config_name="eval"))
+    told = [*common, "assume.transport.orders=-1", f"out_dir={tmp_path / 'c'}"]
+    calibrated = evaluate(compose(told, config_name="eval"))  # under the radiosity model
+    assert (
+        calibrated["exact_rate"] == 1.0 and "pair_terms" in calibrated and "calibrate" in calibrated
+    )
 
 
 def test_mismatch_lists_every_physics_key_that_differs():

@@ -58,25 +58,35 @@ def _split(key: str) -> tuple[str, int | None]:
     return (head, int(tail)) if tail.isdigit() else (key, None)
 
 
+def _node(config: dict, path: str):
+    """The value at a dotted ``path`` of a plain (resolved) config."""
+    node = config
+    for part in path.split("."):
+        if not isinstance(node, dict) or part not in node:
+            raise KeyError(f"{path}: no such key in the corpus config")
+        node = node[part]
+    return node
+
+
 def value_of(config: dict, key: str) -> float:
-    """The number at ``key`` of a corpus config ("a.b.0": element 0 of the list a.b)."""
+    """The number at ``key`` of a plain corpus config ("a.b.0": element 0 of the list a.b)."""
     path, i = _split(key)
-    v = OmegaConf.select(OmegaConf.create(config), path)
+    v = _node(config, path)
     return float(v if i is None else v[i])
 
 
 def with_values(config: dict, values: dict[str, float]) -> dict:
-    """A copy of ``config`` with each key set to its value."""
-    cfg = OmegaConf.create(copy.deepcopy(config))
+    """A copy of the plain config ``config`` with each key set to its value."""
+    cfg = copy.deepcopy(config)
     for key, v in values.items():
         path, i = _split(key)
+        head, _, leaf = path.rpartition(".")
+        parent = _node(cfg, head) if head else cfg
         if i is None:
-            OmegaConf.update(cfg, path, float(v), merge=False)
+            parent[leaf] = float(v)
         else:
-            seq = list(OmegaConf.select(cfg, path))
-            seq[i] = float(v)
-            OmegaConf.update(cfg, path, seq, merge=False)
-    return OmegaConf.to_container(cfg, resolve=True)
+            parent[leaf] = [*parent[leaf][:i], float(v), *parent[leaf][i + 1 :]]
+    return cfg
 
 
 def basis_matrix(config: dict, spots, basis_cache, peak: float) -> np.ndarray:
@@ -86,6 +96,11 @@ def basis_matrix(config: dict, spots, basis_cache, peak: float) -> np.ndarray:
 
     sampler = Sampler(OmegaConf.create(config), basis_cache)
     return sampler_matrix(sampler, spots) * (sampler.reference_peak() / peak)
+
+
+def linear_terms(A, D, f) -> tuple[np.ndarray, np.ndarray]:
+    """(A f (M,), (D_k f)_k (M, K)) of A (M, J), D (K, M, J), f (J,)."""
+    return A @ f, np.einsum("kmj,j->mk", D, f)
 
 
 class LinearScene:
@@ -110,6 +125,10 @@ class LinearScene:
     def matrix(self, theta) -> np.ndarray:
         theta = np.asarray(theta, dtype=np.float64)
         return self.A if not theta.any() else self.A + np.tensordot(theta, self.D, 1)
+
+    def terms(self, f) -> tuple[np.ndarray, np.ndarray]:
+        """(A f (M,), dA(theta) f / dtheta (M, K)): the stack of f and its derivatives."""
+        return linear_terms(self.A, self.D, f)
 
     def moved(self, theta) -> LinearScene:
         """The scene re-linearised (exact bases) at ``theta``."""
@@ -190,12 +209,16 @@ def fit_known(
     gain_sigma: float,
     mean=None,
     iterations: int = 10,
+    precision=None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(theta (K,), gains (S,), the precision (K, K) of theta with the gains eliminated)
     minimising sum_s |W_s^1/2 (y_s - g_s A(theta) f_s)|^2 + |(theta - mean) / sigma|^2 +
     sum_s ((g_s - 1) / gain_sigma)^2 over stacks Y (M, S) of known targets F (S, J), W_s =
     diag(W2[:, s]) (the noise's inverse variance). Gauss-Newton, the gains eliminated by their
     Schur complement (one scalar per stack), each step kept within 3 sigma of ``mean``.
+    ``lin.terms(f)`` gives A(theta) f = a + D theta (a (M,), D (M, K)): any model linear in
+    theta for a fixed f (LinearScene; the radiosity model, calibrate_pairs.RadiosityScene).
+    ``precision`` (K, K), when given, replaces diag(sigma^-2) in the prior.
 
     With f known the residual is smooth in every key, the lateral offset too: the projection
     of :func:`fit_geometry` leaves that one flat (a shifted board is another f), and the
@@ -205,15 +228,13 @@ def fit_known(
     mean = np.zeros(K) if mean is None else np.asarray(mean, dtype=np.float64)
     theta = np.asarray(theta, dtype=np.float64).copy()
     gains = np.asarray(gains, dtype=np.float64).copy()
-    DF = [np.stack([Dk @ F[s] for Dk in lin.D], axis=-1) for s in range(S)] if K else []
-    if not K:
-        DF = [np.zeros((Y.shape[0], 0))] * S  # the gains alone
-    AF = [lin.A @ F[s] for s in range(S)]
+    AF, DF = zip(*(lin.terms(F[s]) for s in range(S)), strict=True)
     pg = 1.0 / gain_sigma**2
-    H = np.diag(1.0 / sigma**2)
+    prior = np.diag(1.0 / sigma**2) if precision is None else np.asarray(precision)
+    H = prior
     for _ in range(iterations):
-        H = np.diag(1.0 / sigma**2)
-        b = -(theta - mean) / sigma**2
+        H = prior.copy()
+        b = -prior @ (theta - mean)
         cross = []
         for s in range(S):
             w2, g = W2[:, s], gains[s]

@@ -102,9 +102,7 @@ class Sampler:
         self._transport = None
         # corpus.factor_tol: y_clean from the basis's low-rank factors (basis_factors.py)
         self.factors: BasisFactors | None = None
-        tol = cfg.corpus.get("factor_tol")
-        auto = tol == "auto"  # factors where they apply (AUTO_FACTOR_TOL), else the basis
-        tol = None if auto else tol
+        tol, auto = factor_tol(cfg)
         # calibration spread (corpus/calibration.py): each sample's own offsets, its stack
         # composed from the nominal basis and the bases at the spread's ends
         self.spread = spread_of(cfg)
@@ -416,6 +414,20 @@ def radiosity_transport(cfg: DictConfig, scene: Scene):
             "a corpus composes every order (-1) or none (0); a truncated series is for renders",
         )
     return AnalyticTransport.from_config(cfg, scene)
+
+
+def factor_tol(cfg: DictConfig) -> tuple[float | None, bool]:
+    """(``corpus.factor_tol``, None where unset or auto; whether it is auto: the factors where
+    they apply, AUTO_FACTOR_TOL, else the basis)."""
+    tol = cfg.corpus.get("factor_tol")
+    return (None, True) if tol == "auto" else (tol, False)
+
+
+def config_radiosity_factors(cfg: DictConfig):
+    """The :class:`RadiosityFactors` a Sampler of a ``transport.orders=-1`` config composes
+    from, without its basis or noise calibration."""
+    scene = Scene.from_config(cfg, log_warnings=False)
+    return radiosity_factors(radiosity_transport(cfg, scene), factor_tol(cfg)[0])
 
 
 def radiosity_factors(transport, tol: float | None):

@@ -1,0 +1,263 @@
+"""Self-calibration under interreflection (``transport.orders=-1``): the scene fitted to the
+stacks where a stack is no longer A f.
+
+The three-bounce :class:`~nlos_learn.decoders.calibrate.SelfCalibratingDecoder` fits the
+geometry without f, by projecting out range(A(theta)); the pair terms (cell -> wall -> cell)
+are not in that range, so here every fit is made with f known, the model exact in f:
+
+- the radiosity stack is linearised in the offsets theta only, y(theta, f) ~ y_0(f) +
+  sum_k theta_k (y_k+(f) - y_k-(f)) / (2 h_k), from the :class:`RadiosityFactors` of the
+  assumed scene and of each key moved by +-h (:class:`RadiosityScene`); for a fixed f this is
+  what ``fit_known`` fits (``terms``), and :class:`ShiftedFactors` gives the
+  :class:`~nlos_learn.decoders.interreflection.PairTermDecoder` that model at any theta;
+- known targets: (theta, gains) by :func:`fit_known`, re-linearised exactly at the estimate
+  until the step is below 2% of the spread;
+- unknown stacks of one setup (``calibrate(Y)``): decode each under the current scene, fit
+  (theta, gains) to the decodes, re-linearise; until the decodes repeat or the step is below
+  2% of the spread;
+- each stack: decoded under the calibrated scene, its gain (and, per stack, the geometry)
+  refined with f known, decoded again until f repeats; the assumed scene's own decode is kept
+  where the exact model's energy prefers it.
+
+Units as in calibrate.py: stacks (M,) over the assumed scene's reference peak.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from omegaconf import OmegaConf
+
+from nlos_learn.decoders.calibrate import STEP, fit_known, value_of, with_values
+from nlos_learn.decoders.interreflection import PairTermDecoder
+
+
+def radiosity_factors_of(config: dict):
+    """The :class:`RadiosityFactors` of a corpus config with ``transport.orders=-1``."""
+    from nlos_render.corpus.sampler import config_radiosity_factors
+
+    return config_radiosity_factors(OmegaConf.create(config))
+
+
+def spot_indices(config: dict, spots) -> np.ndarray:
+    """The spot indices (L',) of a spot selection (nlos_learn.data.spot_subset) of a config."""
+    from nlos_learn.data import spot_subset
+    from nlos_render.scene.geometry import Scene
+
+    grid = Scene.from_config(OmegaConf.create(config), log_warnings=False).spot_grid
+    return np.asarray(spot_subset(grid, spots))
+
+
+class RadiosityScene:
+    """The radiosity model about ``config``, linear in the offsets theta (config units) of
+    ``keys``: ``terms(f)`` = (y_0(f) (M,), dy/dtheta (M, K)) for cell values f (J,), the stacks
+    of spot indices ``spots`` over ``peak``; the interface of LinearScene that ``fit_known``
+    uses (``terms``, ``moved``, ``keys``, ``centre``)."""
+
+    def __init__(self, config: dict, keys, spots, basis_cache=None, peak: float = 1.0):
+        self.config, self.keys = config, list(keys)
+        self.spots, self.basis_cache, self.peak = np.asarray(spots), basis_cache, float(peak)
+        self.centre = np.array([value_of(config, k) for k in self.keys])
+        self.factors = radiosity_factors_of(config)
+        self.steps, self.ends = [], []  # per key: h, (factors at +h, at -h)
+        for k, v in zip(self.keys, self.centre, strict=True):
+            h = STEP.get(k, 1e-3 * max(abs(v), 1.0))
+            self.steps.append(h)
+            self.ends.append(
+                tuple(radiosity_factors_of(with_values(config, {k: v + s})) for s in (h, -h))
+            )
+
+    def stack(self, factors, f) -> np.ndarray:
+        """(M,) float64: ``factors``' clean stack of f over ``peak``."""
+        return factors.stack(f)[self.spots].reshape(-1).astype(np.float64) / self.peak
+
+    def terms(self, f) -> tuple[np.ndarray, np.ndarray]:
+        y0 = self.stack(self.factors, f)
+        D = [
+            (self.stack(up, f) - self.stack(down, f)) / (2 * h)
+            for h, (up, down) in zip(self.steps, self.ends, strict=True)
+        ]
+        return y0, (np.stack(D, axis=1) if D else np.zeros((y0.size, 0)))
+
+    def moved(self, theta) -> RadiosityScene:
+        """The scene re-linearised (exact factors) at ``theta``."""
+        values = dict(zip(self.keys, self.centre + np.asarray(theta), strict=True))
+        return RadiosityScene(
+            with_values(self.config, values), self.keys, self.spots, self.basis_cache, self.peak
+        )
+
+
+class ShiftedFactors:
+    """A :class:`RadiosityScene`'s model at offsets ``theta``: the weighted sum of its factors
+    (the assumed scene's, and each key's +-h ends by +-theta_k / (2 h_k)), with the interface
+    the pair-term decoder reads (``stack`` (L, P), ``tangent``, ``V``), V the factors' V
+    stacked (each has its own)."""
+
+    def __init__(self, scene: RadiosityScene, theta):
+        parts = [(1.0, scene.factors)]
+        for t, h, (up, down) in zip(np.asarray(theta), scene.steps, scene.ends, strict=True):
+            if t:
+                parts += [(t / (2 * h), up), (-t / (2 * h), down)]
+        self.parts = parts
+        self.V = np.concatenate([p.V for _, p in parts], axis=0)
+
+    def stack(self, f) -> np.ndarray:
+        return sum(c * p.stack(f).astype(np.float64) for c, p in self.parts)
+
+    def tangent(self, f) -> tuple[np.ndarray, np.ndarray]:
+        got = [(c, p.tangent(f)) for c, p in self.parts]
+        return (
+            np.concatenate([c * t[0] for c, t in got], axis=1),
+            np.concatenate([c * t[1] for c, t in got], axis=2),
+        )
+
+
+class SelfCalibratingPairDecoder:
+    """y (M,) -> f (J,): the pair-term decoder under a scene fitted to the stacks (module
+    docstring). The arguments of :class:`SelfCalibratingDecoder`; ``likelihood`` is the
+    :class:`LikelihoodSearch` of a config with ``transport.orders=-1``, ``spots`` the stacks'
+    spots (nlos_learn.data.spot_subset). ``history`` holds per stack the fitted values, gain
+    and rounds."""
+
+    def __init__(
+        self,
+        likelihood,
+        corpus_config: dict,
+        keys: dict[str, float],
+        gain_sigma: float = 0.05,
+        spots="all",
+        basis_cache=None,
+        rounds: int = 3,
+        per_stack: bool = False,
+        relinearise: int = 5,
+        **lattice,
+    ):
+        self.keys = dict(keys)
+        self.sigma = np.array(list(self.keys.values()), dtype=np.float64)
+        self.gain_sigma, self.rounds = float(gain_sigma), int(rounds)
+        self.per_stack, self.relinearise = bool(per_stack), int(relinearise)
+        self.likelihood = likelihood
+        self.spots = spot_indices(corpus_config, spots)
+        self.scene = RadiosityScene(
+            corpus_config, self.keys, self.spots, basis_cache, float(likelihood.peak)
+        )
+        self.value = float(likelihood.prior.value)
+        self.lattice = {"gain_sigma": self.gain_sigma, **lattice}
+        self.assumed = self._decoder(self.scene.factors)  # the scene as assumed
+        self.mean = np.zeros(len(self.sigma))  # the assumption, in self.scene's offsets
+        self.posterior = None  # (centre, precision) after a fit to known targets
+        self.joint: dict | None = None
+        self.known_gains: list[float] = []
+        self.history: list[dict] = []
+        self.last = None
+
+    def _decoder(self, factors) -> PairTermDecoder:
+        return PairTermDecoder(self.likelihood, factors, spots=self.spots, **self.lattice)
+
+    def _decode(self, y, theta, gain):
+        """(f (J,) cell values, its decoder) of y / gain under the scene at ``theta``."""
+        dec = self._decoder(ShiftedFactors(self.scene, theta))
+        return dec(y / gain), dec
+
+    def _fit(self, Y, F, gains, iterations: int = 10):
+        """(theta, gains, precision) of :func:`fit_known` about the current scene, the prior
+        what known targets left (else the assumption)."""
+        W2 = np.stack([1.0 / self.likelihood.noise_variance(y) for y in Y.T], axis=1)
+        centre, precision = self.posterior or (self.mean, None)
+        return fit_known(
+            self.scene,
+            Y,
+            F,
+            W2,
+            np.zeros(len(self.sigma)),
+            gains,
+            self.sigma,
+            self.gain_sigma,
+            centre,
+            iterations,
+            precision=precision,
+        )
+
+    def _move(self, theta) -> None:
+        self.scene = self.scene.moved(theta)
+        self.mean = self.mean - theta
+        if self.posterior is not None:
+            self.posterior = (self.posterior[0] - theta, self.posterior[1])
+
+    def calibrate(self, Y: np.ndarray | None, known=None) -> dict:
+        """As :meth:`SelfCalibratingDecoder.calibrate`: ``known`` = (Yk (M, S'), Fk (S', J)
+        cell values) fitted first, then the stacks Y (M, S) of unknown targets by alternating
+        decodes and fits. Returns {key: value}."""
+        K = len(self.sigma)
+        if known is not None and K:
+            Yk = np.asarray(known[0], dtype=np.float64)
+            Fk = np.asarray(known[1], dtype=np.float64)
+            gains = np.ones(Yk.shape[1])
+            for _ in range(self.relinearise):
+                theta, gains, precision = self._fit(Yk, Fk, gains)
+                self._move(theta)
+                if np.all(np.abs(theta) < 0.02 * self.sigma):
+                    break
+            self.posterior = (self.posterior or (self.mean, None))[0], precision
+            self.known_gains = gains.tolist()
+        if Y is not None and np.size(Y) and K:
+            Y = np.asarray(Y, dtype=np.float64)
+            gains, F = np.ones(Y.shape[1]), None
+            for _ in range(self.relinearise):
+                zero = np.zeros(K)
+                G = np.stack([self._decode(y, zero, g)[0] for y, g in zip(Y.T, gains, strict=True)])
+                if F is not None and np.array_equal(G, F):
+                    break
+                F = G
+                theta, gains, _ = self._fit(Y, F, gains)
+                self._move(theta)
+                if np.all(np.abs(theta) < 0.02 * self.sigma):  # the decodes' scene: settled
+                    break
+        self.joint = dict(zip(self.scene.keys, self.scene.centre.tolist(), strict=True))
+        return self.joint
+
+    def energy(self, y, factors, f, gain) -> tuple[float, float]:
+        """(U, gain): the exact model's energy (nats, up to a constant) of f under
+        ``factors``, at its best gain about ``gain`` (the gain's prior included)."""
+        m = self.scene.stack(factors, f)
+        w2 = 1.0 / self.likelihood.noise_variance(y)
+        pg = 1.0 / self.gain_sigma**2
+        g = (float(m @ (w2 * y)) + pg * gain) / (float(m @ (w2 * m)) + pg)
+        r = y - g * m
+        count = int(np.count_nonzero(f > 0.5 * self.value))
+        prior = self.assumed.log_prior[count]
+        return 0.5 * float(w2 @ (r * r)) + 0.5 * pg * (g - gain) ** 2 - float(prior), g
+
+    def __call__(self, y: np.ndarray) -> np.ndarray:
+        y = np.asarray(y, dtype=np.float64).reshape(-1)
+        K = len(self.sigma)
+        fit = K and (self.joint is None or self.per_stack)
+        theta, gain = np.zeros(K), 1.0
+        f, dec = self._decode(y, theta, gain)
+        rounds = 1
+        while rounds < self.rounds:
+            rounds += 1
+            if fit:  # this stack's geometry and gain, with f known
+                theta, gains, _ = self._fit(y[:, None], f[None], np.array([gain]))
+                gain = float(gains[0])
+            else:  # the gain alone
+                gain = self.energy(y, ShiftedFactors(self.scene, theta), f, gain)[1]
+            g, dec = self._decode(y, theta, gain)
+            if np.array_equal(g, f):
+                break
+            f = g
+        here = ShiftedFactors(self.scene, theta)
+        u, gain = self.energy(y, here, f, gain)
+        record = dict(zip(self.scene.keys, (self.scene.centre + theta).tolist(), strict=True))
+        record |= {"gain": gain, "rounds": rounds}
+        # the assumed scene as it is: where it explains the stack better, keep it
+        f0 = self.assumed(y)
+        u0, g0 = self.energy(y, self.assumed.factors, f0, 1.0)
+        if K and u0 < u:
+            f, dec = f0, self.assumed
+            record |= dict(
+                zip(self.scene.keys, (self.scene.centre + self.mean).tolist(), strict=True)
+            )
+            record |= {"gain": g0, "assumed": True}
+        self.last = dec.last
+        self.history.append(record)
+        return f

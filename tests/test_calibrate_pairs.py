@@ -1,0 +1,106 @@
+"""Self-calibration under interreflection (decoders/calibrate_pairs.py): a tiny scene 0.1 m
+from the wall, where the pair terms carry a third of the light, its board 1 cm further, 1 cm
+sideways and its laser 8% weaker than assumed."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from omegaconf import OmegaConf
+
+TINY = [
+    "corpus=units_small",
+    "scene.camera.resolution=[16,16]",
+    "scene.target.cells=[4,4]",
+    "target.max_units=8",
+    "corpus.n=40",
+    "corpus.split.test=8",
+    "noise.snr_db=25",
+    "scene.target.distance=0.1",
+    "transport.orders=-1",
+]
+MOVED = ["scene.target.center=[0.01,0.0]", "scene.target.distance=0.11", "scene.laser.power=0.092"]
+SPREAD = {"scene.target.distance": 0.01, "scene.target.yaw": 1.0, "scene.target.pitch": 1.0}
+LATERAL = {"scene.target.center.0": 0.01, "scene.target.center.1": 0.01}
+
+
+@pytest.fixture(scope="module")
+def moved(tmp_path_factory):
+    """(cache, assumed config, its likelihood and sampler, the spots, the stacks Y (M, 7) of
+    test targets 1..7 of the moved scene, their truths T (7, J), the known capture (target 0's
+    stack, its cell values))."""
+    from nlos_learn.datasets import split_indices
+    from nlos_learn.decoders.refine import LikelihoodSearch
+    from nlos_render.corpus.config import compose
+    from nlos_render.corpus.sampler import Sampler
+
+    cache = str(tmp_path_factory.mktemp("basis"))
+    assumed = compose([*TINY, f"corpus.basis_cache={cache}"])
+    config = OmegaConf.to_container(assumed, resolve=True)
+    sampler = Sampler(assumed)
+    like = LikelihoodSearch(config, "all", cache, sampler=sampler)
+    truth = Sampler(compose([*TINY, *MOVED, f"corpus.basis_cache={cache}"]))
+    samples = [truth.sample(int(i)) for i in split_indices(assumed, "test")]
+    Y = np.stack([s.y.reshape(-1).astype(np.float64) / like.peak for s in samples], 1)
+    T = np.stack([s.f.reshape(-1) > 0.5 for s in samples])
+    spots = "all"
+    return (
+        cache,
+        config,
+        like,
+        sampler,
+        spots,
+        Y[:, 1:],
+        T[1:],
+        (Y[:, :1], T[:1] * like.prior.value),
+    )
+
+
+def exact(decoder, Y, T) -> int:
+    return sum(np.array_equal(decoder(y) > 0.5, t) for y, t in zip(Y.T, T, strict=True))
+
+
+def test_one_known_target_calibrates_the_radiosity_model(moved):
+    """The pair-term decoder as assumed recovers none of the 7 targets; calibrated under the
+    radiosity model from the 7 stacks alone the lateral offset stays > 5 mm off and no decode is
+    exact (a shifted board is another f); one known capture first pins the offset and the
+    distance to 1 mm and every one of the 7 decodes exactly, their gain within 0.03 of 0.92
+    (here the stack grows 2.8% per mm of distance, so gain and distance trade: 1 mm is worth
+    0.028 of gain)."""
+    from nlos_learn.decoders.calibrate_pairs import SelfCalibratingPairDecoder
+    from nlos_learn.decoders.interreflection import PairTermDecoder
+
+    cache, config, like, sampler, spots, Y, T, known = moved
+    every = np.arange(sampler.scene.n_spots)
+    assert exact(PairTermDecoder(like, sampler.factors, spots=every), Y, T) == 0
+    for given in (None, known):
+        dec = SelfCalibratingPairDecoder(like, config, SPREAD | LATERAL, 0.05, spots, cache)
+        joint = dec.calibrate(Y, known=given)
+        got = exact(dec, Y, T)
+        if given is None:
+            assert abs(joint["scene.target.center.0"] - 0.01) > 5e-3 and got == 0
+        else:
+            assert joint["scene.target.center.0"] == pytest.approx(0.01, abs=1e-3)
+            assert joint["scene.target.center.1"] == pytest.approx(0.0, abs=1e-3)
+            assert joint["scene.target.distance"] == pytest.approx(0.11, abs=1e-3)
+            gain = np.mean([h["gain"] for h in dec.history])
+            assert gain == pytest.approx(0.92, abs=0.03) and len(dec.known_gains) == 1
+            assert got == len(T)
+
+
+@pytest.mark.slow
+def test_three_bounce_self_calibration_fails_under_the_pair_terms(moved):
+    """The same scene assumed with three bounces (``transport.orders=0``), self-calibrated from
+    the same known capture and 7 stacks: at most 5 of the 7 decode exactly (its model lacks
+    the pair terms, a third of the light here), where the radiosity model's recovers all 7."""
+    from nlos_learn.decoders.calibrate import SelfCalibratingDecoder
+    from nlos_learn.decoders.refine import LikelihoodSearch
+    from nlos_render.corpus.config import compose
+
+    cache, _, _, _, _, Y, T, known = moved
+    flat = compose([*TINY, "transport.orders=0", f"corpus.basis_cache={cache}"])
+    flat = OmegaConf.to_container(flat, resolve=True)
+    like = LikelihoodSearch(flat, "all", cache)
+    three = SelfCalibratingDecoder(like, flat, SPREAD | LATERAL, 0.05, basis_cache=cache)
+    three.calibrate(Y, known=known)
+    assert exact(three, Y, T) <= 5
