@@ -12,6 +12,12 @@ reference noise: the exact sampler, a background capture per sample).
         --stem mismatch_one_row                        # one row, its own results file
     .venv/bin/python benchmarks/bench_mismatch.py --scenes "attainable (board 0.1 m)" \
         --rows matched "board 5 mm sideways" --targets 8 # a quick look (~2 min)
+    .venv/bin/python benchmarks/bench_mismatch.py --orders -1 ...  # under interreflection
+
+``--orders -1``: the stacks and every decoder's model carry every wall <-> board order (the
+light the stock path tracer sends, results/interreflection.md); the decoders are then the
+pair-term decoder (decoders/interreflection.py) as assumed and self-calibrated under the
+radiosity model (decoders/calibrate_pairs.py). Results: results/mismatch_interreflection.*.
 
 Every decoder is built from the *assumed* scene only; the stacks come from the mismatched one
 and reach the decoders as radiance over the assumed scene's reference peak (as nlos-eval
@@ -31,6 +37,8 @@ from omegaconf import OmegaConf
 
 from nlos_learn.bayes.bound import test_indices
 from nlos_learn.decoders.calibrate import SelfCalibratingDecoder
+from nlos_learn.decoders.calibrate_pairs import SelfCalibratingPairDecoder
+from nlos_learn.decoders.interreflection import pair_term_decoder
 from nlos_learn.decoders.refine import LatticeDecoder, LikelihoodSearch
 from nlos_render.corpus.config import compose
 from nlos_render.corpus.sampler import Sampler
@@ -96,8 +104,9 @@ def decode_all(decoder, Y) -> tuple[np.ndarray, float]:
     return F, (time.perf_counter() - t0) / Y.shape[1]
 
 
-def scene_rows(label, preset, n, per_stack, max_nodes, rows_wanted=None):
+def scene_rows(label, preset, n, per_stack, max_nodes, rows_wanted=None, orders=0):
     cache = f"corpus.basis_cache={CACHE}"
+    preset = [*preset, f"transport.orders={orders}"]
     assumed = compose([*PROTOCOL, *preset, cache])
     config = OmegaConf.to_container(assumed, resolve=True)
     like = LikelihoodSearch(config, "all", str(CACHE))
@@ -114,17 +123,22 @@ def scene_rows(label, preset, n, per_stack, max_nodes, rows_wanted=None):
         T = np.stack([(s.f.reshape(-1) > 0.5).astype(np.float64) for s in samples])
         known = (Y[:, n:], T[n:] * like.prior.value)
         Y, T = Y[:, :n], T[:n]
-        decoders = {"as assumed": LatticeDecoder(like, max_nodes=max_nodes)}
-        cal = SelfCalibratingDecoder(like, config, SPREAD, 0.05, basis_cache=str(CACHE))
+        if orders:  # the pair-term decoder, self-calibrated under the radiosity model
+            Cal = SelfCalibratingPairDecoder
+            nominal = pair_term_decoder(config, "all", str(CACHE), max_nodes=max_nodes)
+        else:
+            Cal, nominal = SelfCalibratingDecoder, LatticeDecoder(like, max_nodes=max_nodes)
+        decoders = {"as assumed": nominal}
+        cal = Cal(like, config, SPREAD, 0.05, basis_cache=str(CACHE))
         t0 = time.perf_counter()
         cal.calibrate(Y)
         joint_time = {id(cal): time.perf_counter() - t0}  # each joint fit's seconds
         decoders["self-calibrated (joint, then per-stack gain)"] = cal
         if per_stack:
-            decoders["self-calibrated per stack"] = SelfCalibratingDecoder(
+            decoders["self-calibrated per stack"] = Cal(
                 like, config, SPREAD, 0.05, basis_cache=str(CACHE)
             )
-        wide = SelfCalibratingDecoder(like, config, SPREAD | LATERAL, 0.05, basis_cache=str(CACHE))
+        wide = Cal(like, config, SPREAD | LATERAL, 0.05, basis_cache=str(CACHE))
         t1 = time.perf_counter()
         wide.calibrate(Y, known=known)
         joint_time[id(wide)] = time.perf_counter() - t1
@@ -133,7 +147,8 @@ def scene_rows(label, preset, n, per_stack, max_nodes, rows_wanted=None):
             F, sec = decode_all(dec, Y)
             scores = cell_scores(F, T, cells)
             fitted = "-"
-            if isinstance(dec, SelfCalibratingDecoder):
+            calibrated = isinstance(dec, Cal)
+            if calibrated:
                 gains = [h["gain"] for h in dec.history]
                 kept = np.mean([bool(h.get("assumed")) for h in dec.history])
                 geo = dec.joint or {k: np.mean([h[k] for h in dec.history]) for k in SPREAD}
@@ -151,7 +166,7 @@ def scene_rows(label, preset, n, per_stack, max_nodes, rows_wanted=None):
                     **scores,
                     "seconds_per_stack": sec,
                     "fitted": fitted,
-                    "joint": dec.joint if isinstance(dec, SelfCalibratingDecoder) else None,
+                    "joint": dec.joint if calibrated else None,
                 }
             )
             print(
@@ -177,21 +192,36 @@ def main() -> None:
         help="the as-assumed decoder's search budget (its default: 2e7)",
     )
     ap.add_argument("--rows", nargs="+", choices=list(ROWS), help="a subset of the rows")
-    ap.add_argument("--stem", default="mismatch", help="results/<stem>.{md,json}")
+    ap.add_argument(
+        "--orders", type=int, default=0, choices=[0, -1], help="-1: every wall <-> board order"
+    )
+    ap.add_argument("--stem", help="results/<stem>.{md,json} (mismatch[_interreflection])")
     args = ap.parse_args()
+    args.stem = args.stem or ("mismatch_interreflection" if args.orders else "mismatch")
     quiet()
     t0 = time.perf_counter()
     rows = []
     for label in args.scenes:
         n = args.default_targets if label.startswith("default") else args.targets
-        rows += scene_rows(label, SCENES[label], n, args.per_stack, args.max_nodes, args.rows)
+        rows += scene_rows(
+            label, SCENES[label], n, args.per_stack, args.max_nodes, args.rows, args.orders
+        )
     md = "# The lattice decoder against calibration error: as assumed and self-calibrated\n\n"
+    fit_how = "by alternating decodes and fits" if args.orders else "by variable projection"
+    if args.orders:
+        md = (
+            "# Under interreflection: the pair-term decoder against calibration error, as "
+            "assumed and self-calibrated under the radiosity model\n\n"
+            "Stacks and decoders with every wall <-> board order (`--orders -1`): as assumed, "
+            "the pair-term decoder; self-calibrated, decoders/calibrate_pairs.py (every fit "
+            "made with f decoded or known, the model linear in the offsets). "
+        )
     md += (
         f"{args.targets} test targets per row ({args.default_targets} in the default scene), "
         "paper protocol at CPU size; every decoder built "
         "from the assumed scene, the stacks from the mismatched one. Self-calibrated: distance, "
         "yaw and pitch (1-sigma spread 1 cm, 1 deg, 1 deg) fitted jointly over the row's stacks "
-        "by variable projection, the gain integrated out per stack (sigma 5%), the assumed "
+        f"{fit_how}, the gain integrated out per stack (sigma 5%), the assumed "
         "scene kept where it explains a stack better. After a known target: the same, first "
         f"fitted with the lateral offset (x, y; spread 1 cm) and per-capture gains to {KNOWN} "
         "capture of a known target from the row's scene (one more test target, not scored), "

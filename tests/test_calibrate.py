@@ -143,12 +143,10 @@ def test_self_calibration_survives_a_moved_board_and_a_weaker_laser(tiny_cache):
             assert np.mean([h["gain"] for h in dec.history]) == pytest.approx(0.95, abs=0.02)
 
 
-def test_one_known_target_pins_the_lateral_offset_that_unknown_ones_leave_free(tiny_cache):
-    """A board 1 cm sideways of where it is assumed (a tenth of a cell): the lattice decoder as
-    assumed recovers at most 2 of 8 targets; calibrated from the stacks alone (distance, yaw,
-    pitch and both lateral offsets), the offset stays > 5 mm off and the decodes stay wrong (a
-    shifted board is another f); one capture of a known target first pins the offset to 1 mm,
-    and the other 7 stacks decode exactly."""
+@pytest.fixture(scope="module")
+def sideways(tiny_cache):
+    """(config, likelihood, stacks Y (M, 7) of test targets 1..7 and truths T (7, J) of a board
+    1 cm sideways of where it is assumed (a tenth of a cell), the known capture of target 0)."""
     from nlos_learn.datasets import split_indices
     from nlos_render.corpus.config import compose
     from nlos_render.corpus.sampler import Sampler
@@ -158,24 +156,51 @@ def test_one_known_target_pins_the_lateral_offset_that_unknown_ones_leave_free(t
     moved = [*TINY, "scene.target.center=[0.01,0.0]", f"corpus.basis_cache={cache}"]
     config = OmegaConf.to_container(assumed, resolve=True)
     like = LikelihoodSearch(config, "all", cache)
-    samples = [Sampler(compose(moved)).sample(int(i)) for i in split_indices(assumed, "test")]
+    truth = Sampler(compose(moved))
+    samples = [truth.sample(int(i)) for i in split_indices(assumed, "test")]
     Y = np.stack([s.y.reshape(-1).astype(np.float64) / like.peak for s in samples], 1)
     T = np.stack([s.f.reshape(-1) > 0.5 for s in samples])
+    return config, like, Y[:, 1:], T[1:], (Y[:, :1], T[:1] * like.prior.value)
+
+
+LATERAL_SPREAD = {
+    "scene.target.distance": 0.01,
+    "scene.target.yaw": 1.0,
+    "scene.target.pitch": 1.0,
+    "scene.target.center.0": 0.01,
+    "scene.target.center.1": 0.01,
+}
+
+
+def _calibrated_exact(sideways, cache, known):
+    """(the joint fit, exact decodes of the 7 stacks, the decoder) calibrated on the 7 stacks
+    after the ``known`` capture (or none)."""
+    config, like, Y, T, _ = sideways
+    dec = SelfCalibratingDecoder(like, config, LATERAL_SPREAD, 0.05, basis_cache=cache)
+    joint = dec.calibrate(Y, known=known)
+    exact = sum(np.array_equal(dec(y) > 0.5, t) for y, t in zip(Y.T, T, strict=True))
+    return joint, exact, dec
+
+
+def test_one_known_target_pins_the_lateral_offset(sideways, tiny_cache):
+    """A board 1 cm sideways: the lattice decoder as assumed recovers at most 2 of the 7
+    targets; one capture of a known target first pins the offset to 1 mm (distance, yaw,
+    pitch and both lateral offsets fitted), and the 7 stacks decode exactly."""
+    _, like, Y, T, known = sideways
     nominal = LatticeDecoder(like)
     assert sum(np.array_equal(nominal(y) > 0.5, t) for y, t in zip(Y.T, T, strict=True)) <= 2
-    lateral = {"scene.target.center.0": 0.01, "scene.target.center.1": 0.01}
-    spread = {"scene.target.distance": 0.01, "scene.target.yaw": 1.0, "scene.target.pitch": 1.0}
-    rest, truths = Y[:, 1:], T[1:]
-    for known in (None, (Y[:, :1], T[:1] * like.prior.value)):
-        dec = SelfCalibratingDecoder(like, config, spread | lateral, 0.05, basis_cache=cache)
-        joint = dec.calibrate(rest, known=known)
-        exact = sum(np.array_equal(dec(y) > 0.5, t) for y, t in zip(rest.T, truths, strict=True))
-        if known is None:
-            assert abs(joint["scene.target.center.0"] - 0.01) > 5e-3 and exact <= 2
-        else:
-            assert joint["scene.target.center.0"] == pytest.approx(0.01, abs=1e-3)
-            assert joint["scene.target.center.1"] == pytest.approx(0.0, abs=1e-3)
-            assert exact == len(truths) and len(dec.known_gains) == 1
+    joint, exact, dec = _calibrated_exact(sideways, tiny_cache, known)
+    assert joint["scene.target.center.0"] == pytest.approx(0.01, abs=1e-3)
+    assert joint["scene.target.center.1"] == pytest.approx(0.0, abs=1e-3)
+    assert exact == len(T) and len(dec.known_gains) == 1
+
+
+@pytest.mark.slow
+def test_unknown_targets_leave_the_lateral_offset_free(sideways, tiny_cache):
+    """The same 7 stacks without the known capture: the offset stays > 5 mm off and at most 2
+    decode exactly (a shifted board is another f)."""
+    joint, exact, _ = _calibrated_exact(sideways, tiny_cache, None)
+    assert abs(joint["scene.target.center.0"] - 0.01) > 5e-3 and exact <= 2
 
 
 class _Linear:

@@ -61,10 +61,9 @@ def exact(decoder, Y, T) -> int:
 
 
 def test_one_known_target_calibrates_the_radiosity_model(moved):
-    """The pair-term decoder as assumed recovers none of the 7 targets; calibrated under the
-    radiosity model from the 7 stacks alone the lateral offset stays > 5 mm off and no decode is
-    exact (a shifted board is another f); one known capture first pins the offset and the
-    distance to 1 mm and every one of the 7 decodes exactly, their gain within 0.03 of 0.92
+    """The pair-term decoder as assumed recovers none of the 7 targets; under the radiosity
+    model one known capture first pins the offset and the distance to 1 mm and every one of
+    the 7 decodes exactly, their gain within 0.03 of 0.92
     (here the stack grows 2.8% per mm of distance, so gain and distance trade: 1 mm is worth
     0.028 of gain)."""
     from nlos_learn.decoders.calibrate_pairs import SelfCalibratingPairDecoder
@@ -73,19 +72,26 @@ def test_one_known_target_calibrates_the_radiosity_model(moved):
     cache, config, like, sampler, spots, Y, T, known = moved
     every = np.arange(sampler.scene.n_spots)
     assert exact(PairTermDecoder(like, sampler.factors, spots=every), Y, T) == 0
-    for given in (None, known):
-        dec = SelfCalibratingPairDecoder(like, config, SPREAD | LATERAL, 0.05, spots, cache)
-        joint = dec.calibrate(Y, known=given)
-        got = exact(dec, Y, T)
-        if given is None:
-            assert abs(joint["scene.target.center.0"] - 0.01) > 5e-3 and got == 0
-        else:
-            assert joint["scene.target.center.0"] == pytest.approx(0.01, abs=1e-3)
-            assert joint["scene.target.center.1"] == pytest.approx(0.0, abs=1e-3)
-            assert joint["scene.target.distance"] == pytest.approx(0.11, abs=1e-3)
-            gain = np.mean([h["gain"] for h in dec.history])
-            assert gain == pytest.approx(0.92, abs=0.03) and len(dec.known_gains) == 1
-            assert got == len(T)
+    dec = SelfCalibratingPairDecoder(like, config, SPREAD | LATERAL, 0.05, spots, cache)
+    joint = dec.calibrate(Y, known=known)
+    assert joint["scene.target.center.0"] == pytest.approx(0.01, abs=1e-3)
+    assert joint["scene.target.center.1"] == pytest.approx(0.0, abs=1e-3)
+    assert joint["scene.target.distance"] == pytest.approx(0.11, abs=1e-3)
+    assert exact(dec, Y, T) == len(T)
+    gain = np.mean([h["gain"] for h in dec.history])
+    assert gain == pytest.approx(0.92, abs=0.03) and len(dec.known_gains) == 1
+
+
+@pytest.mark.slow
+def test_unknown_targets_leave_the_radiosity_models_offset_free(moved):
+    """Calibrated under the radiosity model from the 7 stacks alone, the lateral offset stays
+    > 5 mm off and no decode is exact (a shifted board is another f)."""
+    from nlos_learn.decoders.calibrate_pairs import SelfCalibratingPairDecoder
+
+    cache, config, like, _, spots, Y, T, _ = moved
+    dec = SelfCalibratingPairDecoder(like, config, SPREAD | LATERAL, 0.05, spots, cache)
+    joint = dec.calibrate(Y)
+    assert abs(joint["scene.target.center.0"] - 0.01) > 5e-3 and exact(dec, Y, T) == 0
 
 
 @pytest.mark.slow

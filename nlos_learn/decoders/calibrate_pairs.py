@@ -53,18 +53,21 @@ class RadiosityScene:
     of spot indices ``spots`` over ``peak``; the interface of LinearScene that ``fit_known``
     uses (``terms``, ``moved``, ``keys``, ``centre``)."""
 
-    def __init__(self, config: dict, keys, spots, basis_cache=None, peak: float = 1.0):
+    def __init__(self, config: dict, keys, spots, basis_cache=None, peak: float = 1.0, ends=None):
         self.config, self.keys = config, list(keys)
         self.spots, self.basis_cache, self.peak = np.asarray(spots), basis_cache, float(peak)
         self.centre = np.array([value_of(config, k) for k in self.keys])
         self.factors = radiosity_factors_of(config)
-        self.steps, self.ends = [], []  # per key: h, (factors at +h, at -h)
-        for k, v in zip(self.keys, self.centre, strict=True):
-            h = STEP.get(k, 1e-3 * max(abs(v), 1.0))
-            self.steps.append(h)
-            self.ends.append(
-                tuple(radiosity_factors_of(with_values(config, {k: v + s})) for s in (h, -h))
-            )
+        self.steps = [
+            STEP.get(k, 1e-3 * max(abs(v), 1.0))
+            for k, v in zip(self.keys, self.centre, strict=True)
+        ]
+        # per key (factors at +h, at -h): the derivative's brackets, ``ends`` kept from a scene
+        # less than a step away
+        self.ends = ends or [
+            tuple(radiosity_factors_of(with_values(config, {k: v + s})) for s in (h, -h))
+            for k, v, h in zip(self.keys, self.centre, self.steps, strict=True)
+        ]
 
     def stack(self, factors, f) -> np.ndarray:
         """(M,) float64: ``factors``' clean stack of f over ``peak``."""
@@ -79,10 +82,20 @@ class RadiosityScene:
         return y0, (np.stack(D, axis=1) if D else np.zeros((y0.size, 0)))
 
     def moved(self, theta) -> RadiosityScene:
-        """The scene re-linearised (exact factors) at ``theta``."""
-        values = dict(zip(self.keys, self.centre + np.asarray(theta), strict=True))
+        """The scene at ``theta``: its own factors exact; the derivative's brackets rebuilt
+        about it unless every offset is within its difference step (a chord: the fit's fixed
+        point, where the residual is exact, moves by the derivative's error times the
+        residual only)."""
+        theta = np.asarray(theta, dtype=np.float64)
+        values = dict(zip(self.keys, self.centre + theta, strict=True))
+        near = bool(np.all(np.abs(theta) <= np.asarray(self.steps)))
         return RadiosityScene(
-            with_values(self.config, values), self.keys, self.spots, self.basis_cache, self.peak
+            with_values(self.config, values),
+            self.keys,
+            self.spots,
+            self.basis_cache,
+            self.peak,
+            self.ends if near else None,
         )
 
 

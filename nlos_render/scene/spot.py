@@ -27,6 +27,7 @@ from nlos_render.transport.quadrature import gauss_legendre
 
 # Gauss-Legendre nodes per radian of the Fresnel integrand's phase (2 resolves it to <1e-6).
 NODES_PER_RADIAN = 2.0 / np.pi
+_NODES: dict[tuple, SpotNodes] = {}  # SpotProfile.nodes by the profile's values, spot, order
 
 
 @dataclass(frozen=True)
@@ -159,7 +160,32 @@ class SpotProfile:
         """Quadrature nodes on the wall: ``order`` radii times ``2 * order`` angles in the
         beam's cross-section, projected along the beam onto the wall. The radii are
         Gauss-Legendre nodes in the encircled power (not in the radius), so every order carries
-        exactly the power inside the window; the weights are W."""
+        exactly the power inside the window; the weights are W. Read-only arrays, cached by
+        the profile's values, the spot and the order (a scene moved board by board, as
+        self-calibration builds them, keeps its spots: the Fresnel integral is done once)."""
+        spot = np.asarray(spot, dtype=np.float64)
+        key = (
+            self.kind,
+            self.power,
+            self.wavelength,
+            self.waist_radius,
+            self.aperture_radius,
+            tuple(float(v) for v in self.laser_position),
+            self.window,
+            tuple(float(v) for v in spot),
+            int(order),
+        )
+        hit = _NODES.get(key)
+        if hit is None:
+            hit = self._nodes(spot, order)
+            for a in (hit.points, hit.weights):
+                a.setflags(write=False)
+            if len(_NODES) >= 4096:  # a long sweep over lasers: start again
+                _NODES.clear()
+            _NODES[key] = hit
+        return hit
+
+    def _nodes(self, spot: np.ndarray, order: int) -> SpotNodes:
         if self.kind == "point":
             return SpotNodes(spot[None, :].copy(), np.array([self.power * self.transmission]))
         d, z, b1, b2 = self._frame(spot)
