@@ -7,18 +7,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from omegaconf import OmegaConf
+from test_calibrate import TINY as CALIBRATE_TINY
 
-TINY = [
-    "corpus=units_small",
-    "scene.camera.resolution=[16,16]",
-    "scene.target.cells=[4,4]",
-    "target.max_units=8",
-    "corpus.n=40",
-    "corpus.split.test=8",
-    "noise.snr_db=25",
-    "scene.target.distance=0.1",
-    "transport.orders=-1",
-]
+TINY = [*CALIBRATE_TINY, "transport.orders=-1"]  # 0.1 m, 25 dB, 4x4 cells
 MOVED = ["scene.target.center=[0.01,0.0]", "scene.target.distance=0.11", "scene.laser.power=0.092"]
 SPREAD = {"scene.target.distance": 0.01, "scene.target.yaw": 1.0, "scene.target.pitch": 1.0}
 LATERAL = {"scene.target.center.0": 0.01, "scene.target.center.1": 0.01}
