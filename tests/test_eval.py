@@ -515,7 +515,8 @@ def test_eval_calibrates_on_known_targets_and_scores_the_rest(noisy_run, tmp_pat
 def test_eval_decodes_interreflected_light_with_the_pair_term_decoder(noisy_run, tmp_path):
     """A test corpus with every wall <-> board order (transport.orders=-1): as assumed (three
     bounces) the mismatch says so; assuming the radiosity model, the lattice method is the
-    pair-term decoder and recovers every target, self-calibrated (calibrate_pairs.py) too."""
+    pair-term decoder and recovers every target, self-calibrated (calibrate_pairs.py) after a
+    known capture too."""
     from nlos_render.corpus.config import compose as compose_corpus
     from nlos_render.corpus.writer import generate
 
@@ -532,10 +533,10 @@ def test_eval_decodes_interreflected_light_with_the_pair_term_decoder(noisy_run,
     pair = evaluate(compose(told, config_name="eval"))
     assert pair["mismatch"] == {} and pair["exact_rate"] == 1.0
     told = [*common, "assume.transport.orders=-1", f"out_dir={tmp_path / 'c'}"]
-    calibrated = evaluate(compose(told, config_name="eval"))  # under the radiosity model
-    assert (
-        calibrated["exact_rate"] == 1.0 and "pair_terms" in calibrated and "calibrate" in calibrated
-    )
+    told += ["calibrate.known=1"]  # under the radiosity model, from one known capture first
+    calibrated = evaluate(compose(told, config_name="eval"))
+    assert calibrated["exact_rate"] == 1.0 and calibrated["calibration_targets"] == 1
+    assert "pair_terms" in calibrated and "calibrate" in calibrated and calibrated["n"] == 3
 
 
 def test_mismatch_lists_every_physics_key_that_differs():
