@@ -53,9 +53,9 @@ class RadiosityScene:
     of spot indices ``spots`` over ``peak``; the interface of LinearScene that ``fit_known``
     uses (``terms``, ``moved``, ``keys``, ``centre``)."""
 
-    def __init__(self, config: dict, keys, spots, basis_cache=None, peak: float = 1.0, ends=None):
+    def __init__(self, config: dict, keys, spots, peak: float = 1.0, ends=None):
         self.config, self.keys = config, list(keys)
-        self.spots, self.basis_cache, self.peak = np.asarray(spots), basis_cache, float(peak)
+        self.spots, self.peak = np.asarray(spots), float(peak)
         self.centre = np.array([value_of(config, k) for k in self.keys])
         self.factors = radiosity_factors_of(config)
         self.steps = [
@@ -93,7 +93,6 @@ class RadiosityScene:
             with_values(self.config, values),
             self.keys,
             self.spots,
-            self.basis_cache,
             self.peak,
             self.ends if near else None,
         )
@@ -128,8 +127,9 @@ class SelfCalibratingPairDecoder:
     """y (M,) -> f (J,): the pair-term decoder under a scene fitted to the stacks (module
     docstring). The arguments of :class:`SelfCalibratingDecoder`; ``likelihood`` is the
     :class:`LikelihoodSearch` of a config with ``transport.orders=-1``, ``spots`` the stacks'
-    spots (nlos_learn.data.spot_subset). ``history`` holds per stack the fitted values, gain
-    and rounds."""
+    spots (nlos_learn.data.spot_subset); ``basis_cache`` is taken for that interface only (the
+    radiosity factors are built, not cached). ``history`` holds per stack the fitted values,
+    gain and rounds."""
 
     def __init__(
         self,
@@ -150,9 +150,7 @@ class SelfCalibratingPairDecoder:
         self.per_stack, self.relinearise = bool(per_stack), int(relinearise)
         self.likelihood = likelihood
         self.spots = spot_indices(corpus_config, spots)
-        self.scene = RadiosityScene(
-            corpus_config, self.keys, self.spots, basis_cache, float(likelihood.peak)
-        )
+        self.scene = RadiosityScene(corpus_config, self.keys, self.spots, float(likelihood.peak))
         self.value = float(likelihood.prior.value)
         self.lattice = {"gain_sigma": self.gain_sigma, **lattice}
         self.assumed = self._decoder(self.scene.factors)  # the scene as assumed
@@ -262,15 +260,15 @@ class SelfCalibratingPairDecoder:
         u, gain = self.energy(y, here, f, gain)
         record = dict(zip(self.scene.keys, (self.scene.centre + theta).tolist(), strict=True))
         record |= {"gain": gain, "rounds": rounds}
-        # the assumed scene as it is: where it explains the stack better, keep it
-        f0 = self.assumed(y)
-        u0, g0 = self.energy(y, self.assumed.factors, f0, 1.0)
-        if K and u0 < u:
-            f, dec = f0, self.assumed
-            record |= dict(
-                zip(self.scene.keys, (self.scene.centre + self.mean).tolist(), strict=True)
-            )
-            record |= {"gain": g0, "assumed": True}
+        if K:  # the assumed scene as it is: where it explains the stack better, keep it
+            f0 = self.assumed(y)
+            u0, g0 = self.energy(y, self.assumed.factors, f0, 1.0)
+            if u0 < u:
+                f, dec = f0, self.assumed
+                record |= dict(
+                    zip(self.scene.keys, (self.scene.centre + self.mean).tolist(), strict=True)
+                )
+                record |= {"gain": g0, "assumed": True}
         self.last = dec.last
         self.history.append(record)
         return f

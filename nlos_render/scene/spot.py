@@ -17,7 +17,7 @@ irradiance is E(s) = I(rho(s)) cos(theta), so that it integrates to T P over the
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 from scipy.special import j0, j1
@@ -164,14 +164,10 @@ class SpotProfile:
         the profile's values, the spot and the order (a scene moved board by board, as
         self-calibration builds them, keeps its spots: the Fresnel integral is done once)."""
         spot = np.asarray(spot, dtype=np.float64)
+        values = (getattr(self, field.name) for field in fields(self))  # every field: a new
+        # one cannot be left out of the key
         key = (
-            self.kind,
-            self.power,
-            self.wavelength,
-            self.waist_radius,
-            self.aperture_radius,
-            tuple(float(v) for v in self.laser_position),
-            self.window,
+            *(tuple(np.ravel(v).tolist()) if isinstance(v, np.ndarray) else v for v in values),
             tuple(float(v) for v in spot),
             int(order),
         )
