@@ -207,7 +207,11 @@ def main() -> None:
             label, SCENES[label], n, args.per_stack, args.max_nodes, args.rows, args.orders
         )
     md = "# The lattice decoder against calibration error: as assumed and self-calibrated\n\n"
-    fit_how = "by alternating decodes and fits" if args.orders else "by variable projection"
+    fit_how = (
+        "by a coarse search of the decodes' energy (4 stacks), then alternating decodes and fits"
+        if args.orders
+        else "by variable projection"
+    )
     if args.orders:
         md = (
             "# Under interreflection: the pair-term decoder against calibration error, as "

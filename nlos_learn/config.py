@@ -149,8 +149,10 @@ class CalibrateConfig:
     ``per_stack``: then refit each stack's own geometry too (or only, without ``joint``).
     ``known``: the split's first ``known`` samples are captures of known targets (a
     calibration capture: their truths are given to the fit, they are not scored); the fit
-    then includes the lateral offset ``scene.target.center`` (only known targets pin it: the
-    stacks of unknown ones leave it free; docs/reconstruction.md)."""
+    then includes the lateral offset ``scene.target.center`` (under three bounces only known
+    targets pin it: the stacks of unknown ones leave it free; docs/reconstruction.md).
+    Assuming ``transport.orders=-1``, the fit to unknown stacks starts with a coarse search
+    of the scene that decodes ``profile`` of them (0: none; decoders/calibrate_pairs.py)."""
 
     enabled: bool = True
     fit: list[str] = field(
@@ -170,6 +172,7 @@ class CalibrateConfig:
     per_stack: bool = False
     rounds: int = 3  # per_stack: decode / refit rounds at most
     known: int = 0  # the split's first samples taken as known calibration targets
+    profile: int = 4  # orders=-1, no known targets: stacks the coarse scene search decodes
 
 
 @dataclass
@@ -297,6 +300,8 @@ def validate_eval(cfg: DictConfig) -> None:
         raise ConfigError("calibrate.rounds", cal.rounds, "must be >= 1")
     if cal.known < 0:
         raise ConfigError("calibrate.known", cal.known, "must be >= 0")
+    if cal.profile < 0:
+        raise ConfigError("calibrate.profile", cal.profile, "must be >= 0")
     if cal.known and not (cal.enabled and cfg.method == "lattice"):
         raise ConfigError(
             "calibrate.known", cal.known, "needs method=lattice and calibrate.enabled=true"

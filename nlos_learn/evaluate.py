@@ -333,18 +333,22 @@ def self_calibrating(cal, assumed: dict, data, data_cfg, lattice: dict, known=No
     over every stack of ``data`` when ``cal.joint`` (one setup), the gain per stack. Known
     targets fit the lateral offset too (``LATERAL``, where ``calibrate.spread`` has it). Under
     ``transport.orders=-1`` the pair-term decoder under the radiosity model's fit
-    (decoders/calibrate_pairs.py), else the three-bounce one (decoders/calibrate.py)."""
+    (decoders/calibrate_pairs.py; from unknown stacks after a coarse search decoding
+    ``calibrate.profile`` of them), else the three-bounce one (decoders/calibrate.py)."""
     from nlos_learn.decoders.calibrate import LATERAL, SelfCalibratingDecoder
     from nlos_learn.decoders.refine import LikelihoodSearch
 
     keys = list(cal.fit)
+    radiosity = bool(int(assumed["transport"].get("orders", 0)))
     if known is not None:
         keys += [k for k in LATERAL if k in cal.spread and k not in keys]
     likelihood = LikelihoodSearch(assumed, data_cfg.spots, data_cfg.basis_cache)
     spread = {key: float(cal.spread[key]) for key in keys}
-    cls = SelfCalibratingDecoder
-    if int(assumed["transport"].get("orders", 0)):
+    cls, extra = SelfCalibratingDecoder, {}
+    if radiosity:
         from nlos_learn.decoders.calibrate_pairs import SelfCalibratingPairDecoder as cls
+
+        extra = {"profile": int(cal.profile)}
     decoder = cls(
         likelihood,
         assumed,
@@ -354,6 +358,7 @@ def self_calibrating(cal, assumed: dict, data, data_cfg, lattice: dict, known=No
         data_cfg.basis_cache,
         rounds=int(cal.rounds),
         per_stack=bool(cal.per_stack),
+        **extra,
         **lattice,
     )
     n = likelihood.A.shape[0] // (data[0][0].shape[1] * data[0][0].shape[2])

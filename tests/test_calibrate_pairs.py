@@ -73,15 +73,37 @@ def test_one_known_target_calibrates_the_radiosity_model(moved):
     assert gain == pytest.approx(0.92, abs=0.03) and len(dec.known_gains) == 1
 
 
-@pytest.mark.slow
-def test_unknown_targets_leave_the_radiosity_models_offset_free(moved):
-    """Calibrated under the radiosity model from the 7 stacks alone, the lateral offset stays
-    > 5 mm off and no decode is exact (a shifted board is another f)."""
+def test_the_stacks_alone_calibrate_the_radiosity_model(moved):
+    """From the 7 stacks alone, no known capture: the coarse search of the decodes' energy
+    finds the scene where the decodes are right, and the alternation from there pins the
+    lateral offset to 1 mm (f binary: a board shifted by a tenth of a cell is no other f) and
+    the distance to 2 mm (gain and distance trade, 2.8% per mm); every one decodes exactly.
+    The search's first scene is the assumption, and it is not the lowest."""
     from nlos_learn.decoders.calibrate_pairs import SelfCalibratingPairDecoder
 
     cache, config, like, _, spots, Y, T, _ = moved
     dec = SelfCalibratingPairDecoder(like, config, SPREAD | LATERAL, 0.05, spots, cache)
     joint = dec.calibrate(Y)
+    assert joint["scene.target.center.0"] == pytest.approx(0.01, abs=1e-3)
+    assert joint["scene.target.center.1"] == pytest.approx(0.0, abs=1e-3)
+    assert joint["scene.target.distance"] == pytest.approx(0.11, abs=2e-3)
+    energies = [s["energy"] for s in dec.searched]
+    assert dec.searched[0]["scene.target.distance"] == pytest.approx(0.1)
+    assert min(energies) < energies[0]
+    assert exact(dec, Y, T) == len(T)
+
+
+@pytest.mark.slow
+def test_without_the_search_the_alternation_stalls(moved):
+    """The same stacks and keys, the coarse search off (``profile=0``): the alternation starts
+    from decodes under the assumed scene, all wrong, and stays there (the offset > 5 mm off, no
+    decode exact)."""
+    from nlos_learn.decoders.calibrate_pairs import SelfCalibratingPairDecoder
+
+    cache, config, like, _, spots, Y, T, _ = moved
+    dec = SelfCalibratingPairDecoder(like, config, SPREAD | LATERAL, 0.05, spots, cache, profile=0)
+    joint = dec.calibrate(Y)
+    assert not dec.searched
     assert abs(joint["scene.target.center.0"] - 0.01) > 5e-3 and exact(dec, Y, T) == 0
 
 

@@ -516,7 +516,7 @@ def test_eval_decodes_interreflected_light_with_the_pair_term_decoder(noisy_run,
     """A test corpus with every wall <-> board order (transport.orders=-1): as assumed (three
     bounces) the mismatch says so; assuming the radiosity model, the lattice method is the
     pair-term decoder and recovers every target, self-calibrated (calibrate_pairs.py) after a
-    known capture too."""
+    known capture too, and from the stacks alone."""
     from nlos_render.corpus.config import compose as compose_corpus
     from nlos_render.corpus.writer import generate
 
@@ -537,6 +537,12 @@ def test_eval_decodes_interreflected_light_with_the_pair_term_decoder(noisy_run,
     calibrated = evaluate(compose(told, config_name="eval"))
     assert calibrated["exact_rate"] == 1.0 and calibrated["calibration_targets"] == 1
     assert "pair_terms" in calibrated and "calibrate" in calibrated and calibrated["n"] == 3
+    told = [*common, "assume.transport.orders=-1", f"out_dir={tmp_path / 'd'}"]
+    alone = evaluate(compose(told, config_name="eval"))  # from the stacks alone
+    assert alone["exact_rate"] == 1.0 and alone["n"] == 4
+    assert "scene.target.distance" in alone["calibration"]["joint"]
+    with pytest.raises(ConfigError, match=r"^calibrate\.profile=-1: must be >= 0"):
+        compose([*told, "calibrate.profile=-1"], config_name="eval")
 
 
 def test_mismatch_lists_every_physics_key_that_differs():

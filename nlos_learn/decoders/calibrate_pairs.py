@@ -12,9 +12,16 @@ are not in that range, so here every fit is made with f known, the model exact i
   :class:`~nlos_learn.decoders.interreflection.PairTermDecoder` that model at any theta;
 - known targets: (theta, gains) by :func:`fit_known`, re-linearised exactly at the estimate
   until the step is below 2% of the spread;
-- unknown stacks of one setup (``calibrate(Y)``): decode each under the current scene, fit
-  (theta, gains) to the decodes, re-linearise; until the decodes repeat or the step is below
-  2% of the spread;
+- unknown stacks of one setup (``calibrate(Y)``): first a coarse search (:meth:`profile`):
+  along each key in turn, in steps of a quarter of its spread, the scene whose decodes of a
+  few stacks have the lowest exact-model energy; then the alternation: decode each stack
+  under the current scene, fit (theta, gains) to the decodes, re-linearise; until the decodes
+  repeat or the step is below 2% of the spread. The alternation alone stalls where the
+  first decodes are wrong (beyond the pair-term decoder's own ~2 mm tolerance), and the
+  three-bounce route, a variable projection that needs no f, is no help here: with the
+  pair terms' coefficient free (the gain), the tangent's range absorbs a distance error
+  almost whole (measured, 6 attainable-scene stacks 5 mm off: the distance's posterior sd 3-5
+  mm, against 0.7 mm under three bounces). A decode's energy, f binary, does not;
 - each stack: decoded under the calibrated scene, its gain (and, per stack, the geometry)
   refined with f known, decoded again until f repeats; the assumed scene's own decode is kept
   where the exact model's energy prefers it.
@@ -128,8 +135,10 @@ class SelfCalibratingPairDecoder:
     docstring). The arguments of :class:`SelfCalibratingDecoder`; ``likelihood`` is the
     :class:`LikelihoodSearch` of a config with ``transport.orders=-1``, ``spots`` the stacks'
     spots (nlos_learn.data.spot_subset); ``basis_cache`` is taken for that interface only (the
-    radiosity factors are built, not cached). ``history`` holds per stack the fitted values,
-    gain and rounds."""
+    radiosity factors are built, not cached). ``profile``: stacks the coarse search decodes
+    (0: none), on a search budget of ``profile_nodes``. ``history`` holds per stack the
+    fitted values, gain and rounds; ``searched`` the coarse search's scenes ({key: value,
+    "energy": nats})."""
 
     def __init__(
         self,
@@ -142,9 +151,12 @@ class SelfCalibratingPairDecoder:
         rounds: int = 3,
         per_stack: bool = False,
         relinearise: int = 5,
+        profile: int = 4,
+        profile_nodes: int = 200_000,
         **lattice,
     ):
         self.keys = dict(keys)
+        self.profile_stacks, self.profile_nodes = int(profile), int(profile_nodes)
         self.sigma = np.array(list(self.keys.values()), dtype=np.float64)
         self.gain_sigma, self.rounds = float(gain_sigma), int(rounds)
         self.per_stack, self.relinearise = bool(per_stack), int(relinearise)
@@ -158,11 +170,14 @@ class SelfCalibratingPairDecoder:
         self.posterior = None  # (centre, precision) after a fit to known targets
         self.joint: dict | None = None
         self.known_gains: list[float] = []
+        self.searched: list[dict] = []
         self.history: list[dict] = []
         self.last = None
 
-    def _decoder(self, factors) -> PairTermDecoder:
-        return PairTermDecoder(self.likelihood, factors, spots=self.spots, **self.lattice)
+    def _decoder(self, factors, **budget) -> PairTermDecoder:
+        return PairTermDecoder(
+            self.likelihood, factors, spots=self.spots, **(self.lattice | budget)
+        )
 
     def _decode(self, y, theta, gain):
         """(f (J,) cell values, its decoder) of y / gain under the scene at ``theta``."""
@@ -212,6 +227,8 @@ class SelfCalibratingPairDecoder:
             self.known_gains = gains.tolist()
         if Y is not None and np.size(Y) and K:
             Y = np.asarray(Y, dtype=np.float64)
+            if self.posterior is None and self.profile_stacks:  # no known capture pins it
+                self._move(self.profile(Y[:, : self.profile_stacks]))
             gains, F = np.ones(Y.shape[1]), None
             for _ in range(self.relinearise):
                 zero = np.zeros(K)
@@ -225,6 +242,57 @@ class SelfCalibratingPairDecoder:
                     break
         self.joint = dict(zip(self.scene.keys, self.scene.centre.tolist(), strict=True))
         return self.joint
+
+    def searched_energy(self, Y: np.ndarray, theta) -> float:
+        """Sum over the stacks Y (M, S) of the exact model's energy (nats) of each one's
+        pair-term decode (gain integrated out, budget ``profile_nodes``) under the exact
+        factors of the scene at offsets ``theta``."""
+        values = dict(zip(self.scene.keys, (self.scene.centre + theta).tolist(), strict=True))
+        factors = radiosity_factors_of(with_values(self.scene.config, values))
+        dec = self._decoder(factors, max_nodes=self.profile_nodes)
+        energy = sum(self.energy(y, factors, dec(y), 1.0)[0] for y in Y.T)
+        self.searched.append(values | {"energy": energy})
+        return energy
+
+    def profile(self, Y: np.ndarray) -> np.ndarray:
+        """theta (K,): a coarse search of the scene from stacks Y (M, S) of unknown targets,
+        no f needed. Key by key, from the current scene, steps of a quarter of the key's
+        spread (within 3 spreads of the assumption) while :meth:`searched_energy` falls, the
+        first direction that lowers it followed; where the key moved, the vertex of the
+        parabola through the lowest step and its two neighbours, kept if lower still. Right
+        to within a step, the decodes are mostly exact, which the alternation then needs.
+        (The energy is monotone over steps of the distance, yaw, pitch and gain; a lateral
+        offset has a basin narrower than a step in the attainable scene: 5 mm sideways, the
+        energy at 2.5 mm is higher than at 0.)"""
+        theta = np.zeros(len(self.sigma))
+        best = self.searched_energy(Y, theta)
+        for k, spread in enumerate(self.sigma):
+            h, at = spread / 4, theta[k]
+            seen = {0: best}  # steps from ``at`` -> energy
+            for sign in (1, -1):
+                n = sign
+                while abs(at + n * h - self.mean[k]) <= 3 * spread:
+                    trial = theta.copy()
+                    trial[k] = at + n * h
+                    seen[n] = self.searched_energy(Y, trial)
+                    if seen[n] >= seen[n - sign]:
+                        break
+                    n += sign
+                if min(seen, key=seen.get) != 0:
+                    break
+            low = min(seen, key=seen.get)
+            theta[k], best = at + low * h, seen[low]
+            if low and low - 1 in seen and low + 1 in seen:  # moved: between the steps
+                e_minus, e_plus = seen[low - 1], seen[low + 1]
+                curve = e_plus - 2 * best + e_minus
+                vertex = 0.5 * (e_minus - e_plus) / curve if curve > 0 else 0.0
+                if abs(vertex) > 0.1:
+                    trial = theta.copy()
+                    trial[k] += vertex * h
+                    energy = self.searched_energy(Y, trial)
+                    if energy < best:
+                        theta, best = trial, energy
+        return theta
 
     def energy(self, y, factors, f, gain) -> tuple[float, float]:
         """(U, gain): the exact model's energy (nats, up to a constant) of f under
