@@ -149,8 +149,8 @@ class CalibrateConfig:
     ``per_stack``: then refit each stack's own geometry too (or only, without ``joint``).
     ``known``: the split's first ``known`` samples are captures of known targets (a
     calibration capture: their truths are given to the fit, they are not scored); the fit
-    then includes the lateral offset ``scene.target.center`` (under three bounces only known
-    targets pin it: the stacks of unknown ones leave it free; docs/reconstruction.md).
+    then includes the lateral offset ``scene.target.center`` (only known targets pin it: the
+    stacks of unknown ones leave it free; docs/reconstruction.md).
     Assuming ``transport.orders=-1``, the fit to unknown stacks starts with a coarse search
     of the scene that decodes ``profile`` of them (0: none; decoders/calibrate_pairs.py)."""
 
