@@ -261,9 +261,9 @@ class SelfCalibratingPairDecoder:
         first direction that lowers it followed; where the key moved, the vertex of the
         parabola through the lowest step and its two neighbours, kept if lower still. Right
         to within a step, the decodes are mostly exact, which the alternation then needs.
-        (The energy is monotone over steps of the distance, yaw, pitch and gain; a lateral
-        offset has a basin narrower than a step in the attainable scene: 5 mm sideways, the
-        energy at 2.5 mm is higher than at 0.)"""
+        (Measured in the attainable scene: 5 mm further, the energy of 4 stacks falls step by
+        step to the truth, ~1000 nats a stack a step; 5 mm sideways, the lateral offset's
+        basin is narrower than a step, the energy higher at 2.5 mm than at 0.)"""
         theta = np.zeros(len(self.sigma))
         best = self.searched_energy(Y, theta)
         for k, spread in enumerate(self.sigma):
