@@ -263,7 +263,7 @@ class SelfCalibratingPairDecoder:
         to within a step, the decodes are mostly exact, which the alternation then needs.
         (Measured in the attainable scene: 5 mm further, the energy of 4 stacks falls step by
         step to the truth, ~1000 nats a stack a step; 5 mm sideways, the lateral offset's
-        basin is narrower than a step, the energy higher at 2.5 mm than at 0.)"""
+        basin is under 1 mm wide, the energy flat or higher from 0 to 4 mm and at 6 mm.)"""
         theta = np.zeros(len(self.sigma))
         best = self.searched_energy(Y, theta)
         for k, spread in enumerate(self.sigma):
