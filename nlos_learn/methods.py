@@ -102,6 +102,9 @@ class DecoderMethod:
             }
             if self.decoder.known_gains:  # calibrate.known: the known captures' fitted gains
                 out["calibration"]["known_gains"] = self.decoder.known_gains
+            searched = getattr(self.decoder, "searched", None)
+            if searched:  # orders=-1: the coarse search's scenes and their energies
+                out["calibration"]["searched"] = searched
         chosen = getattr(self.decoder, "chosen", None)
         if chosen:  # GeometrySearch: how often each candidate value was picked
             values, counts = np.unique(chosen, return_counts=True)

@@ -541,6 +541,10 @@ def test_eval_decodes_interreflected_light_with_the_pair_term_decoder(noisy_run,
     alone = evaluate(compose(told, config_name="eval"))  # from the stacks alone
     assert alone["exact_rate"] == 1.0 and alone["n"] == 4
     assert "scene.target.distance" in alone["calibration"]["joint"]
+    searched = alone["calibration"]["searched"]  # the coarse search: the assumption first
+    assumed_distance = float(compose_corpus(lit).scene.target.distance)
+    assert searched[0]["scene.target.distance"] == pytest.approx(assumed_distance)
+    assert len(searched) >= 1 + 2 * 3  # the assumption, then two steps a key at least
     with pytest.raises(ConfigError, match=r"^calibrate\.profile=-1: must be >= 0"):
         compose([*told, "calibrate.profile=-1"], config_name="eval")
 
