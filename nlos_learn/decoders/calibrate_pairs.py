@@ -263,7 +263,9 @@ class SelfCalibratingPairDecoder:
         to within a step, the decodes are mostly exact, which the alternation then needs.
         (Measured in the attainable scene: 5 mm further, the energy of 4 stacks falls step by
         step to the truth, ~1000 nats a stack a step; 5 mm sideways, the lateral offset's
-        basin is under 1 mm wide, the energy flat or higher from 0 to 4 mm and at 6 mm.)"""
+        basin is under 1 mm wide, the energy flat or higher from 0 to 4 mm and at 6 mm; a
+        board turned 1 deg, four steps off, is not found either: the walk takes the distance
+        to its edge first. benchmarks/results/mismatch_interreflection*.md.)"""
         theta = np.zeros(len(self.sigma))
         best = self.searched_energy(Y, theta)
         for k, spread in enumerate(self.sigma):
