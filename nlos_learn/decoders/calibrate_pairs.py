@@ -248,7 +248,10 @@ class SelfCalibratingPairDecoder:
         pair-term decode (gain integrated out, budget ``profile_nodes``) under the exact
         factors of the scene at offsets ``theta``."""
         values = dict(zip(self.scene.keys, (self.scene.centre + theta).tolist(), strict=True))
-        factors = radiosity_factors_of(with_values(self.scene.config, values))
+        if np.any(theta):
+            factors = radiosity_factors_of(with_values(self.scene.config, values))
+        else:  # the current scene: its factors are built
+            factors = self.scene.factors
         dec = self._decoder(factors, max_nodes=self.profile_nodes)
         energy = sum(self.energy(y, factors, dec(y), 1.0)[0] for y in Y.T)
         self.searched.append(values | {"energy": energy})
