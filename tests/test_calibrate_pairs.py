@@ -123,3 +123,63 @@ def test_three_bounce_self_calibration_fails_under_the_pair_terms(moved):
     three = SelfCalibratingDecoder(like, flat, SPREAD | LATERAL, 0.05, basis_cache=cache)
     three.calibrate(Y, known=known)
     assert exact(three, Y, T) <= 5
+
+
+def compass(energy, sigma):
+    """:func:`compass_search` about 0 of an energy of the offsets in spreads, ``energy(u)``,
+    u (K,) = theta / sigma: (theta, the offsets it scored, in spreads)."""
+    from nlos_learn.decoders.calibrate_pairs import compass_search
+
+    sigma = np.asarray(sigma, dtype=np.float64)
+    scored = []
+
+    def score(theta):
+        scored.append(theta / sigma)
+        return float(energy(theta / sigma))
+
+    return compass_search(score, sigma, np.zeros(sigma.size)), np.array(scored)
+
+
+def rough(u) -> float:
+    """A deterministic roughness of the offsets u, amplitude 0.2 (no basin of its own wider
+    than a quarter spread)."""
+    return 0.1 * (np.sin(37.0 * u).sum() + np.cos(23.0 * u[::-1] * (1 + u)).sum()) / u.size
+
+
+def test_the_search_finds_a_basin_one_spread_off_behind_a_rim():
+    """As measured at a 1 deg tilt in the attainable scene (calibrate_pairs.profile): away from
+    the truth the energy is a rough plateau, and a quarter-spread step toward the truth can
+    rise (there, with the distance 2.5 mm off, yaw +0.25 deg rose from 205209 to 241194
+    nats). Here the basin (the truth one spread along the second key) lies behind a rim a
+    quarter step rises onto; the search's long step passes it and ends within a tenth of a
+    spread of the truth (a walk key by key in quarter spreads, the search before this one,
+    ends at (0.5, -0.25, 0.25) spreads), every scene it scores within the 3-spread bounds,
+    the first the assumption."""
+    truth = np.array([0.0, 1.0, 0.0])
+
+    def energy(u):
+        r = np.sqrt(np.sum((u - truth) ** 2))
+        return 4.0 * min(r * r / 0.25, 1.0) + np.exp(-(((r - 0.75) / 0.15) ** 2)) + rough(u)
+
+    theta, scored = compass(energy, [0.01, 1.0, 1.0])
+    assert np.allclose(theta / [0.01, 1.0, 1.0], truth, atol=0.1)
+    assert np.all(np.abs(scored) <= 3 + 1e-9) and np.allclose(scored[0], 0)
+
+
+def test_the_search_follows_a_valley_across_the_keys_and_stops_at_its_bounds():
+    """A smooth valley along no key (distance and yaw traded, coupling 0.5) with its floor 2
+    spreads out on both is followed to its floor; an energy that falls without end along one
+    key stops at that key's 3-spread bound. (A narrower valley, coupling 0.9, stops short of
+    its floor where no single key's step lowers it: what the search leaves to the alternation
+    of decodes and fits.)"""
+    floor = np.array([2.0, 2.0, 0.0])
+    turn = np.array([[1.0, -0.5, 0.0], [-0.5, 1.0, 0.0], [0.0, 0.0, 1.0]])
+
+    def valley(u):
+        d = u - floor
+        return float(d @ turn @ d)
+
+    theta, _ = compass(valley, [0.01, 1.0, 1.0])
+    assert np.allclose(theta / [0.01, 1.0, 1.0], floor, atol=0.125)
+    theta, scored = compass(lambda u: -u[0] + 0.1 * u[1] ** 2, [0.01, 1.0, 1.0])
+    assert theta[0] == pytest.approx(0.03) and np.max(scored[:, 0]) <= 3 + 1e-9

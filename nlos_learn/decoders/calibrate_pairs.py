@@ -13,7 +13,7 @@ are not in that range, so here every fit is made with f known, the model exact i
 - known targets: (theta, gains) by :func:`fit_known`, re-linearised exactly at the estimate
   until the step is below 2% of the spread;
 - unknown stacks of one setup (``calibrate(Y)``): first a coarse search (:meth:`profile`):
-  along each key in turn, in steps of a quarter of its spread, the scene whose decodes of a
+  a compass search, steps of one spread down to a quarter, for the scene whose decodes of a
   few stacks have the lowest exact-model energy; then the alternation: decode each stack
   under the current scene, fit (theta, gains) to the decodes, re-linearise; until the decodes
   repeat or the step is below 2% of the spread. The alternation alone stalls where the
@@ -52,6 +52,63 @@ def spot_indices(config: dict, spots) -> np.ndarray:
 
     grid = Scene.from_config(OmegaConf.create(config), log_warnings=False).spot_grid
     return np.asarray(spot_subset(grid, spots))
+
+
+def compass_search(score, sigma, mean, fractions=(1.0, 0.5, 0.25)) -> np.ndarray:
+    """theta (K,) from 0: a compass search of ``score(theta)`` (each scene scored once) within
+    ``mean`` +- 3 ``sigma`` (K,). At each step, ``fractions`` of sigma in turn: every key
+    moved by +-step scored, the lowest taken while it lowers the score and followed on along
+    its key while the score falls; then the next step. Last, the vertex of each key's
+    parabola through its two final neighbours, kept if lower still. It ends where no key's
+    step lowers the score: in a valley far from the keys' directions that is short of the
+    floor."""
+    sigma = np.asarray(sigma, dtype=np.float64)
+    seen: dict[tuple, float] = {}  # offsets in eighths of a spread -> score
+
+    def at(theta) -> tuple:
+        return tuple(np.rint(8 * theta / sigma).astype(int).tolist())
+
+    def scored(theta) -> float:
+        if at(theta) not in seen:
+            seen[at(theta)] = float(score(theta))
+        return seen[at(theta)]
+
+    def stepped(theta, k: int, step: float) -> np.ndarray | None:
+        trial = theta.copy()
+        trial[k] += step
+        return trial if abs(trial[k] - mean[k]) <= 3 * sigma[k] + 1e-12 else None
+
+    theta = np.zeros(sigma.size)
+    best = scored(theta)
+    for fraction in fractions:
+        steps = fraction * sigma
+        while True:
+            polls = [
+                (scored(trial), k, sign)
+                for k in range(sigma.size)
+                for sign in (1, -1)
+                if (trial := stepped(theta, k, sign * steps[k])) is not None
+            ]
+            if not polls or min(polls)[0] >= best:
+                break
+            best, k, sign = min(polls)
+            theta[k] += sign * steps[k]
+            # on along that key while it falls (its next step is polled next anyway)
+            while (trial := stepped(theta, k, sign * steps[k])) is not None:
+                if (value := scored(trial)) >= best:
+                    break
+                theta, best = trial, value
+    vertex = theta.copy()  # between the final steps
+    for k in range(sigma.size):
+        ends = [
+            seen.get(at(t)) if (t := stepped(theta, k, s * steps[k])) is not None else None
+            for s in (-1, 1)
+        ]
+        if None not in ends and (curve := ends[1] - 2 * best + ends[0]) > 0:
+            vertex[k] += 0.5 * (ends[0] - ends[1]) / curve * steps[k]
+    if np.any(np.abs(vertex - theta) > 0.1 * steps) and score(vertex) < best:
+        return vertex
+    return theta
 
 
 class RadiosityScene:
@@ -259,45 +316,17 @@ class SelfCalibratingPairDecoder:
 
     def profile(self, Y: np.ndarray) -> np.ndarray:
         """theta (K,): a coarse search of the scene from stacks Y (M, S) of unknown targets,
-        no f needed. Key by key, from the current scene, steps of a quarter of the key's
-        spread (within 3 spreads of the assumption) while :meth:`searched_energy` falls, the
-        first direction that lowers it followed; where the key moved, the vertex of the
-        parabola through the lowest step and its two neighbours, kept if lower still. Right
-        to within a step, the decodes are mostly exact, which the alternation then needs.
-        (Measured in the attainable scene: 5 mm further, the energy of 4 stacks falls step by
-        step to the truth, ~1000 nats a stack a step; 5 mm sideways, the lateral offset's
-        basin is under 1 mm wide, the energy flat or higher from 0 to 4 mm and at 6 mm; a
-        board turned 1 deg, four steps off, is not found either: the walk takes the distance
-        to its edge first. benchmarks/results/mismatch_interreflection*.md.)"""
-        theta = np.zeros(len(self.sigma))
-        best = self.searched_energy(Y, theta)
-        for k, spread in enumerate(self.sigma):
-            h, at = spread / 4, theta[k]
-            seen = {0: best}  # steps from ``at`` -> energy
-            for sign in (1, -1):
-                n = sign
-                while abs(at + n * h - self.mean[k]) <= 3 * spread:
-                    trial = theta.copy()
-                    trial[k] = at + n * h
-                    seen[n] = self.searched_energy(Y, trial)
-                    if seen[n] >= seen[n - sign]:
-                        break
-                    n += sign
-                if min(seen, key=seen.get) != 0:
-                    break
-            low = min(seen, key=seen.get)
-            theta[k], best = at + low * h, seen[low]
-            if low and low - 1 in seen and low + 1 in seen:  # moved: between the steps
-                e_minus, e_plus = seen[low - 1], seen[low + 1]
-                curve = e_plus - 2 * best + e_minus
-                vertex = 0.5 * (e_minus - e_plus) / curve if curve > 0 else 0.0
-                if abs(vertex) > 0.1:
-                    trial = theta.copy()
-                    trial[k] += vertex * h
-                    energy = self.searched_energy(Y, trial)
-                    if energy < best:
-                        theta, best = trial, energy
-        return theta
+        no f needed: :func:`compass_search` of :meth:`searched_energy` about the current
+        scene, steps of one spread, a half, a quarter, within 3 spreads of the assumption.
+        Right to within a step, the decodes are mostly exact, which the alternation then
+        needs. Every key is polled at each step, long steps first, because away from the
+        truth the energy is rough and not separable by key: a walk key by key in quarter
+        spreads stalled at a 1 deg tilt (its first key took a small, spurious drop, the
+        tilt's own short step then rose), where one spread of yaw falls from ~209000 to
+        ~51000 nats on 4 stacks. (Measured in the attainable scene: 5 mm further, ~1000
+        nats a stack a 2.5 mm step; 5 mm sideways, the lateral offset's basin is under 1 mm
+        wide, which no step finds; benchmarks/results/mismatch_interreflection*.md.)"""
+        return compass_search(lambda theta: self.searched_energy(Y, theta), self.sigma, self.mean)
 
     def energy(self, y, factors, f, gain) -> tuple[float, float]:
         """(U, gain): the exact model's energy (nats, up to a constant) of f under
