@@ -544,7 +544,7 @@ def test_eval_decodes_interreflected_light_with_the_pair_term_decoder(noisy_run,
     searched = alone["calibration"]["searched"]  # the coarse search: the assumption first
     assumed_distance = float(compose_corpus(lit).scene.target.distance)
     assert searched[0]["scene.target.distance"] == pytest.approx(assumed_distance)
-    assert len(searched) >= 1 + 2 * 3  # the assumption, then two steps a key at least
+    assert len(searched) >= 1 + 2 * 3  # the assumption, then every key polled both ways
     with pytest.raises(ConfigError, match=r"^calibrate\.profile=-1: must be >= 0"):
         compose([*told, "calibrate.profile=-1"], config_name="eval")
 
