@@ -104,7 +104,9 @@ def decode_all(decoder, Y) -> tuple[np.ndarray, float]:
     return F, (time.perf_counter() - t0) / Y.shape[1]
 
 
-def scene_rows(label, preset, n, per_stack, max_nodes, rows_wanted=None, orders=0):
+def scene_rows(
+    label, preset, n, per_stack, max_nodes, rows_wanted=None, orders=0, columns=("stacks", "known")
+):
     cache = f"corpus.basis_cache={CACHE}"
     preset = [*preset, f"transport.orders={orders}"]
     assumed = compose([*PROTOCOL, *preset, cache])
@@ -129,20 +131,23 @@ def scene_rows(label, preset, n, per_stack, max_nodes, rows_wanted=None, orders=
         else:
             Cal, nominal = SelfCalibratingDecoder, LatticeDecoder(like, max_nodes=max_nodes)
         decoders = {"as assumed": nominal}
-        cal = Cal(like, config, SPREAD, 0.05, basis_cache=str(CACHE))
-        t0 = time.perf_counter()
-        cal.calibrate(Y)
-        joint_time = {id(cal): time.perf_counter() - t0}  # each joint fit's seconds
-        decoders["self-calibrated (joint, then per-stack gain)"] = cal
+        joint_time = {}  # each joint fit's seconds
+        if "stacks" in columns:
+            cal = Cal(like, config, SPREAD, 0.05, basis_cache=str(CACHE))
+            t0 = time.perf_counter()
+            cal.calibrate(Y)
+            joint_time[id(cal)] = time.perf_counter() - t0
+            decoders["self-calibrated (joint, then per-stack gain)"] = cal
         if per_stack:
             decoders["self-calibrated per stack"] = Cal(
                 like, config, SPREAD, 0.05, basis_cache=str(CACHE)
             )
-        wide = Cal(like, config, SPREAD | LATERAL, 0.05, basis_cache=str(CACHE))
-        t1 = time.perf_counter()
-        wide.calibrate(Y, known=known)
-        joint_time[id(wide)] = time.perf_counter() - t1
-        decoders[f"self-calibrated after {KNOWN} known target, lateral offset too"] = wide
+        if "known" in columns:
+            wide = Cal(like, config, SPREAD | LATERAL, 0.05, basis_cache=str(CACHE))
+            t1 = time.perf_counter()
+            wide.calibrate(Y, known=known)
+            joint_time[id(wide)] = time.perf_counter() - t1
+            decoders[f"self-calibrated after {KNOWN} known target, lateral offset too"] = wide
         for dname, dec in decoders.items():
             F, sec = decode_all(dec, Y)
             scores = cell_scores(F, T, cells)
@@ -195,6 +200,14 @@ def main() -> None:
     ap.add_argument(
         "--orders", type=int, default=0, choices=[0, -1], help="-1: every wall <-> board order"
     )
+    ap.add_argument(
+        "--calibrated",
+        nargs="+",
+        default=["stacks", "known"],
+        choices=["stacks", "known"],
+        help="the self-calibrated decoders beside the one as assumed: from the stacks alone, "
+        "after a known capture",
+    )
     ap.add_argument("--stem", help="results/<stem>.{md,json} (mismatch[_interreflection])")
     args = ap.parse_args()
     args.stem = args.stem or ("mismatch_interreflection" if args.orders else "mismatch")
@@ -204,7 +217,14 @@ def main() -> None:
     for label in args.scenes:
         n = args.default_targets if label.startswith("default") else args.targets
         rows += scene_rows(
-            label, SCENES[label], n, args.per_stack, args.max_nodes, args.rows, args.orders
+            label,
+            SCENES[label],
+            n,
+            args.per_stack,
+            args.max_nodes,
+            args.rows,
+            args.orders,
+            args.calibrated,
         )
     md = "# The lattice decoder against calibration error: as assumed and self-calibrated\n\n"
     fit_how = (

@@ -53,10 +53,13 @@ def exact(decoder, Y, T) -> int:
 
 def test_one_known_target_calibrates_the_radiosity_model(moved):
     """The pair-term decoder as assumed recovers none of the 7 targets; under the radiosity
-    model one known capture first pins the offset and the distance to 1 mm and every one of
-    the 7 decodes exactly, their gain within 0.03 of 0.92
-    (here the stack grows 2.8% per mm of distance, so gain and distance trade: 1 mm is worth
-    0.028 of gain)."""
+    model one known capture first pins the offset to 1 mm and the distance to 2 mm (here the
+    stack grows 2.8% per mm of distance, so gain and distance trade: 1 mm is worth 0.028 of
+    gain, and the laser is 1.6 of the gain's spreads weaker than assumed; fitted 108.9 mm),
+    and every one of the 7 decodes exactly, their gain within 0.03 of 0.92. The fit to the
+    unknown stacks takes as its prior what the known capture left, centred on that fit, not
+    on the assumption (centred there, the prior pulled a 1 deg tilt in the attainable scene
+    back to 0 of 10; benchmarks/results/mismatch_interreflection_known.md)."""
     from nlos_learn.decoders.calibrate_pairs import SelfCalibratingPairDecoder
     from nlos_learn.decoders.interreflection import PairTermDecoder
 
@@ -64,10 +67,12 @@ def test_one_known_target_calibrates_the_radiosity_model(moved):
     every = np.arange(sampler.scene.n_spots)
     assert exact(PairTermDecoder(like, sampler.factors, spots=every), Y, T) == 0
     dec = SelfCalibratingPairDecoder(like, config, SPREAD | LATERAL, 0.05, spots, cache)
-    joint = dec.calibrate(Y, known=known)
+    dec.calibrate(None, known=known)  # the known capture first, as calibrate(Y, known) does
+    assert np.allclose(dec.posterior[0], 0.0) and not np.allclose(dec.mean, 0.0)
+    joint = dec.calibrate(Y)
     assert joint["scene.target.center.0"] == pytest.approx(0.01, abs=1e-3)
     assert joint["scene.target.center.1"] == pytest.approx(0.0, abs=1e-3)
-    assert joint["scene.target.distance"] == pytest.approx(0.11, abs=1e-3)
+    assert joint["scene.target.distance"] == pytest.approx(0.11, abs=2e-3)
     assert exact(dec, Y, T) == len(T)
     gain = np.mean([h["gain"] for h in dec.history])
     assert gain == pytest.approx(0.92, abs=0.03) and len(dec.known_gains) == 1

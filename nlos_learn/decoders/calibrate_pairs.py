@@ -280,7 +280,8 @@ class SelfCalibratingPairDecoder:
                 self._move(theta)
                 if np.all(np.abs(theta) < 0.02 * self.sigma):
                     break
-            self.posterior = (self.posterior or (self.mean, None))[0], precision
+            # from here on the prior is what the known targets left: centred on their fit
+            self.posterior = (np.zeros(K), precision)
             self.known_gains = gains.tolist()
         if Y is not None and np.size(Y) and K:
             Y = np.asarray(Y, dtype=np.float64)
