@@ -14,6 +14,12 @@ camera from two noise draws of the same clean stack; the ratio is sqrt(mean var_
 var_camera). Then the lattice decoder of the three-bounce model and the pair-term decoder
 (every order) on each light. Stacks are kept in outputs/bench/path_traced/<scene>.npz
 (reused when their settings match). Writes benchmarks/results/<--stem>.{md,json}.
+
+``--three-bounce closed`` (the default) takes the paths wall -> cell -> spot from the closed form
+and traces the longer ones (``transport.three_bounce=closed``): where the three-bounce light
+dominates (0.3 m and beyond) most of the Monte Carlo noise goes with it. The closed form is
+checked in each scene against the same paths traced (``three_bounce_vs_closed``, z over the
+first ``--noise-stacks`` stacks); ``--three-bounce traced`` traces every path.
 """
 
 from __future__ import annotations
@@ -52,12 +58,17 @@ RENDER_COLUMNS = [
     "total_vs_model",
     "z",
     "mc_over_camera",
+    "three_bounce",
+    "three_bounce_vs_closed",
+    "z3",
 ]
 DECODE_COLUMNS = ["scene", "light", "decoder", "exact", "ssim", "psnr", "seconds_per_stack"]
 FMT = {
     "seconds_per_stack": "{:.2f}",
     "total_vs_model": "{:.4f}",
     "z": "{:+.1f}",
+    "three_bounce_vs_closed": "{:.5f}",
+    "z3": "{:+.1f}",
     "mc_over_camera": "{:.2f}",
     "exact": "{:.3f}",
     "ssim": "{:.4f}",
@@ -65,7 +76,23 @@ FMT = {
 }
 
 
-def render_set(label, preset, n, spp, cap, noise_stacks):
+def three_bounce_check(pt, stacks, seed0):
+    """The closed form's three-bounce light against the same paths traced (``pt``'s scene,
+    spp and sampler, max_depth 3) on ``stacks`` [(index, f)]: (mean ratio of the totals,
+    its distance from 1 in standard errors)."""
+    traced = MitsubaTransport(
+        pt.scene, pt.spot, estimator="cell_paths", max_depth=3, spp=pt.spp, sampler=pt.sampler
+    )
+    r = np.array(
+        [
+            traced.render(f, seed=seed0 + int(i)).sum() / pt.closed_form().render(f).numpy().sum()
+            for i, f in stacks
+        ]
+    )
+    return float(r.mean()), float((r.mean() - 1) / (r.std(ddof=1) / np.sqrt(len(r))))
+
+
+def render_set(label, preset, n, spp, cap, noise_stacks, three_bounce):
     """(truth Sampler, indices, path-traced clean stacks (T, L, H, W), the render row)."""
     cfg = compose([*PROTOCOL, *preset, "transport.orders=-1", f"corpus.basis_cache={CACHE}"])
     truth = Sampler(cfg)
@@ -74,10 +101,15 @@ def render_set(label, preset, n, spp, cap, noise_stacks):
     _, tail = omitted_light(cfg, f0.reshape(-1))
     depth = depth_for(tail, float(compose(["transport=auto"]).transport.tolerance), cap)
     pt = MitsubaTransport.from_config(
-        cfg, estimator="cell_paths", max_depth=depth, spp=spp, sampler="independent"
+        cfg,
+        estimator="cell_paths",
+        max_depth=depth,
+        spp=spp,
+        sampler="independent",
+        three_bounce=three_bounce,
     )
     path = STACKS / f"{label.replace(' ', '_')}.npz"
-    key = np.array([n, spp, depth, noise_stacks])
+    key = np.array([n, spp, depth, noise_stacks, three_bounce == "closed"])
     if path.exists() and np.array_equal(np.load(path)["key"], key):
         z = np.load(path)
         Y, Y2, sec = z["Y"], z["Y2"], float(z["seconds"])
@@ -118,7 +150,11 @@ def render_set(label, preset, n, spp, cap, noise_stacks):
         "total_vs_model": float(ratio.mean()),
         "z": float((ratio.mean() - 1) / se),
         "mc_over_camera": float(np.sqrt(mc_var / np.mean(cam))),
+        "three_bounce": three_bounce,
     }
+    if three_bounce == "closed":
+        stacks = [(i, truth.target_of(int(i))[1].reshape(-1)) for i in idx[:noise_stacks]]
+        row["three_bounce_vs_closed"], row["z3"] = three_bounce_check(pt, stacks, 2**29)
     print(row, flush=True)
     return truth, idx, Y, row
 
@@ -165,6 +201,12 @@ def main() -> None:
     ap.add_argument("--spp", type=int, default=64, help="samples per 32 px stack pixel")
     ap.add_argument("--max-depth", type=int, default=9, help="cap on auto's depth")
     ap.add_argument("--noise-stacks", type=int, default=8)
+    ap.add_argument(
+        "--three-bounce",
+        default="closed",
+        choices=["closed", "traced"],
+        help="wall -> cell -> spot from the closed form (its noise removed), or traced",
+    )
     ap.add_argument("--max-nodes", type=int, default=2_000_000, help="lattice search budget")
     ap.add_argument("--stem", default="path_traced", help="results/<stem>.{md,json}")
     args = ap.parse_args()
@@ -174,20 +216,29 @@ def main() -> None:
     for label in args.scenes:
         preset = SCENES[label]
         truth, idx, Y, row = render_set(
-            label, preset, args.targets, args.spp, args.max_depth, args.noise_stacks
+            label,
+            preset,
+            args.targets,
+            args.spp,
+            args.max_depth,
+            args.noise_stacks,
+            args.three_bounce,
         )
         renders.append(row)
         decodes += decode_rows(label, preset, truth, idx, copy.deepcopy(Y), args.max_nodes)
     md = (
         "# Path-traced test sets\n\n"
         f"{args.targets} test targets per scene at the paper's protocol (32 px, binning 8, "
-        "SNR 15.76 dB), `transport.estimator=cell_paths`, independent sampler, "
+        "SNR 15.76 dB), `transport.estimator=cell_paths`, "
+        f"`transport.three_bounce={args.three_bounce}`, independent sampler, "
         f"{args.spp} spp, the "
         "depth `transport=auto` picks (capped at "
         f"{args.max_depth}); `benchmarks/bench_path_traced.py`. `total_vs_model`: the path-traced"
         " light over the radiosity model's at the same depth (z: its distance from 1 in "
         "standard errors); "
-        "`mc_over_camera`: the Monte Carlo noise per pixel over the camera's.\n\n"
+        "`mc_over_camera`: the Monte Carlo noise per pixel over the camera's; "
+        "`three_bounce_vs_closed`: the three-bounce paths traced over the closed form that "
+        "`closed` adds (z3: in standard errors).\n\n"
         "## Rendering\n\n" + table(renders, RENDER_COLUMNS, FMT) + "\n## Decoding\n\n"
         "The same targets and camera-noise draws on each light; every decoder knows the scene "
         f"exactly. Lattice search budget {args.max_nodes:g} nodes.\n\n"

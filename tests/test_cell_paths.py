@@ -8,9 +8,9 @@ import pytest
 from conftest import small_cfg
 
 from nlos_render.config import ConfigError
-from nlos_render.mitsuba.transport import MitsubaTransport
+from nlos_render.mitsuba.transport import CLOSED_ORDERS, MitsubaTransport
 from nlos_render.transport.analytic import AnalyticTransport
-from nlos_render.transport.crosscheck import agreement
+from nlos_render.transport.crosscheck import agreement, paired_agreement
 
 # board 0.1 m from the wall: the orders after three bounces are ~40% of the light
 SCENE = {"scene.target.distance": 0.1, "scene.camera.resolution": [8, 8]}
@@ -51,6 +51,81 @@ def test_the_same_renders_tell_the_depths_apart(setup):
     assert not agreement(samples, three).passed
     seven = model.with_orders(2).render(F).numpy()
     assert seven.sum() - totals.mean() > 4 * se, (totals.mean(), seven.sum(), se)
+
+
+def renders(cfg, three_bounce, k=8, depth=DEPTH):
+    """k renders of F (seeds 10.., 64 spp), (k, L, H, W)."""
+    mt = MitsubaTransport.from_config(
+        cfg,
+        estimator="cell_paths",
+        max_depth=depth,
+        spp=64,
+        sampler="independent",
+        three_bounce=three_bounce,
+    )
+    return np.stack([mt.render(F, seed=10 + i) for i in range(k)])
+
+
+@pytest.mark.parametrize("distance", [0.1, 0.3])
+def test_the_closed_three_bounce_agrees_with_every_path_traced(setup, distance):
+    """three_bounce=closed (the three-bounce paths from the closed form, the longer ones traced)
+    estimates what tracing every path does: per pixel, pooled and NMSE, against independent
+    renders. At 0.3 m, where the three-bounce light dominates, it removes most of the noise
+    (measured: the per-pixel variance 6.7x lower; at 0.1 m 1.4x)."""
+    cfg = small_cfg(**{**SCENE, "scene.target.distance": distance})
+    traced = setup[1] if distance == 0.1 else renders(cfg, "traced")
+    closed = renders(cfg, "closed")
+    result = paired_agreement(closed, traced)
+    assert result.passed, str(result)
+    if distance == 0.3:
+        ratio = traced.var(0, ddof=1).mean() / closed.var(0, ddof=1).mean()
+        assert ratio > 3.0, ratio
+
+
+def test_at_three_bounces_the_closed_estimator_traces_nothing():
+    """max_depth 3 leaves only the paths the closed form replaces: the stack is the closed form,
+    to float32 rounding, whatever the seed; and the closed form's quadrature (CLOSED_ORDERS)
+    lies within 1e-5 of the brightest pixel of orders (8, 8, 24) (measured: 1.1e-8 here, 3e-6
+    in the attainable scene)."""
+    cfg = small_cfg(**SCENE)
+    mt = MitsubaTransport.from_config(
+        cfg, estimator="cell_paths", max_depth=3, three_bounce="closed"
+    )
+    closed = mt.closed_form().render(F).numpy()
+    for seed in (1, 2):
+        np.testing.assert_allclose(mt.render(F, seed=seed), closed, rtol=1e-6, atol=0)
+    fine = (
+        AnalyticTransport(
+            mt.scene, mt.spot, dtype="float64", cell_order=6, pixel_order=6, spot_order=16
+        )
+        .render(F)
+        .numpy()
+    )
+    assert CLOSED_ORDERS == (4, 4, 12)
+    assert np.abs(closed - fine).max() < 1e-5 * fine.max()
+
+
+def test_the_closed_three_bounce_needs_cell_paths():
+    with pytest.raises(ConfigError, match="transport.three_bounce"):
+        MitsubaTransport.from_config(small_cfg(), estimator="targeted", three_bounce="closed")
+    with pytest.raises(ConfigError, match="transport.three_bounce"):
+        small_cfg(**{"transport.kind": "mitsuba", "transport.three_bounce": "closed"})
+    with pytest.raises(ConfigError, match="transport.three_bounce"):
+        small_cfg(
+            **{
+                "transport.kind": "mitsuba",
+                "transport.estimator": "cell_paths",
+                "transport.three_bounce": "analytic",
+            }
+        )
+    cfg = small_cfg(
+        **{
+            "transport.kind": "mitsuba",
+            "transport.estimator": "cell_paths",
+            "transport.three_bounce": "closed",
+        }
+    )
+    assert MitsubaTransport.from_config(cfg).to_meta()["three_bounce"] == "closed"
 
 
 def test_cell_paths_refuses_background_subtraction_and_meshes():

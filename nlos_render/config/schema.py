@@ -260,6 +260,9 @@ class MitsubaTransportConfig:
     # background subtraction; keeps the target's shadow and higher bounces, drops light that
     # never meets the target). Needs estimator=path.
     background: str = "none"
+    # "closed" (cell_paths only): the three-bounce paths from the closed form, only the longer
+    # paths traced (their Monte Carlo noise removed); "traced": every path traced
+    three_bounce: str = "traced"
 
 
 @dataclass

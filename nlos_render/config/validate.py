@@ -222,6 +222,13 @@ def _validate_transport(cfg: DictConfig) -> None:
         _choice(cfg, "transport.estimator", ("targeted", "cell_paths", "path"))
         _in_range(cfg, "transport.max_depth", 3, 64)
         _choice(cfg, "transport.background", ("none", "subtract"))
+        _choice(cfg, "transport.three_bounce", ("traced", "closed"))
+        if t.three_bounce == "closed" and t.estimator != "cell_paths":
+            raise ConfigError(
+                "transport.three_bounce",
+                t.three_bounce,
+                f"needs transport.estimator=cell_paths (not {t.estimator})",
+            )
         if t.estimator == "cell_paths" and cfg.render.sampler != "independent":
             raise ConfigError(
                 "render.sampler",

@@ -24,6 +24,10 @@ Per camera ray, from the wall point it sees, one vertex v per iteration of a sym
 The second vertex carries most of the light, so ``MitsubaTransport`` renders its two parts as
 two passes (``first``: FIRST_CELLS, FIRST_REST) instead of choosing between them. Only the
 spots' light is counted (pure next-event estimation). Cell targets only (``render(f)``).
+
+With ``skip_three`` the paths wall -> cell -> spot (next-event estimation at the second vertex)
+are not counted: ``MitsubaTransport(three_bounce="closed")`` adds their expectation from the
+closed form instead, so only the longer paths carry Monte Carlo noise.
 """
 
 from __future__ import annotations
@@ -56,13 +60,22 @@ def lit_wall(scene: Scene) -> Rectangle:
 
 
 def integrator_dict(
-    n_spots: int, max_depth: int, point, normal, eps: float, occluder, footprint
+    n_spots: int,
+    max_depth: int,
+    point,
+    normal,
+    eps: float,
+    occluder,
+    footprint,
+    skip_three: bool = False,
 ) -> dict:
     """The ``nlos_cell_paths`` integrator's dict: the cells' plane through ``point`` with unit
     ``normal`` (m), hits within ``eps`` (m) of it on a cell; ``occluder`` a Rectangle or None;
-    ``footprint`` the Rectangle of wall that the occluder's relay samples."""
+    ``footprint`` the Rectangle of wall that the occluder's relay samples; ``skip_three``: leave
+    out the three-bounce paths (wall -> cell -> spot)."""
     register_cell_paths()
     d = {"type": "nlos_cell_paths", "n_spots": int(n_spots), "max_depth": int(max_depth)}
+    d["skip_three"] = bool(skip_three)
     vectors = {"plane_p": point, "plane_n": normal}
     if occluder is not None:
         vectors.update(occ_c=occluder.center, occ_u=occluder.half_u, occ_v=occluder.half_v)
@@ -90,6 +103,8 @@ def register_cell_paths() -> None:
             super().__init__(props)
             self.n_spots = int(props.get("n_spots", 1))
             self.max_depth = int(props.get("max_depth", 3))
+            # next-event estimation from this vertex depth on: 2 counts wall -> cell -> spot
+            self.first_nee = 3 if bool(props.get("skip_three", False)) else 2
 
             def vec(key):
                 return [float(props[f"{key}{a}"]) for a in "xyz"]
@@ -171,7 +186,7 @@ def _walk(self, scene, sampler, si, alive, shapes, first):
         on_cell = alive & on_cells(si)
         touched |= on_cell
         bsdf = si.bsdf()
-        nee = alive & touched & (si.shape != wall_ptr)
+        nee = alive & touched & (si.shape != wall_ptr) & (depth >= self.first_nee)
         new = []
         for l, emitter in enumerate(spots):
             ds, w_e = emitter.sample_direction(si, sampler.next_2d(nee), nee)

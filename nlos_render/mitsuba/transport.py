@@ -17,6 +17,10 @@ via the occluder or the black board, the target's shadow, and the spot seen dire
 the occluder's relay included), next-event estimation toward the cells and the spots
 (:mod:`nlos_render.mitsuba.cell_paths`): what ``path`` with background subtraction estimates,
 without sampling the light that cancels in the subtraction.
+With ``three_bounce="closed"`` it leaves the paths wall -> cell -> spot to the three-bounce
+closed form (at quadrature orders whose error is below 3e-6 of the light, CLOSED_ORDERS) and
+traces only the longer ones: a control variate, exact in expectation wherever the closed form is
+(tested against every path traced), with the three-bounce part's Monte Carlo noise gone.
 ``path``: Mitsuba's stock path tracer with ``max_depth``, one render per spot from one scene
 load (the other spots switched off through ``mi.traverse``): the faithful reference for any
 geometry. With ``background=subtract`` the stack is the render with the target minus the
@@ -42,11 +46,16 @@ from nlos_render.progress import Progress
 from nlos_render.scene.geometry import Scene
 from nlos_render.scene.meshes import TargetMesh, wall_mesh
 from nlos_render.scene.spot import SpotProfile
+from nlos_render.transport.analytic import AnalyticTransport
 
 POINT_SPOT_SIZE = 1e-3  # m, edge of the emitting square of a `point` spot
 BOARD_GAP = 1e-3  # m between the cells and the black board behind them
 OTHER_SPOTS_SCALE = 1e-30  # radiance factor of the spots not being rendered (path estimator)
 SPOT_ORDER = 8  # spot quadrature order that sizes and normalises the emitter bitmap
+# (cell, pixel, spot) quadrature orders of three_bounce="closed": against (8, 8, 24) a pixel's
+# error is < 3e-6 of the brightest at 0.1 and 0.3 m (the corpus's (2, 1, 8): 1.2e-3), far
+# below the Monte Carlo noise of the traced part
+CLOSED_ORDERS = (4, 4, 12)
 
 
 _mi = mitsuba  # the mitsuba module with its variant set (mitsuba_variant.mitsuba)
@@ -238,10 +247,20 @@ class MitsubaTransport:
         sampler: str = "independent",
         max_depth: int = 3,
         background: str = "none",
+        three_bounce: str = "traced",
         seed: int = 0,
         threads: int = 0,
     ):
         check_sample_count(int(spp), sampler)
+        if three_bounce not in ("traced", "closed"):
+            raise ConfigError("transport.three_bounce", three_bounce, "choose traced or closed")
+        if three_bounce == "closed" and estimator != "cell_paths":
+            raise ConfigError(
+                "transport.three_bounce",
+                three_bounce,
+                f"needs transport.estimator=cell_paths (not {estimator}): only it can leave "
+                "the three-bounce paths out",
+            )
         if background == "subtract" and estimator != "path":
             raise ConfigError(
                 "transport.background",
@@ -260,6 +279,8 @@ class MitsubaTransport:
         self.background = background
         self.estimator, self.spp, self.sampler = estimator, int(spp), sampler
         self.max_depth, self.seed, self.threads = int(max_depth), int(seed), int(threads)
+        self.three_bounce = three_bounce
+        self._closed = None  # the three-bounce closed form of three_bounce="closed", on first use
         self.shape = (scene.n_spots, *scene.shape, scene.n_cells)
         self.spot_order = SPOT_ORDER
         self._cell_scene = None  # the loaded Mitsuba scene with every cell, built on first use
@@ -274,6 +295,7 @@ class MitsubaTransport:
             estimator=t.estimator,
             max_depth=t.max_depth,
             background=t.background,
+            three_bounce=t.three_bounce,
             spp=r.spp,
             sampler=r.sampler,
             threads=r.threads,
@@ -307,6 +329,7 @@ class MitsubaTransport:
                 0.5 * BOARD_GAP,
                 sc.occluder,
                 lit_wall(sc),
+                skip_three=self.three_bounce == "closed",
             )
         register_targeted()
         return {"type": "nlos_targeted", "n_spots": self.scene.n_spots}
@@ -327,7 +350,19 @@ class MitsubaTransport:
         y = self._render_loaded(mi_scene, seed)
         if self.background == "subtract":  # same scene, cells black: the board alone
             y -= self._render_loaded(self._cells(np.zeros_like(f)), seed)
+        if self.three_bounce == "closed":
+            y += self.closed_form().render(f).numpy().astype(np.float32)
         return y
+
+    def closed_form(self):
+        """The three-bounce closed form that ``three_bounce="closed"`` adds (float64, at
+        CLOSED_ORDERS), built once."""
+        if self._closed is None:
+            co, po, so = CLOSED_ORDERS
+            self._closed = AnalyticTransport(
+                self.scene, self.spot, dtype="float64", cell_order=co, pixel_order=po, spot_order=so
+            )
+        return self._closed
 
     A = render
 
@@ -510,6 +545,8 @@ class MitsubaTransport:
             "sampler": self.sampler,
             "max_depth": self.max_depth,
             "background": self.background,
+            "three_bounce": self.three_bounce,
+            "three_bounce_orders": list(CLOSED_ORDERS) if self.three_bounce == "closed" else None,
             "variant": mi.variant(),
             "rfilter": "box",
             "omits": omits,
