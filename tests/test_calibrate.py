@@ -243,3 +243,26 @@ def test_fit_known_is_unbiased_and_its_precision_is_the_spread_it_leaves():
     assert np.all(np.abs(gest.mean(0) - gains) < 4 * gest.std(0) / np.sqrt(len(gest)))
     predicted = np.mean(covs, 0)
     assert np.allclose(np.diag(np.cov(est.T)), np.diag(predicted), rtol=0.2)
+
+
+def test_the_key_prior_follows_each_relinearisation_and_a_known_fit():
+    """Both self-calibrating decoders keep their prior in one KeyPrior: centred on the
+    assumption until known captures are fitted, then on their fit; every re-linearisation at
+    theta moves the assumption and the centre by -theta, never the precision."""
+    from nlos_learn.decoders.calibrate import KeyPrior
+
+    kp = KeyPrior([0.002, 1.0])
+    assert not kp.known and kp()[1] is None
+    kp.shift(np.array([0.001, -0.5]))
+    np.testing.assert_allclose(kp.assumption, [-0.001, 0.5])
+    np.testing.assert_allclose(kp.centre, [-0.001, 0.5])
+    precision = np.array([[4e6, 1.0], [1.0, 2.0]])
+    kp.after_known(precision)
+    assert kp.known
+    np.testing.assert_allclose(kp.centre, 0.0)
+    np.testing.assert_allclose(kp.assumption, [-0.001, 0.5])
+    kp.shift(np.array([0.0005, 0.25]))
+    centre, prec = kp()
+    np.testing.assert_allclose(centre, [-0.0005, -0.25])
+    np.testing.assert_allclose(kp.assumption, [-0.0015, 0.25])
+    np.testing.assert_array_equal(prec, precision)

@@ -68,7 +68,8 @@ def test_one_known_target_calibrates_the_radiosity_model(moved):
     assert exact(PairTermDecoder(like, sampler.factors, spots=every), Y, T) == 0
     dec = SelfCalibratingPairDecoder(like, config, SPREAD | LATERAL, 0.05, spots, cache)
     dec.calibrate(None, known=known)  # the known capture first, as calibrate(Y, known) does
-    assert np.allclose(dec.posterior[0], 0.0) and not np.allclose(dec.mean, 0.0)
+    assert dec.key_prior.known and np.allclose(dec.key_prior.centre, 0.0)
+    assert not np.allclose(dec.key_prior.assumption, 0.0)
     joint = dec.calibrate(Y)
     assert joint["scene.target.center.0"] == pytest.approx(0.01, abs=1e-3)
     assert joint["scene.target.center.1"] == pytest.approx(0.0, abs=1e-3)

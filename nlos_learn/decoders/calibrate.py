@@ -265,6 +265,38 @@ def refine_with_f(
     return theta, float(gains[0])
 
 
+class KeyPrior:
+    """The calibrated keys' Gaussian prior, in the offsets (K,) of the scene a decoder is
+    linearised at (key units: m, deg ...). Before any known capture: centred on the assumed
+    scene with precision diag(sigma^-2) (``precision`` None); after a fit to known targets
+    (:meth:`after_known`): centred on that fit with its precision (K, K). ``shift(theta)``
+    follows a re-linearisation at ``theta``: the assumption and the centre move by -theta."""
+
+    def __init__(self, sigma):
+        self.sigma = np.asarray(sigma, dtype=np.float64)
+        self.assumption = np.zeros(len(self.sigma))  # the assumed scene's offsets
+        self.centre = self.assumption
+        self.precision = None
+
+    @property
+    def known(self) -> bool:
+        """Whether known captures have set the prior."""
+        return self.precision is not None
+
+    def shift(self, theta) -> None:
+        self.assumption = self.assumption - theta
+        self.centre = self.centre - theta
+
+    def after_known(self, precision) -> None:
+        """The known fit's scene (the current one, offset 0) and its precision (K, K)."""
+        self.centre = np.zeros(len(self.sigma))
+        self.precision = np.asarray(precision, dtype=np.float64)
+
+    def __call__(self) -> tuple[np.ndarray, np.ndarray | None]:
+        """(centre (K,), precision (K, K) or None for diag(sigma^-2))."""
+        return self.centre, self.precision
+
+
 class SelfCalibratingDecoder:
     """y (M,) -> f (J,): the lattice decoder under a scene estimated from the data (module
     docstring), the gain integrated out. ``keys`` {key: sigma} says which keys are
@@ -294,7 +326,7 @@ class SelfCalibratingDecoder:
         self.likelihood = likelihood
         peak = float(likelihood.peak)
         self.lin = LinearScene(corpus_config, self.keys, spots, basis_cache, peak)
-        self.mean = np.zeros(len(self.sigma))  # the assumption, in self.lin's offsets
+        self.key_prior = KeyPrior(self.sigma)
         self.w = 1.0 / np.sqrt(likelihood.p)
         p = likelihood.prior  # f's prior mean and variance per cell, for the ridge estimates
         lit = 0.5 * (p.n_min + p.n_max) / p.cells
@@ -309,7 +341,6 @@ class SelfCalibratingDecoder:
         self.last = None
         self.joint: dict | None = None
         self.known_gains: list[float] = []  # calibrate(known=...): each known capture's gain
-        self.posterior = None  # (centre, precision) of the keys after a fit to known targets
 
     def calibrate(self, Y: np.ndarray | None, known=None) -> dict:
         """Fit the calibrated keys jointly over a set of stacks of one setup; later stacks
@@ -336,18 +367,17 @@ class SelfCalibratingDecoder:
                     gains,
                     self.sigma,
                     self.gain_sigma,
-                    self.mean,
+                    self.key_prior.assumption,
                 )
                 self._move(theta)
                 if np.all(np.abs(theta) < 0.02 * self.sigma):
                     break
-            # from here on the prior is what the known targets left: centred on their fit
-            self.posterior = (np.zeros(len(self.sigma)), precision)
+            self.key_prior.after_known(precision)  # from here on what the known targets left
             self.known_gains = gains.tolist()
         if Y is not None and np.size(Y) and len(self.sigma):
             Y = np.asarray(Y, dtype=np.float64)
             for _ in range(self.relinearise):
-                centre, precision = self._prior()
+                centre, precision = self.key_prior()
                 theta = fit_geometry(
                     self.lin, Y, self.w, self.sigma, centre, *self.f_prior, precision=precision
                 )
@@ -357,17 +387,10 @@ class SelfCalibratingDecoder:
         self.joint = dict(zip(self.lin.keys, self.lin.centre.tolist(), strict=True))
         return self.joint
 
-    def _prior(self) -> tuple[np.ndarray, np.ndarray | None]:
-        """(centre, precision) of the keys' prior in ``self.lin``'s offsets: what a fit to
-        known targets left, else the assumption with diag(sigma^-2) (precision None)."""
-        return self.posterior or (self.mean, None)
-
     def _move(self, theta) -> None:
         """Re-linearise at ``theta``: the assumption and the prior's centre follow."""
         self.lin = self.lin.moved(theta)
-        self.mean = self.mean - theta
-        if self.posterior is not None:
-            self.posterior = (self.posterior[0] - theta, self.posterior[1])
+        self.key_prior.shift(theta)
 
     def _decode(self, y: np.ndarray, A: np.ndarray, gain: float, sigma=None, **budget):
         """(f (J,) 0/1, its gain, the likelihood, the search) of y under A, the gain integrated
@@ -392,7 +415,7 @@ class SelfCalibratingDecoder:
         y = np.asarray(y, dtype=np.float64).reshape(-1)
         theta = np.zeros(len(self.sigma))
         if len(self.sigma) and (self.joint is None or self.per_stack):  # this stack's geometry
-            centre, precision = self._prior()
+            centre, precision = self.key_prior()
             theta = fit_geometry(
                 self.lin, y[:, None], self.w, self.sigma, centre, *self.f_prior, precision=precision
             )
@@ -411,7 +434,7 @@ class SelfCalibratingDecoder:
                 gain,
                 self.sigma,
                 self.gain_sigma,
-                self._prior()[0],
+                self.key_prior.centre,
             )
             A = self.lin.matrix(theta)
             g, gain, like, last = self._decode(y, A, gain)
@@ -430,7 +453,7 @@ class SelfCalibratingDecoder:
             )
             if self._energy(y, self.assumed_A, f0, g0, w2) < self._energy(y, A, f, gain, w2):
                 f, last = f0, last0
-                values = self.lin.centre + self.mean
+                values = self.lin.centre + self.key_prior.assumption
                 record = dict(zip(self.lin.keys, values.tolist(), strict=True)) | {"gain": g0}
                 record["assumed"] = True
         self.last = last

@@ -34,7 +34,7 @@ from __future__ import annotations
 import numpy as np
 from omegaconf import OmegaConf
 
-from nlos_learn.decoders.calibrate import STEP, fit_known, value_of, with_values
+from nlos_learn.decoders.calibrate import STEP, KeyPrior, fit_known, value_of, with_values
 from nlos_learn.decoders.interreflection import PairTermDecoder
 
 
@@ -223,8 +223,7 @@ class SelfCalibratingPairDecoder:
         self.value = float(likelihood.prior.value)
         self.lattice = {"gain_sigma": self.gain_sigma, **lattice}
         self.assumed = self._decoder(self.scene.factors)  # the scene as assumed
-        self.mean = np.zeros(len(self.sigma))  # the assumption, in self.scene's offsets
-        self.posterior = None  # (centre, precision) after a fit to known targets
+        self.key_prior = KeyPrior(self.sigma)
         self.joint: dict | None = None
         self.known_gains: list[float] = []
         self.searched: list[dict] = []
@@ -245,7 +244,7 @@ class SelfCalibratingPairDecoder:
         """(theta, gains, precision) of :func:`fit_known` about the current scene, the prior
         what known targets left (else the assumption)."""
         W2 = np.stack([1.0 / self.likelihood.noise_variance(y) for y in Y.T], axis=1)
-        centre, precision = self.posterior or (self.mean, None)
+        centre, precision = self.key_prior()
         return fit_known(
             self.scene,
             Y,
@@ -261,10 +260,9 @@ class SelfCalibratingPairDecoder:
         )
 
     def _move(self, theta) -> None:
+        """Re-linearise at ``theta``: the assumption and the prior's centre follow."""
         self.scene = self.scene.moved(theta)
-        self.mean = self.mean - theta
-        if self.posterior is not None:
-            self.posterior = (self.posterior[0] - theta, self.posterior[1])
+        self.key_prior.shift(theta)
 
     def calibrate(self, Y: np.ndarray | None, known=None) -> dict:
         """As :meth:`SelfCalibratingDecoder.calibrate`: ``known`` = (Yk (M, S'), Fk (S', J)
@@ -280,12 +278,11 @@ class SelfCalibratingPairDecoder:
                 self._move(theta)
                 if np.all(np.abs(theta) < 0.02 * self.sigma):
                     break
-            # from here on the prior is what the known targets left: centred on their fit
-            self.posterior = (np.zeros(K), precision)
+            self.key_prior.after_known(precision)  # from here on what the known targets left
             self.known_gains = gains.tolist()
         if Y is not None and np.size(Y) and K:
             Y = np.asarray(Y, dtype=np.float64)
-            if self.posterior is None and self.profile_stacks:  # no known capture pins it
+            if not self.key_prior.known and self.profile_stacks:  # no known capture pins it
                 self._move(self.profile(Y[:, : self.profile_stacks]))
             gains, F = np.ones(Y.shape[1]), None
             for _ in range(self.relinearise):
@@ -327,7 +324,9 @@ class SelfCalibratingPairDecoder:
         ~51000 nats on 4 stacks. (Measured in the attainable scene: 5 mm further, ~1000
         nats a stack a 2.5 mm step; 5 mm sideways, the lateral offset's basin is under 1 mm
         wide, which no step finds; benchmarks/results/mismatch_interreflection*.md.)"""
-        return compass_search(lambda theta: self.searched_energy(Y, theta), self.sigma, self.mean)
+        return compass_search(
+            lambda theta: self.searched_energy(Y, theta), self.sigma, self.key_prior.assumption
+        )
 
     def energy(self, y, factors, f, gain) -> tuple[float, float]:
         """(U, gain): the exact model's energy (nats, up to a constant) of f under
@@ -369,7 +368,11 @@ class SelfCalibratingPairDecoder:
             if u0 < u:
                 f, dec = f0, self.assumed
                 record |= dict(
-                    zip(self.scene.keys, (self.scene.centre + self.mean).tolist(), strict=True)
+                    zip(
+                        self.scene.keys,
+                        (self.scene.centre + self.key_prior.assumption).tolist(),
+                        strict=True,
+                    )
                 )
                 record |= {"gain": g0, "assumed": True}
         self.last = dec.last
