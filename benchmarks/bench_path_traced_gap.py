@@ -1,0 +1,121 @@
+"""What costs a decoder on path-traced stacks: the Monte Carlo noise or the model?
+
+On the 0.3 m path-traced set (``bench_path_traced.py --scenes "0.3 m" --spp 768``, its stacks
+in outputs/bench/path_traced/0.3_m.npz) the pair-term decoder recovers fewer targets than on
+the radiosity model's stacks of the same targets. A second render (another seed) of the first
+``--targets`` of them gives each its own Monte Carlo residual R = (Y - Y2) / sqrt 2, so four
+lights, each with the same camera-noise draw, separate the two causes:
+
+- the model's stack: neither;
+- the model's stack + R: the Monte Carlo noise with its real structure (~0.9 correlated across
+  the 25 spots' images), no model error;
+- the path-traced stack Y: both;
+- (Y + Y2) / 2: the same model error, half the Monte Carlo variance.
+
+    .venv/bin/python benchmarks/bench_path_traced_gap.py      # 60 targets, ~10 min (2 cores)
+
+The second renders are kept in outputs/bench/path_traced/0.3_m_second.npz. Writes
+benchmarks/results/path_traced_gap.{md,json}.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from _common import quiet, table, write_results
+from _scoring import cell_scores
+from bench_light import CACHE, PROTOCOL, model
+from bench_path_traced import SCENES, STACKS
+
+from nlos_learn.bayes.bound import test_indices
+from nlos_learn.decoders.interreflection import PairTermDecoder
+from nlos_render.corpus.config import compose
+from nlos_render.corpus.sampler import Sampler
+from nlos_render.mitsuba.transport import MitsubaTransport
+
+SCENE = "0.3 m"
+SPP, DEPTH, SEED = 768, 5, 2**30  # the set's settings; its second renders' seed offset
+COLUMNS = ["light", "monte_carlo", "model_error", "exact", "ssim", "psnr"]
+FMT = {"exact": "{:.3f}", "ssim": "{:.4f}", "psnr": "{:.2f}"}
+
+
+def second_renders(cfg, truth, idx, Y2_first):
+    """(T, L, H, W) second renders of the targets ``idx``: the set's own for its first
+    noise stacks, the rest rendered here (cached)."""
+    path = STACKS / "0.3_m_second.npz"
+    if path.exists() and len(np.load(path)["Y2"]) >= len(idx):
+        return np.load(path)["Y2"][: len(idx)].astype(np.float64)
+    pt = MitsubaTransport.from_config(
+        cfg,
+        estimator="cell_paths",
+        max_depth=DEPTH,
+        spp=SPP,
+        sampler="independent",
+        three_bounce="closed",
+    )
+    Y2 = [y.astype(np.float64) for y in Y2_first]
+    for i in idx[len(Y2) :]:
+        Y2.append(pt.render(truth.target_of(int(i))[1].reshape(-1), seed=int(i) + SEED))
+    Y2 = np.stack(Y2).astype(np.float64)
+    np.savez(path.with_suffix(".tmp.npz"), Y2=Y2)
+    path.with_suffix(".tmp.npz").replace(path)
+    return Y2
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--targets", type=int, default=60)
+    ap.add_argument("--max-nodes", type=int, default=2_000_000, help="lattice search budget")
+    args = ap.parse_args()
+    quiet()
+    t0 = time.perf_counter()
+    preset = SCENES[SCENE]
+    cfg = compose([*PROTOCOL, *preset, "transport.orders=-1", f"corpus.basis_cache={CACHE}"])
+    truth = Sampler(cfg)
+    z = np.load(STACKS / "0.3_m.npz")
+    if not np.array_equal(z["key"][1:3], [SPP, DEPTH]):
+        raise SystemExit("run bench_path_traced.py --scenes '0.3 m' --spp 768 first")
+    idx = test_indices(cfg, int(z["key"][0]))[: args.targets]
+    Y = z["Y"][: args.targets].astype(np.float64)
+    Y2 = second_renders(cfg, truth, idx, z["Y2"])
+    _, like, sampler = model(preset, -1)
+    dec = PairTermDecoder(like, sampler.factors, max_nodes=args.max_nodes)
+    lights = {
+        "radiosity model": ("none", "none"),
+        "radiosity model + its own Monte Carlo residual": ("full", "none"),
+        "path traced": ("full", "full"),
+        "mean of two path-traced renders": ("half", "full"),
+    }
+    F = {name: [] for name in lights}
+    for j, i in enumerate(idx):
+        M = np.asarray(truth.sample(int(i)).y_clean, np.float64)
+        R = (Y[j] - Y2[j]) / np.sqrt(2)
+        clean = [M, M + R, Y[j], (Y[j] + Y2[j]) / 2]
+        for name, y in zip(lights, clean, strict=True):
+            noisy, _ = truth.capture(y.astype(np.float32), int(i))  # the same draw for all four
+            F[name].append(dec(np.asarray(noisy, np.float64).reshape(-1) / like.peak))
+    T = np.stack([(truth.target_of(int(i))[1].reshape(-1) > 0.5) for i in idx]).astype(float)
+    cells = tuple(truth.cfg.scene.target.cells)
+    rows = []
+    for name, (mc, err) in lights.items():
+        rows.append(
+            {"light": name, "monte_carlo": mc, "model_error": err}
+            | cell_scores(np.stack(F[name]), T, cells)
+        )
+        print(rows[-1], flush=True)
+    md = (
+        "# Path-traced stacks: the Monte Carlo noise or the model?\n\n"
+        f"The first {args.targets} targets of the 0.3 m path-traced set ({SPP} spp, depth "
+        f"{DEPTH}, `transport.three_bounce=closed`), each with its own Monte Carlo residual from "
+        "a second render; the pair-term decoder (every order, the scene known exactly), the "
+        "same camera-noise draw on every light; `benchmarks/bench_path_traced_gap.py`.\n\n"
+        + table(rows, COLUMNS, FMT)
+        + f"\nBenchmark wall time {time.perf_counter() - t0:.0f} s (2 cores).\n"
+    )
+    write_results("path_traced_gap", md, {"rows": rows, "args": vars(args)})
+
+
+if __name__ == "__main__":
+    main()
