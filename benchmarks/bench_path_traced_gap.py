@@ -12,6 +12,10 @@ lights, each with the same camera-noise draw, separate the two causes:
 - the path-traced stack Y: both;
 - (Y + Y2) / 2: the same model error, half the Monte Carlo variance.
 
+And two controls on the model's side: its stacks truncated at the set's depth (the orders the
+set leaves out), and with their three-bounce part at the set's quadrature orders
+(``CLOSED_ORDERS`` against the corpus's).
+
     .venv/bin/python benchmarks/bench_path_traced_gap.py      # 60 targets, ~10 min (2 cores)
 
 The second renders are kept in outputs/bench/path_traced/0.3_m_second.npz. Writes
@@ -82,8 +86,13 @@ def main() -> None:
     Y2 = second_renders(cfg, truth, idx, z["Y2"])
     _, like, sampler = model(preset, -1)
     dec = PairTermDecoder(like, sampler.factors, max_nodes=args.max_nodes)
+    full = truth.factors.transport
+    truncated, three = full.with_orders((DEPTH - 3) // 2), full.with_orders(0)
+    closed = MitsubaTransport.from_config(cfg, estimator="cell_paths", three_bounce="closed")
     lights = {
         "radiosity model": ("none", "none"),
+        f"radiosity model truncated at depth {DEPTH}": ("none", "orders > 1 left out"),
+        "radiosity model, three-bounce part at the set's quadrature": ("none", "none"),
         "radiosity model + its own Monte Carlo residual": ("full", "none"),
         "path traced": ("full", "full"),
         "mean of two path-traced renders": ("half", "full"),
@@ -92,9 +101,13 @@ def main() -> None:
     for j, i in enumerate(idx):
         M = np.asarray(truth.sample(int(i)).y_clean, np.float64)
         R = (Y[j] - Y2[j]) / np.sqrt(2)
-        clean = [M, M + R, Y[j], (Y[j] + Y2[j]) / 2]
+        f = truth.target_of(int(i))[1]
+        quad = closed.closed_form().render(f.reshape(-1)).numpy() - three.render(f).numpy()
+        clean = [M, truncated.render(f).numpy(), M + quad, M + R, Y[j], (Y[j] + Y2[j]) / 2]
         for name, y in zip(lights, clean, strict=True):
-            noisy, _ = truth.capture(y.astype(np.float32), int(i))  # the same draw for all four
+            noisy, _ = truth.capture(
+                np.asarray(y, np.float32), int(i)
+            )  # the same draw for all four
             F[name].append(dec(np.asarray(noisy, np.float64).reshape(-1) / like.peak))
     T = np.stack([(truth.target_of(int(i))[1].reshape(-1) > 0.5) for i in idx]).astype(float)
     cells = tuple(truth.cfg.scene.target.cells)
