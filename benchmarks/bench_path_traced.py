@@ -76,6 +76,18 @@ FMT = {
 }
 
 
+def traced(cfg, depth: int, spp: int, three_bounce: str) -> MitsubaTransport:
+    """The sets' estimator: cell_paths at ``depth``, ``spp``, the independent sampler."""
+    return MitsubaTransport.from_config(
+        cfg,
+        estimator="cell_paths",
+        max_depth=depth,
+        spp=spp,
+        sampler="independent",
+        three_bounce=three_bounce,
+    )
+
+
 def three_bounce_check(pt, stacks, seed0):
     """The closed form's three-bounce light against the same paths traced (``pt``'s scene,
     spp and sampler, max_depth 3) on ``stacks`` [(index, f)]: (mean ratio of the totals,
@@ -100,14 +112,7 @@ def render_set(label, preset, n, spp, cap, noise_stacks, three_bounce):
     _, f0, _ = truth.target_of(int(idx[0]))
     _, tail = omitted_light(cfg, f0.reshape(-1))
     depth = depth_for(tail, float(compose(["transport=auto"]).transport.tolerance), cap)
-    pt = MitsubaTransport.from_config(
-        cfg,
-        estimator="cell_paths",
-        max_depth=depth,
-        spp=spp,
-        sampler="independent",
-        three_bounce=three_bounce,
-    )
+    pt = traced(cfg, depth, spp, three_bounce)
     path = STACKS / f"{label.replace(' ', '_')}.npz"
     key = np.array([n, spp, depth, noise_stacks, three_bounce == "closed"])
     if path.exists() and np.array_equal(np.load(path)["key"], key):

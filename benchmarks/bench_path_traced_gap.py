@@ -31,7 +31,7 @@ import numpy as np
 from _common import quiet, table, write_results
 from _scoring import cell_scores
 from bench_light import CACHE, PROTOCOL, model
-from bench_path_traced import SCENES, STACKS
+from bench_path_traced import SCENES, STACKS, traced
 
 from nlos_learn.bayes.bound import test_indices
 from nlos_learn.decoders.interreflection import PairTermDecoder
@@ -51,14 +51,7 @@ def second_renders(cfg, truth, idx, Y2_first):
     path = STACKS / "0.3_m_second.npz"
     if path.exists() and len(np.load(path)["Y2"]) >= len(idx):
         return np.load(path)["Y2"][: len(idx)].astype(np.float64)
-    pt = MitsubaTransport.from_config(
-        cfg,
-        estimator="cell_paths",
-        max_depth=DEPTH,
-        spp=SPP,
-        sampler="independent",
-        three_bounce="closed",
-    )
+    pt = traced(cfg, DEPTH, SPP, "closed")
     Y2 = [y.astype(np.float64) for y in Y2_first]
     for i in idx[len(Y2) :]:
         Y2.append(pt.render(truth.target_of(int(i))[1].reshape(-1), seed=int(i) + SEED))
