@@ -61,6 +61,27 @@ def second_renders(cfg, truth, idx, Y2_first):
     return Y2
 
 
+def residual_stats(Y, Y2, E, H) -> dict:
+    """The two renders Y, Y2 (T, L, H, W) against the model's expectation E (same shape) in
+    units of the Monte Carlo sd per pixel (from R = (Y - Y2) / sqrt 2, pooled over targets);
+    R's kurtosis; the traced interreflection over the model's H, by row of the spot grid."""
+    R = (Y - Y2) / np.sqrt(2)
+    sd = np.sqrt(np.mean(R**2, axis=0))
+    ok = sd > 0
+    rows = int(round(np.sqrt(Y.shape[1])))
+    closed = E - H  # the three-bounce part, the same in the renders and in E
+    traced = (Y + Y2) / 2 - closed
+    by_row = traced.sum((0, 2, 3)).reshape(rows, -1).sum(1) / H.sum((0, 2, 3)).reshape(
+        rows, -1
+    ).sum(1)
+    return {
+        "bias_z": [float(np.mean(((y - E) / np.where(ok, sd, 1.0))[:, ok])) for y in (Y, Y2)],
+        "kurtosis": float(np.mean((R / np.where(ok, sd, 1.0))[:, ok] ** 4)),
+        "interreflection_by_spot_row": by_row.tolist(),
+        "interreflection_ratio": float(traced.sum() / H.sum()),
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--targets", type=int, default=60)
@@ -91,16 +112,18 @@ def main() -> None:
         "mean of two path-traced renders": ("half", "full"),
     }
     F = {name: [] for name in lights}
+    expected, interreflection = [], []  # the model at the set's depth and settings; its orders
     for j, i in enumerate(idx):
         M = np.asarray(truth.sample(int(i)).y_clean, np.float64)
         R = (Y[j] - Y2[j]) / np.sqrt(2)
         f = truth.target_of(int(i))[1]
         quad = closed.closed_form().render(f.reshape(-1)).numpy() - three.render(f).numpy()
-        clean = [M, truncated.render(f).numpy(), M + quad, M + R, Y[j], (Y[j] + Y2[j]) / 2]
-        for name, y in zip(lights, clean, strict=True):
-            noisy, _ = truth.capture(
-                np.asarray(y, np.float32), int(i)
-            )  # the same draw for all four
+        short = truncated.render(f).numpy()
+        expected.append(short + quad)
+        interreflection.append(short - three.render(f).numpy())
+        clean = [M, short, M + quad, M + R, Y[j], (Y[j] + Y2[j]) / 2]
+        for name, y in zip(lights, clean, strict=True):  # the same camera draw for each
+            noisy, _ = truth.capture(np.asarray(y, np.float32), int(i))
             F[name].append(dec(np.asarray(noisy, np.float64).reshape(-1) / like.peak))
     T = np.stack([(truth.target_of(int(i))[1].reshape(-1) > 0.5) for i in idx]).astype(float)
     cells = tuple(truth.cfg.scene.target.cells)
@@ -111,6 +134,8 @@ def main() -> None:
             | cell_scores(np.stack(F[name]), T, cells)
         )
         print(rows[-1], flush=True)
+    stats = residual_stats(Y, Y2, np.stack(expected), np.stack(interreflection))
+    print(stats, flush=True)
     md = (
         "# Path-traced stacks: the Monte Carlo noise or the model?\n\n"
         f"The first {args.targets} targets of the 0.3 m path-traced set ({SPP} spp, depth "
@@ -118,9 +143,17 @@ def main() -> None:
         "a second render; the pair-term decoder (every order, the scene known exactly), the "
         "same camera-noise draw on every light; `benchmarks/bench_path_traced_gap.py`.\n\n"
         + table(rows, COLUMNS, FMT)
+        + "\nThe path-traced light against the model at the set's depth and quadrature, E: per "
+        "pixel, (Y - E) and (Y2 - E) in units of the Monte Carlo sd (from R, pooled over the "
+        "targets): mean "
+        f"{stats['bias_z'][0]:+.3f} and {stats['bias_z'][1]:+.3f}; R's kurtosis "
+        f"{stats['kurtosis']:.1f} (3: Gaussian). The traced interreflection (Y - the closed "
+        "three-bounce form) over the model's, by row of spots: "
+        + ", ".join(f"{r:.4f}" for r in stats["interreflection_by_spot_row"])
+        + f"; in all {stats['interreflection_ratio']:.4f}.\n"
         + f"\nBenchmark wall time {time.perf_counter() - t0:.0f} s (2 cores).\n"
     )
-    write_results("path_traced_gap", md, {"rows": rows, "args": vars(args)})
+    write_results("path_traced_gap", md, {"rows": rows, "stats": stats, "args": vars(args)})
 
 
 if __name__ == "__main__":
