@@ -126,6 +126,10 @@ def test_the_closed_three_bounce_needs_cell_paths():
         }
     )
     assert MitsubaTransport.from_config(cfg).to_meta()["three_bounce"] == "closed"
+    # an occluder between the board and the wall the camera sees: the closed form is not exact
+    blocking = small_cfg(**{"scene.occluder.center": [0.0, 0.0, 0.2]})
+    with pytest.raises(ConfigError, match="occluder meets"):
+        MitsubaTransport.from_config(blocking, estimator="cell_paths", three_bounce="closed")
 
 
 def test_cell_paths_refuses_background_subtraction_and_meshes():

@@ -34,9 +34,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from nlos_render.config import ConfigError
 from nlos_render.mitsuba.targeted import cell_point
 from nlos_render.mitsuba.variant import mitsuba
 from nlos_render.scene.geometry import Rectangle, Scene
+from nlos_render.transport.auto import occluder_in_light_paths
 
 CELL_FRACTION = 0.5  # probability of the lit cells' part at a vertex that can see them
 # Of the rest, the share of a relay rectangle's area against the BSDF: from the wall the
@@ -57,6 +59,29 @@ def lit_wall(scene: Scene) -> Rectangle:
     d = float(b.center[2])
     grow = [h * (1.0 + d / np.linalg.norm(h)) for h in (b.half_u, b.half_v)]
     return Rectangle(np.array([b.center[0], b.center[1], 0.0]), *grow)
+
+
+def check_three_bounce(three_bounce: str, estimator: str, scene: Scene, spot) -> None:
+    """``transport.three_bounce``: "traced", or "closed" with this estimator and only where the
+    closed form is exact (no occluder in the three-bounce light paths); else a ConfigError."""
+    if three_bounce not in ("traced", "closed"):
+        raise ConfigError("transport.three_bounce", three_bounce, "choose traced or closed")
+    if three_bounce == "traced":
+        return
+    if estimator != "cell_paths":
+        raise ConfigError(
+            "transport.three_bounce",
+            three_bounce,
+            f"needs transport.estimator=cell_paths (not {estimator}): only it can leave "
+            "the three-bounce paths out",
+        )
+    if any(occluder_in_light_paths(scene, spot).values()):
+        raise ConfigError(
+            "transport.three_bounce",
+            three_bounce,
+            "the occluder meets the three-bounce light paths: the closed form is not exact "
+            "for this scene (trace them: three_bounce=traced)",
+        )
 
 
 def integrator_dict(

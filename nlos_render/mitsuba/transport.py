@@ -38,7 +38,13 @@ import math
 import numpy as np
 
 from nlos_render.config import ConfigError, check_sample_count
-from nlos_render.mitsuba.cell_paths import FIRST_CELLS, FIRST_REST, integrator_dict, lit_wall
+from nlos_render.mitsuba.cell_paths import (
+    FIRST_CELLS,
+    FIRST_REST,
+    check_three_bounce,
+    integrator_dict,
+    lit_wall,
+)
 from nlos_render.mitsuba.phong_bsdf import phong_dict
 from nlos_render.mitsuba.targeted import register_targeted
 from nlos_render.mitsuba.variant import mitsuba
@@ -252,15 +258,7 @@ class MitsubaTransport:
         threads: int = 0,
     ):
         check_sample_count(int(spp), sampler)
-        if three_bounce not in ("traced", "closed"):
-            raise ConfigError("transport.three_bounce", three_bounce, "choose traced or closed")
-        if three_bounce == "closed" and estimator != "cell_paths":
-            raise ConfigError(
-                "transport.three_bounce",
-                three_bounce,
-                f"needs transport.estimator=cell_paths (not {estimator}): only it can leave "
-                "the three-bounce paths out",
-            )
+        check_three_bounce(three_bounce, estimator, scene, spot)
         if background == "subtract" and estimator != "path":
             raise ConfigError(
                 "transport.background",
@@ -354,7 +352,7 @@ class MitsubaTransport:
             y += self.closed_form().render(f).numpy().astype(np.float32)
         return y
 
-    def closed_form(self):
+    def closed_form(self) -> AnalyticTransport:
         """The three-bounce closed form that ``three_bounce="closed"`` adds (float64, at
         CLOSED_ORDERS), built once."""
         if self._closed is None:
