@@ -11,8 +11,9 @@ Per scene it reports the render time per stack, the estimator's agreement with t
 model (total light, in standard errors), and its Monte Carlo noise against the camera's: both
 per pixel, MC from a second render (another seed) of the first ``--noise-stacks`` stacks, the
 camera from two noise draws of the same clean stack; the ratio is sqrt(mean var_MC / mean
-var_camera). Then the lattice decoder of the three-bounce model and the pair-term decoder
-(every order) on each light. Stacks are kept in outputs/bench/path_traced/<scene>.npz
+var_camera). Then the lattice decoder of the three-bounce model, the pair-term decoder
+(every order) and Tikhonov (rel_lambda 1e-6, Table 1's value; f clipped to [0, 1]) on either
+model's basis, on each light. Stacks are kept in outputs/bench/path_traced/<scene>.npz
 (reused when their settings match). Writes benchmarks/results/<--stem>.{md,json}.
 
 ``--three-bounce closed`` (the default) takes the paths wall -> cell -> spot from the closed form
@@ -37,6 +38,7 @@ from bench_light import CACHE, PROTOCOL, model
 from nlos_learn.bayes.bound import test_indices
 from nlos_learn.decoders.interreflection import PairTermDecoder
 from nlos_learn.decoders.refine import LatticeDecoder
+from nlos_learn.decoders.solvers import Tikhonov
 from nlos_render.corpus.config import compose
 from nlos_render.corpus.sampler import Sampler
 from nlos_render.mitsuba.transport import MitsubaTransport
@@ -164,6 +166,11 @@ def render_set(label, preset, n, spp, cap, noise_stacks, three_bounce):
     return truth, idx, Y, row
 
 
+def clipped(solver):
+    """A linear solver's f, clipped to the cells' range [0, 1]."""
+    return lambda y: np.clip(solver(y), 0.0, 1.0)
+
+
 def decode_rows(label, preset, truth, idx, Y, max_nodes):
     """Each decoder on the path-traced stacks and on the two models' stacks of the same targets
     with the same noise draws."""
@@ -180,6 +187,11 @@ def decode_rows(label, preset, truth, idx, Y, max_nodes):
         "three-bounce lattice": (lambda: LatticeDecoder(like3, max_nodes=max_nodes), like3),
         "pair-term decoder": (
             lambda: PairTermDecoder(like_ir, s_ir.factors, max_nodes=max_nodes),
+            like_ir,
+        ),
+        "three-bounce Tikhonov": (lambda: clipped(Tikhonov(like3.A, rel_lambda=1e-6)), like3),
+        "radiosity-basis Tikhonov": (
+            lambda: clipped(Tikhonov(like_ir.A, rel_lambda=1e-6)),
             like_ir,
         ),
     }
