@@ -94,12 +94,12 @@ def three_bounce_check(pt, stacks, seed0):
     """The closed form's three-bounce light against the same paths traced (``pt``'s scene,
     spp and sampler, max_depth 3) on ``stacks`` [(index, f)]: (mean ratio of the totals,
     its distance from 1 in standard errors)."""
-    traced = MitsubaTransport(
+    three = MitsubaTransport(
         pt.scene, pt.spot, estimator="cell_paths", max_depth=3, spp=pt.spp, sampler=pt.sampler
     )
     r = np.array(
         [
-            traced.render(f, seed=seed0 + int(i)).sum() / pt.closed_form().render(f).numpy().sum()
+            three.render(f, seed=seed0 + int(i)).sum() / pt.closed_form().render(f).numpy().sum()
             for i, f in stacks
         ]
     )

@@ -37,7 +37,6 @@ from nlos_learn.bayes.bound import test_indices
 from nlos_learn.decoders.interreflection import PairTermDecoder
 from nlos_render.corpus.config import compose
 from nlos_render.corpus.sampler import Sampler
-from nlos_render.mitsuba.transport import MitsubaTransport
 
 SCENE = "0.3 m"
 SPP, DEPTH, SEED = 768, 5, 2**30  # the set's settings; its second renders' seed offset
@@ -45,13 +44,12 @@ COLUMNS = ["light", "monte_carlo", "model_error", "exact", "ssim", "psnr"]
 FMT = {"exact": "{:.3f}", "ssim": "{:.4f}", "psnr": "{:.2f}"}
 
 
-def second_renders(cfg, truth, idx, Y2_first):
-    """(T, L, H, W) second renders of the targets ``idx``: the set's own for its first
-    noise stacks, the rest rendered here (cached)."""
+def second_renders(pt, truth, idx, Y2_first):
+    """(T, L, H, W) second renders by ``pt`` (the set's estimator) of the targets ``idx``: the
+    set's own for its first noise stacks, the rest rendered here (cached)."""
     path = STACKS / "0.3_m_second.npz"
-    if path.exists() and len(np.load(path)["Y2"]) >= len(idx):
-        return np.load(path)["Y2"][: len(idx)].astype(np.float64)
-    pt = traced(cfg, DEPTH, SPP, "closed")
+    if path.exists() and len(stored := np.load(path)["Y2"]) >= len(idx):
+        return stored[: len(idx)].astype(np.float64)
     Y2 = [y.astype(np.float64) for y in Y2_first]
     for i in idx[len(Y2) :]:
         Y2.append(pt.render(truth.target_of(int(i))[1].reshape(-1), seed=int(i) + SEED))
@@ -97,12 +95,12 @@ def main() -> None:
         raise SystemExit("run bench_path_traced.py --scenes '0.3 m' --spp 768 first")
     idx = test_indices(cfg, int(z["key"][0]))[: args.targets]
     Y = z["Y"][: args.targets].astype(np.float64)
-    Y2 = second_renders(cfg, truth, idx, z["Y2"])
+    pt = traced(cfg, DEPTH, SPP, "closed")  # its closed form also serves the model's controls
+    Y2 = second_renders(pt, truth, idx, z["Y2"])
     _, like, sampler = model(preset, -1)
     dec = PairTermDecoder(like, sampler.factors, max_nodes=args.max_nodes)
     full = truth.factors.transport
     truncated, three = full.with_orders((DEPTH - 3) // 2), full.with_orders(0)
-    closed = MitsubaTransport.from_config(cfg, estimator="cell_paths", three_bounce="closed")
     lights = {
         "radiosity model": ("none", "none"),
         f"radiosity model truncated at depth {DEPTH}": ("none", "orders > 1 left out"),
@@ -117,7 +115,7 @@ def main() -> None:
         M = np.asarray(truth.sample(int(i)).y_clean, np.float64)
         R = (Y[j] - Y2[j]) / np.sqrt(2)
         f = truth.target_of(int(i))[1]
-        quad = closed.closed_form().render(f.reshape(-1)).numpy() - three.render(f).numpy()
+        quad = pt.closed_form().render(f.reshape(-1)).numpy() - three.render(f).numpy()
         short = truncated.render(f).numpy()
         expected.append(short + quad)
         interreflection.append(short - three.render(f).numpy())
