@@ -105,6 +105,74 @@ def test_at_three_bounces_the_closed_estimator_traces_nothing():
     assert np.abs(closed - fine).max() < 1e-5 * fine.max()
 
 
+# Spots beside a board 0.1 m from the wall, their emitting rectangles ~10 cm wide (the laser
+# 200 m away), no occluder: ~12% of the interreflection lands on the rectangles
+BESIDE = {
+    "scene.laser.profile": "diffraction",
+    "scene.laser.position": [0.5, -0.2, 200.0],
+    "scene.scan.grid": [3, 1],
+    "scene.scan.center": [-0.26, 0.0],
+    "scene.target.distance": 0.1,
+    "scene.occluder.enabled": False,
+    "scene.camera.resolution": [8, 8],
+}
+
+
+def _holes(scene, spot):
+    """A wall_nodes that leaves out the spots' rectangles (negative Gauss-Legendre weights over
+    each): the wall of a scene whose spot rectangles absorb."""
+    from nlos_render.mitsuba.transport import spot_half_extent
+    from nlos_render.transport import interreflection
+
+    whole = interreflection.wall_nodes
+
+    def wall_nodes(s, heights):
+        pts, dA = whole(s, heights)
+        parts = [(pts, dA)]
+        for l, c in enumerate(scene.spots):
+            (hx, hy), seg = spot_half_extent(scene, spot, l), interreflection.gauss_segment
+            (x, wx), (y, wy) = seg(c[0] - hx, c[0] + hx, 6), seg(c[1] - hy, c[1] + hy, 6)
+            p = np.stack(np.broadcast_arrays(x[:, None], y[None, :], 0.0), axis=-1)
+            parts.append((p.reshape(-1, 3), -np.outer(wx, wy).reshape(-1)))
+        return np.concatenate([p for p, _ in parts]), np.concatenate([w for _, w in parts])
+
+    return wall_nodes
+
+
+def test_the_spots_reflect_as_the_wall_they_fill(monkeypatch):
+    """Light from the board that reaches a spot's emitting rectangle (it fills a hole in the
+    wall mesh) reflects as on the wall: the traced interreflection (three-bounce part closed)
+    matches the radiosity model's within 4 standard errors, and a wall with absorbing spot
+    rectangles (the scene before: measured z = -18.5 against the model, -0.1 against this
+    holed one) lies > 8 away."""
+    from nlos_render.transport import interreflection
+
+    cfg = small_cfg(**BESIDE)
+    f = np.zeros(16)
+    f[[0, 4, 8, 12]] = 1.0  # the column of cells beside the spots
+    mt = MitsubaTransport.from_config(
+        cfg,
+        estimator="cell_paths",
+        max_depth=5,
+        spp=256,
+        sampler="independent",
+        three_bounce="closed",
+    )
+    three = mt.closed_form().render(f).numpy()
+    traced = np.array([(mt.render(f, seed=10 + k) - three).sum() for k in range(8)])
+    se = traced.std(ddof=1) / np.sqrt(len(traced))
+
+    def model():
+        m = AnalyticTransport.from_config(cfg, dtype="float64", orders=1)
+        return float(m.render(f).numpy().sum() - m.with_orders(0).render(f).numpy().sum())
+
+    whole = model()
+    assert abs(traced.mean() - whole) < 4 * se, (traced.mean(), whole, se)
+    monkeypatch.setattr(interreflection, "wall_nodes", _holes(mt.scene, mt.spot))
+    holed = model()
+    assert whole - holed > 8 * se, (whole, holed, se)
+
+
 def test_the_closed_three_bounce_needs_cell_paths():
     with pytest.raises(ConfigError, match="transport.three_bounce"):
         MitsubaTransport.from_config(small_cfg(), estimator="targeted", three_bounce="closed")

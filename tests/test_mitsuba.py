@@ -179,3 +179,47 @@ def test_no_kernel_is_compiled_again_for_new_seeds_targets_or_spots(estimator):
     launched = [k for k in history if k.get("type") == dr.KernelType.JIT]
     assert launched, "no kernel launched"
     assert not [k for k in launched if not k.get("cache_hit", False)]
+
+
+def test_the_scene_blocks_occluder_light_where_the_model_board_does():
+    """Segments wall -> occluder, cast in the loaded scene of a cell target (Mitsuba's
+    ray_test), are blocked exactly where the radiosity model's board blocks them: the cells
+    tile the board, so no separate board lies behind them. A board 1 mm behind the cells (the
+    scene before, which took ~0.26% of the 0.3 m scene's interreflection) disagrees on
+    ~0.2% of these segments (measured: 0 and 45 of 20 000)."""
+    from nlos_render.mitsuba.variant import mitsuba
+    from nlos_render.scene.geometry import WALL_NORMAL, Rectangle
+    from nlos_render.transport.interreflection import transfer
+
+    mi = mitsuba()
+    cfg = small_cfg(**{"scene.target.distance": 0.3})
+    mt = MitsubaTransport.from_config(cfg, spp=1)
+    sc = mt.scene
+    rng = np.random.default_rng(5)
+    n = 20_000
+    o = sc.occluder
+    occ = o.center + rng.uniform(-1, 1, (n, 1)) * o.half_u + rng.uniform(-1, 1, (n, 1)) * o.half_v
+    wall = np.column_stack([rng.uniform(-0.7, 0.7, (n, 2)), np.zeros(n)])
+    d = occ - wall
+    dist = np.linalg.norm(d, axis=1)
+    u = d / dist[:, None]
+    start = wall + 1e-5 * u  # off the wall's (and the spots') surface
+    ray = mi.Ray3f(mi.Point3f(*start.T), mi.Vector3f(*u.T))
+    ray.maxt = mi.Float(dist * (1 - 1e-4))
+    scene = mt._cells(np.zeros(sc.n_cells))
+    blocked = np.asarray(scene.ray_test(ray), dtype=bool)
+
+    def model(board):  # the segments the model's board cuts (the diagonal of each chunk)
+        g = [
+            np.diag(transfer(wall[c], occ[c], WALL_NORMAL, -WALL_NORMAL, [board]))
+            for c in np.array_split(np.arange(n), n // 1000)
+        ]
+        return np.concatenate(g) == 0
+
+    assert 0.2 < blocked.mean() < 0.8  # the sample straddles the board's shadow
+    exact = np.sum(blocked != model(sc.board))
+    assert exact <= 2, exact
+    b = sc.board
+    behind = Rectangle(b.center - 1e-3 * np.asarray(sc.target_normal), b.half_u, b.half_v)
+    shifted = np.sum(blocked != model(behind))
+    assert shifted > 25, shifted

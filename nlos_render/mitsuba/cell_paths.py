@@ -12,7 +12,9 @@ Per camera ray, from the wall point it sees, one vertex v per iteration of a sym
 
 - next-event estimation toward every spot (one AOV per spot) when v is not on the wall and the
   path has met a lit cell (v itself or an earlier vertex). Wall vertices are skipped: the spot
-  emitters lie in the wall's plane (filling its holes), so no wall point sees them;
+  emitters lie in the wall's plane (filling its holes), so no wall point sees them. The
+  emitters reflect as the wall does, so a vertex on one is a wall vertex (no next-event
+  estimation, the occluder's relay);
 - the next vertex from one of two disjoint parts of the surfaces, each estimate divided by the
   probability of choosing its part: with probability ``CELL_FRACTION`` a point on the lit cells,
   area-sampled (cell by area x albedo, as ``targeted``), kept if it is the first hit; otherwise
@@ -211,7 +213,8 @@ def _walk(self, scene, sampler, si, alive, shapes, first):
         on_cell = alive & on_cells(si)
         touched |= on_cell
         bsdf = si.bsdf()
-        nee = alive & touched & (si.shape != wall_ptr) & (depth >= self.first_nee)
+        in_wall = (si.shape == wall_ptr) | si.shape.is_emitter()  # the spots fill its holes
+        nee = alive & touched & ~in_wall & (depth >= self.first_nee)
         new = []
         for l, emitter in enumerate(spots):
             ds, w_e = emitter.sample_direction(si, sampler.next_2d(nee), nee)
@@ -242,9 +245,8 @@ def _walk(self, scene, sampler, si, alive, shapes, first):
         bs, _ = bsdf.sample(ctx, si, sampler.next_1d(rest), sampler.next_2d(rest), rest)
         d_rest = si.to_world(bs.wo)
         if dr.hint(self.occluder is not None, mode="scalar"):
-            from_wall = si.shape == wall_ptr
-            q = dr.select(from_wall | (si.shape == occ_ptr), RELAY_FRACTION, 0.0)
-            relay = _choose_rectangle(from_wall, self.occluder, self.footprint)
+            q = dr.select(in_wall | (si.shape == occ_ptr), RELAY_FRACTION, 0.0)
+            relay = _choose_rectangle(in_wall, self.occluder, self.footprint)
             c, hu, hv = relay
             on_relay = c + (2.0 * uv.x - 1.0) * hu + (2.0 * uv.y - 1.0) * hv
             d_rest = dr.select(u_tech < q, dr.normalize(on_relay - si.p), d_rest)

@@ -1,8 +1,9 @@
 """Path-traced stacks with Mitsuba 3: the same validated scene, rendered.
 
 Scene: the wall (diffuse rectangle), one small emitting rectangle per spot filling a hole in the
-wall (black BSDF, radiance rho_w E(s)/pi from the spot profile, so the spot is the wall's own
-reflection of the beam), the board's lit cells (diffuse, albedo rho_t f_j) on a black board, the
+wall (radiance rho_w E(s)/pi from the spot profile, so the spot is the wall's own reflection of
+the beam; the wall's BSDF, so light from the board reflects there as on the rest of the wall),
+the board's lit cells (diffuse, albedo rho_t f_j) on a black board, the
 occluder, and a perspective camera whose sensor is parallel to the wall (shifted principal point)
 so that its pixels see exactly the wall points of ``meta.json``.
 
@@ -93,7 +94,8 @@ def spot_half_extent(scene: Scene, spot: SpotProfile, l: int) -> tuple[float, fl
 
 def spot_emitter(scene: Scene, spot: SpotProfile, l: int, texels: int = 32) -> dict:
     """The emitting rectangle of spot l in the wall plane (it fills the wall's hole there):
-    radiance rho_w E / pi as a raw bitmap (W m^-2 sr^-1)."""
+    radiance rho_w E / pi as a raw bitmap (W m^-2 sr^-1), and the wall's diffuse BSDF (a black
+    one took ~0.4% of the 0.3 m scene's interreflection: 25 holes of ~7 cm^2 beside the board)."""
     mi = _mi()
     s = scene.spots[l]
     center = s.copy()
@@ -121,7 +123,7 @@ def spot_emitter(scene: Scene, spot: SpotProfile, l: int, texels: int = 32) -> d
     return {
         "type": "rectangle",
         "to_world": mi.ScalarTransform4f(m.tolist()),
-        "bsdf": _diffuse(0.0),
+        "bsdf": _diffuse(scene.wall_albedo),
         "emitter": emitter,
     }
 
@@ -225,9 +227,12 @@ def scene_dict(
                 }
     if board_gap is not None:
         gap = board_gap
-    b = scene.board
-    m = _frame_matrix(b.center - gap * scene.target_normal, b.half_u, b.half_v, scene.target_normal)
-    d["board"] = {"type": "rectangle", "to_world": T(m.tolist()), "bsdf": _diffuse(0.0, True)}
+    if f is None:  # the cells tile the board: for a cell target they are the board
+        b = scene.board
+        m = _frame_matrix(
+            b.center - gap * scene.target_normal, b.half_u, b.half_v, scene.target_normal
+        )
+        d["board"] = {"type": "rectangle", "to_world": T(m.tolist()), "bsdf": _diffuse(0.0, True)}
     if scene.occluder is not None:
         o = scene.occluder
         m = _frame_matrix(o.center, o.half_u, o.half_v, [0, 0, 1])

@@ -8,7 +8,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
         <emitter type="area" name="emitter">
@@ -25,7 +25,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
         <emitter type="area" name="emitter">
@@ -42,7 +42,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
         <emitter type="area" name="emitter">
@@ -59,7 +59,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
         <emitter type="area" name="emitter">
@@ -76,7 +76,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
         <emitter type="area" name="emitter">
@@ -93,7 +93,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
         <emitter type="area" name="emitter">
@@ -110,7 +110,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
         <emitter type="area" name="emitter">
@@ -127,7 +127,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
         <emitter type="area" name="emitter">
@@ -144,7 +144,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
         <emitter type="area" name="emitter">
@@ -161,7 +161,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
         <emitter type="area" name="emitter">
@@ -178,7 +178,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
         <emitter type="area" name="emitter">
@@ -195,7 +195,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
         <emitter type="area" name="emitter">
@@ -212,7 +212,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
         <emitter type="area" name="emitter">
@@ -229,7 +229,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
         <emitter type="area" name="emitter">
@@ -246,7 +246,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
         <emitter type="area" name="emitter">
@@ -263,7 +263,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
         <emitter type="area" name="emitter">
@@ -280,7 +280,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
         <emitter type="area" name="emitter">
@@ -297,7 +297,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
         <emitter type="area" name="emitter">
@@ -314,7 +314,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
         <emitter type="area" name="emitter">
@@ -331,7 +331,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
         <emitter type="area" name="emitter">
@@ -348,7 +348,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
         <emitter type="area" name="emitter">
@@ -365,7 +365,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
         <emitter type="area" name="emitter">
@@ -382,7 +382,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
         <emitter type="area" name="emitter">
@@ -399,7 +399,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
         <emitter type="area" name="emitter">
@@ -416,7 +416,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
         <emitter type="area" name="emitter">

@@ -8,7 +8,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -18,7 +18,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -28,7 +28,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -38,7 +38,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -48,7 +48,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -58,7 +58,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
         <emitter type="area" name="emitter">
@@ -75,7 +75,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -85,7 +85,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -95,7 +95,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -105,7 +105,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -115,7 +115,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -125,7 +125,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -135,7 +135,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -145,7 +145,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -155,7 +155,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -165,7 +165,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -175,7 +175,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -185,7 +185,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -195,7 +195,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -205,7 +205,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -215,7 +215,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -225,7 +225,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -235,7 +235,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -245,7 +245,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -255,7 +255,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>

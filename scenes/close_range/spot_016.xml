@@ -8,7 +8,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -18,7 +18,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -28,7 +28,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -38,7 +38,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -48,7 +48,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -58,7 +58,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -68,7 +68,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -78,7 +78,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -88,7 +88,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -98,7 +98,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -108,7 +108,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -118,7 +118,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -128,7 +128,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -138,7 +138,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -148,7 +148,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -158,7 +158,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -168,7 +168,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
         <emitter type="area" name="emitter">
@@ -185,7 +185,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -195,7 +195,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -205,7 +205,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -215,7 +215,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -225,7 +225,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -235,7 +235,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -245,7 +245,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>
@@ -255,7 +255,7 @@
         </transform>
         <bsdf type="diffuse" name="bsdf">
             <texture type="uniform" name="reflectance">
-                <float name="value" value="0.0"/>
+                <float name="value" value="0.8"/>
             </texture>
         </bsdf>
     </shape>

@@ -676,18 +676,6 @@
             </texture>
         </bsdf>
     </shape>
-    <shape type="rectangle" id="board">
-        <transform name="to_world">
-            <matrix value="0.0 0.20000000298023224 0.0 0.0 0.20000000298023224 0.0 0.0 0.0 0.0 0.0 -1.0 0.5009999871253967 0.0 0.0 0.0 1.0"/>
-        </transform>
-        <bsdf type="twosided" name="bsdf">
-            <bsdf type="diffuse" name="bsdf">
-                <texture type="uniform" name="reflectance">
-                    <float name="value" value="0.0"/>
-                </texture>
-            </bsdf>
-        </bsdf>
-    </shape>
     <shape type="rectangle" id="occluder">
         <transform name="to_world">
             <matrix value="0.25 0.0 0.0 0.0 0.0 0.25 0.0 0.0 0.0 0.0 1.0 0.6000000238418579 0.0 0.0 0.0 1.0"/>
