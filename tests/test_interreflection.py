@@ -16,7 +16,12 @@ from nlos_render.config import ConfigError
 from nlos_render.scene.geometry import WALL_NORMAL, Scene
 from nlos_render.scene.spot import SpotProfile
 from nlos_render.transport.analytic import AnalyticTransport
-from nlos_render.transport.interreflection import graded_breaks, transfer, wall_nodes
+from nlos_render.transport.interreflection import (
+    board_shadow,
+    graded_breaks,
+    transfer,
+    wall_nodes,
+)
 
 FACING = -WALL_NORMAL  # a board node faces the wall
 
@@ -59,6 +64,70 @@ def test_wall_quadrature_of_two_points_matches_an_adaptive_quadrature():
 
     ref, err = dblquad(integrand, -hx, hx, -hy, hy, epsabs=0, epsrel=1e-8)
     assert _wall_integral(scene, x0, x1) == pytest.approx(ref, rel=1e-5)
+
+
+@pytest.mark.parametrize("d", [0.1, 0.3, 0.5])
+def test_cell_to_occluder_through_the_wall_matches_the_visible_wall_integrated(d):
+    """sum_k G(n, k) dA_k G(k, o) V(k, o), the board's shadow cutting V, for two occluder nodes:
+    the exchange's (the whole wall minus the shadow's quadrature) against scipy's dblquad on
+    the visible wall split into rectangles (an untilted board's shadow is one), the shadow
+    inside the wall at 0.1 and 0.3 m and clipped by it at 0.5 m. The wall panels alone, V
+    evaluated at their nodes (the rule before), miss the reference by > 1% here."""
+    scene = _scene(d)
+    hx, hy = scene.wall_half_size
+    spot = SpotProfile.from_config(small_cfg().scene.laser)
+    ex = AnalyticTransport(scene, spot, dtype="float64", orders=1).exchange()
+    n = 5  # a cell node
+    x = ex.x[n]
+    c = scene.board.corners
+    nodes = transfer(x[None], ex.w, FACING, WALL_NORMAL)[0] * ex.dA
+    worst = 0.0
+    for i in (0, 100):
+        o = ex.occluder.x[i]
+        p = o[:2] + (c[:, :2] - o[:2]) * (o[2] / (o[2] - c[:, 2]))[:, None]
+        x0, y0 = np.maximum(p.min(0), [-hx, -hy])
+        x1, y1 = np.minimum(p.max(0), [hx, hy])
+
+        def integrand(yy, xx, o=o):
+            w = np.array([xx, yy, 0.0])
+            return x[2] ** 2 * o[2] ** 2 / (np.sum((w - x) ** 2) * np.sum((w - o) ** 2)) ** 2
+
+        parts = [(-hx, x0, -hy, hy), (x1, hx, -hy, hy), (x0, x1, -hy, y0), (x0, x1, y1, hy)]
+        ref = sum(
+            dblquad(integrand, a, b, lo, hi, epsabs=0, epsrel=1e-9)[0]
+            for a, b, lo, hi in parts
+            if b > a and hi > lo
+        )
+        got = ex.T_co[n, i] / (scene.wall_albedo / math.pi * ex.occluder.a[i])
+        assert got == pytest.approx(ref, rel=1e-4), (i, got / ref)
+        at_nodes = nodes @ transfer(o[None], ex.w, FACING, WALL_NORMAL, [scene.board])[0]
+        worst = max(worst, abs(at_nodes / ref - 1))
+    assert worst > 0.01, worst
+
+
+@pytest.mark.parametrize("distance", [0.3, 0.5])
+def test_the_board_shadow_is_where_the_board_blocks_and_its_rule_has_its_area(distance):
+    """A tilted board (yaw 10, pitch 6 deg): wall points are blocked from an occluder node
+    (``transfer``'s segment test) exactly where they lie in the projected quadrilateral, and
+    the shadow's quadrature weights sum to its area on the wall (clipped there at 0.5 m)."""
+    scene = _scene(distance, **{"scene.target.yaw": 10.0, "scene.target.pitch": 6.0})
+    hx, hy = scene.wall_half_size
+    o = scene.occluder.center + 0.6 * scene.occluder.half_u - 0.3 * scene.occluder.half_v
+    q, wq = board_shadow(scene.board, o, 0.05, (hx, hy))
+    c = scene.board.corners
+    quad = o[:2] + (c[:, :2] - o[:2]) * (o[2] / (o[2] - c[:, 2]))[:, None]
+    rng = np.random.default_rng(3)
+    pts = np.column_stack([rng.uniform(-hx, hx, 4000), rng.uniform(-hy, hy, 4000), np.zeros(4000)])
+    blocked = transfer(pts, o[None], WALL_NORMAL, FACING, [scene.board])[:, 0] == 0
+    edges = np.roll(quad, -1, axis=0) - quad
+    rel = pts[:, None, :2] - quad[None]
+    cross = edges[None, :, 0] * rel[..., 1] - edges[None, :, 1] * rel[..., 0]
+    inside = np.all(cross > 0, axis=1) | np.all(cross < 0, axis=1)
+    assert 0.05 < inside.mean() and np.array_equal(blocked, inside)
+    assert np.all(np.abs(q[:, 0]) <= hx) and np.all(np.abs(q[:, 1]) <= hy)
+    area = 4 * hx * hy * inside.mean()  # Monte Carlo over the wall, against the rule's
+    se = 4 * hx * hy * np.sqrt(inside.mean() * (1 - inside.mean()) / len(pts))
+    assert abs(wq.sum() - area) < 4 * se, (wq.sum(), area, se)
 
 
 def test_graded_breaks_cover_the_wall_finely_near_the_board():

@@ -218,7 +218,8 @@ def config_hash(cfg: DictConfig) -> str:
 def transport_key(cfg: DictConfig) -> str:
     """sha256 of what the basis depends on: the scene (less camera noise settings, and for the
     closed form the occluder, which it ignores) and the transport (less threads); a path-traced
-    basis also on its Monte Carlo settings and seed."""
+    basis also on its Monte Carlo settings and seed, a radiosity one (orders != 0) on its
+    quadrature."""
     scene = OmegaConf.to_container(cfg.scene, resolve=True)
     for k in ("aperture_diameter", "exposure", "quantum_efficiency", "transmission"):
         scene["camera"].pop(k, None)
@@ -232,6 +233,10 @@ def transport_key(cfg: DictConfig) -> str:
         payload.update(render=render, seed=int(cfg.seed))
     elif not cfg.transport.get("orders", 0):  # the three-bounce form ignores the occluder
         scene.pop("occluder", None)
+    else:  # the radiosity system's quadrature shapes the basis too
+        from nlos_render.transport.interreflection import quadrature_meta
+
+        payload["radiosity_quadrature"] = quadrature_meta()
     return hashlib.sha256(_canonical(payload)).hexdigest()
 
 

@@ -43,7 +43,7 @@ from nlos_render.config import ConfigError
 from nlos_render.progress import Progress
 from nlos_render.scene.geometry import WALL_NORMAL, Scene
 from nlos_render.scene.spot import SpotProfile
-from nlos_render.transport.interreflection import WallExchange
+from nlos_render.transport.interreflection import WallExchange, quadrature_meta
 from nlos_render.transport.quadrature import gauss_square
 
 OMITS = (
@@ -473,7 +473,7 @@ class AnalyticTransport:
             "wall_phong": vars(self.wall_phong),
             "orders": self.orders,
             "omits": list(OMITS_WITH_ORDERS if self.orders else OMITS),
-        }
+        } | ({"radiosity_quadrature": quadrature_meta()} if self.orders else {})
 
 
 def _checked_orders(orders: int, form: str) -> int:

@@ -27,24 +27,53 @@ all of them, by eliminating the occluder once (f-independent) and solving the li
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from nlos_render.errors import ConfigError
 from nlos_render.scene.geometry import WALL_NORMAL, Rectangle, Scene
 
 PANEL_ORDER = 4  # Gauss-Legendre nodes per wall panel axis
 OCCLUDER_NODES = 12  # occluder quadrature: OCCLUDER_NODES^2 Gauss-Legendre nodes
+OCCLUDER_SUB = 2  # an occluder node's visibility: the mean over SUB^2 points of its patch
+# the board's shadow (its integrand is smooth): Gauss-Legendre panels of SHADOW_ORDER^2 nodes,
+# their sides SHADOW_SIDE x the wall's fine panels' (within 2.3e-5 of an adaptive quadrature a
+# cell -> occluder pair at 0.1-0.5 m, at 0.39x the nodes of the wall's own rule: 1.8e-6)
+SHADOW_ORDER = 5
+SHADOW_SIDE = 2.0
+SHADOW_CHUNK = 16  # occluder nodes whose board shadows are integrated in one array
 FINE_FRACTION = 0.5  # fine wall panels: this fraction of the board's least distance
 MARGIN = 4.0  # fine panels reach this many board distances past the board's footprint
 GROWTH = 1.5  # panel growth factor outside the fine region
 _OCC_NORMAL = -WALL_NORMAL  # the occluder side that faces the wall
 
 
+def quadrature_meta() -> dict:
+    """The radiosity system's quadrature, for meta.json and the basis cache's key (a change
+    here changes every orders != 0 basis)."""
+    return {
+        "panel_order": PANEL_ORDER,
+        "fine_fraction": FINE_FRACTION,
+        "margin": MARGIN,
+        "growth": GROWTH,
+        "occluder_nodes": OCCLUDER_NODES,
+        "occluder_sub": OCCLUDER_SUB,
+        # the cells' kernel to the occluder: the whole wall minus the board's shadow
+        "board_shadow": {"order": SHADOW_ORDER, "side": SHADOW_SIDE},
+    }
+
+
+@functools.cache
+def _legendre(order: int) -> tuple[np.ndarray, np.ndarray]:
+    return np.polynomial.legendre.leggauss(order)
+
+
 def gauss_segment(lo: float, hi: float, order: int) -> tuple[np.ndarray, np.ndarray]:
     """Gauss-Legendre nodes and weights on [lo, hi]."""
-    t, w = np.polynomial.legendre.leggauss(order)
+    t, w = _legendre(order)
     half = 0.5 * (hi - lo)
     return lo + half * (t + 1.0), half * w
 
@@ -86,23 +115,119 @@ def wall_nodes(scene: Scene, heights: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return pts, (wx[:, None] * wy[None, :]).reshape(-1)
 
 
+def board_shadow(
+    board: Rectangle, o: np.ndarray, h: float, wall_half
+) -> tuple[np.ndarray, np.ndarray]:
+    """(Q, 3) points and (Q,) weights (m^2) of a quadrature over the board's shadow on the wall
+    (z = 0) seen from the point ``o`` behind it: the board's corners projected from o span a
+    quadrilateral (a plane's central projection keeps straight edges), clipped to the wall
+    (``wall_half`` (hx, hy) m): one quadrilateral, or where the clip left more corners a fan
+    of degenerate ones (triangles), each mapped bilinearly from rectangles of sides <= ``h``
+    (m) with SHADOW_ORDER^2 Gauss-Legendre nodes."""
+    c = board.corners
+    if np.any(c[:, 2] >= o[2]):
+        raise ConfigError(
+            "scene.occluder.center",
+            f"z = {o[2]:g} m",
+            f"the board reaches the occluder's plane (a corner at z = {c[:, 2].max():.4g} m)",
+        )
+    quad = o[:2] + (c[:, :2] - o[:2]) * (o[2] / (o[2] - c[:, 2]))[:, None]  # (4, 2)
+    poly = _clip_to_box(quad, *wall_half)
+    if len(poly) < 3:
+        return np.zeros((0, 3)), np.zeros(0)
+    fan = [np.stack([poly[0], poly[i], poly[i + 1], poly[i + 1]]) for i in range(1, len(poly) - 1)]
+    quads = [poly] if len(poly) == 4 else fan
+    parts = [_quad_rule(q, h) for q in quads]
+    xy, w = np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+    return np.column_stack([xy, np.zeros(len(xy))]), w
+
+
+def _clip_to_box(poly: np.ndarray, hx: float, hy: float) -> np.ndarray:
+    """The convex polygon ``poly`` (M, 2) (ordered) clipped to |x| <= hx, |y| <= hy
+    (Sutherland-Hodgman), as (M', 2)."""
+    for axis, sign in ((0, 1.0), (0, -1.0), (1, 1.0), (1, -1.0)):
+        bound = (hx, hy)[axis]
+        out = []
+        for i, cur in enumerate(poly):
+            prev = poly[i - 1]
+            cur_in, prev_in = sign * cur[axis] <= bound, sign * prev[axis] <= bound
+            if cur_in != prev_in:  # the edge prev -> cur crosses the line sign x = bound
+                t = (sign * bound - prev[axis]) / (cur[axis] - prev[axis])
+                out.append(prev + t * (cur - prev))
+            if cur_in:
+                out.append(cur)
+        poly = np.array(out)
+        if len(poly) == 0:
+            break
+    return poly
+
+
+def _quad_rule(p: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """(Q, 2) points and (Q,) weights over the quadrilateral with corners ``p`` (4, 2) in order
+    (two equal corners: a triangle), bilinearly mapped from a grid of rectangles (sides in the
+    quadrilateral <= h) of SHADOW_ORDER^2 Gauss-Legendre nodes."""
+    m = [
+        max(1, math.ceil(max(np.linalg.norm(p[a1] - p[a0]), np.linalg.norm(p[b1] - p[b0])) / h))
+        for (a0, a1), (b0, b1) in (((0, 1), (3, 2)), ((0, 3), (1, 2)))  # xi's sides, eta's
+    ]
+    shape, d_xi, d_eta, w = _bilinear_grid(*m)
+    (ax, ay), (bx, by) = (d_xi @ p).T, (d_eta @ p).T
+    return shape @ p, w * np.abs(ax * by - ay * bx)
+
+
+@functools.cache
+def _bilinear_grid(m_xi: int, m_eta: int):
+    """The bilinear map's corner weights (Q, 4), their xi and eta derivatives (Q, 4) and the
+    Gauss-Legendre weights (Q,) on [-1, 1]^2 split into m_xi x m_eta rectangles."""
+    rules = []
+    for m in (m_xi, m_eta):
+        parts = [
+            gauss_segment(-1 + 2 * k / m, -1 + 2 * (k + 1) / m, SHADOW_ORDER) for k in range(m)
+        ]
+        rules.append([np.concatenate([q[i] for q in parts]) for i in (0, 1)])
+    (t_xi, w_xi), (t_eta, w_eta) = rules
+    xi, eta = (a.reshape(-1, 1) for a in np.meshgrid(t_xi, t_eta, indexing="ij"))
+    sx, sy = np.array([-1, 1, 1, -1]), np.array([-1, -1, 1, 1])  # the corners' (xi, eta)
+    shape = (1 + sx * xi) * (1 + sy * eta) / 4
+    return shape, sx * (1 + sy * eta) / 4, sy * (1 + sx * xi) / 4, np.outer(w_xi, w_eta).ravel()
+
+
 def transfer(
-    src: np.ndarray, dst: np.ndarray, n_src: np.ndarray, n_dst: np.ndarray, blockers=()
+    src: np.ndarray,
+    dst: np.ndarray,
+    n_src: np.ndarray,
+    n_dst: np.ndarray,
+    blockers=(),
+    src_patch: np.ndarray | None = None,
 ) -> np.ndarray:
     """(S, D) G = cos_src cos_dst / r^2 between point sets (float64), 0 behind either surface
-    or where a blocker (:class:`Rectangle`) cuts the segment. Every quantity is a projection
-    of the segments on a fixed vector, so only (S, D) arrays are formed."""
-
-    def along(v):  # (S, D) (dst - src) . v
-        return (dst @ v)[None, :] - (src @ v)[:, None]
-
+    or where a blocker (:class:`Rectangle`) cuts the segment; with ``src_patch`` (S, M, 3)
+    points over each source node's patch, times the fraction of them whose segment to dst no
+    blocker cuts (a blocker's shadow edge then cuts a node's patch partly, not the node
+    wholly). Every quantity is a projection of the segments on a fixed vector, so only (S, D)
+    arrays are formed."""
+    along = _along(src, dst)
     cs, cd = along(n_src), -along(n_dst)
     # |dst - src|^2 by one product (coordinates ~1 m, distances >= ~1 cm: no cancellation)
     r2 = (dst * dst).sum(1)[None, :] + (src * src).sum(1)[:, None] - 2.0 * (src @ dst.T)
     g = np.maximum(cs, 0.0) * np.maximum(cd, 0.0) / (r2 * r2)
-    for rect in blockers:
-        g[_crosses(src, dst, rect, along)] = 0.0
-    return g
+    if src_patch is None:
+        for rect in blockers:
+            g[_crosses(src, dst, rect, along)] = 0.0
+        return g
+    seen = np.zeros(g.shape)
+    for m in range(src_patch.shape[1]):
+        p = np.ascontiguousarray(src_patch[:, m])
+        open_ = np.ones(g.shape, dtype=bool)
+        for rect in blockers:
+            open_ &= ~_crosses(p, dst, rect, _along(p, dst))
+        seen += open_
+    return g * (seen / src_patch.shape[1])
+
+
+def _along(src: np.ndarray, dst: np.ndarray):
+    """v -> (S, D) (dst - src) . v."""
+    return lambda v: (dst @ v)[None, :] - (src @ v)[:, None]
 
 
 def _crosses(src, dst, rect: Rectangle, along) -> np.ndarray:
@@ -126,13 +251,23 @@ class Occluder:
     x: np.ndarray
     a: np.ndarray
     albedo: float
+    patch: np.ndarray  # (O, M, 3): M points spread over each node's patch (its visibility)
 
     @classmethod
-    def of(cls, rect: Rectangle, albedo: float, n: int = OCCLUDER_NODES) -> Occluder:
+    def of(
+        cls, rect: Rectangle, albedo: float, n: int = OCCLUDER_NODES, sub: int = OCCLUDER_SUB
+    ) -> Occluder:
         t, w = gauss_segment(-1.0, 1.0, n)
         x = rect.center + t[:, None, None] * rect.half_u + t[None, :, None] * rect.half_v
         area = 4 * np.linalg.norm(rect.half_u) * np.linalg.norm(rect.half_v)
-        return cls(x.reshape(-1, 3), (np.outer(w, w) / 4 * area).reshape(-1), float(albedo))
+        # node i's patch: the partition of [-1, 1] by the weights' cumulative sums (it holds
+        # node i), the midpoints of sub equal parts of it
+        edges = np.concatenate([[-1.0], -1.0 + np.cumsum(w)])
+        q = edges[:-1, None] + np.diff(edges)[:, None] * ((np.arange(sub) + 0.5) / sub)
+        pu, pv = q[:, None, :, None, None], q[None, :, None, :, None]
+        patch = rect.center + pu * rect.half_u + pv * rect.half_v  # (n, n, sub, sub, 3)
+        a = (np.outer(w, w) / 4 * area).reshape(-1)
+        return cls(x.reshape(-1, 3), a, float(albedo), patch.reshape(n * n, sub * sub, 3))
 
 
 class WallExchange:
@@ -152,6 +287,7 @@ class WallExchange:
         nt = scene.target_normal
         g_cw = transfer(self.x, self.w, nt, WALL_NORMAL)  # (N, K)
         self.T_cc = rho_w / math.pi * (g_cw * self.dA) @ g_cw.T * self.a[None, :]
+        self._fine = FINE_FRACTION * float(heights.min())  # the wall panels' side near the board
         self.occluder = None
         # every order's source and cell coupling (below: through the occluder too)
         self.S_eff, self.C, self.PT = self.S_c, self.T_cc, None
@@ -159,13 +295,14 @@ class WallExchange:
             occ = Occluder.of(scene.occluder, scene.occluder_albedo)
             board = [scene.board]
             g_ow = transfer(occ.x, self.w, _OCC_NORMAL, WALL_NORMAL, board)  # (O, K)
-            self.T_co = rho_w / math.pi * (g_cw * self.dA) @ g_ow.T * occ.a[None, :]  # (N, O)
-            self.T_oc = rho_w / math.pi * (g_ow * self.dA) @ g_cw.T * self.a[None, :]  # (O, N)
+            through = self._through_wall(g_cw, occ)  # (N, O)
+            self.T_co = rho_w / math.pi * through * occ.a[None, :]  # (N, O)
+            self.T_oc = rho_w / math.pi * through.T * self.a[None, :]  # (O, N)
             self.T_oo = rho_w / math.pi * (g_ow * self.dA) @ g_ow.T * occ.a[None, :]
             pts = np.asarray(spot_points, np.float64)
             L, S = pts.shape[:2]
-            g_so = transfer(pts.reshape(-1, 3), occ.x, WALL_NORMAL, _OCC_NORMAL, board)
-            g_so = g_so.reshape(L, S, -1)
+            g_so = transfer(occ.x, pts.reshape(-1, 3), _OCC_NORMAL, WALL_NORMAL, board, occ.patch)
+            g_so = g_so.T.reshape(L, S, -1)
             self.S_o = rho_w / math.pi * np.einsum("ls,lso->ol", spot_power, g_so)  # (O, L)
             self.d_o = occ.albedo / math.pi
             # every order through the occluder, eliminated once: P = (I - T_oo D_o)^-1; then
@@ -176,6 +313,34 @@ class WallExchange:
             self.C = self.T_cc + self.T_co @ (self.d_o * self.PT)
             self.occluder = occ
         self._views: dict = {}
+
+    def _through_wall(self, g_cw: np.ndarray, occ: Occluder) -> np.ndarray:
+        """(N, O) sum_k G(n, k) dA_k G(k, o) V(k, o): cell node n to occluder node o through
+        the wall, V the board's visibility. The whole wall's integral (no visibility) minus
+        that over the board's shadow from o (:func:`board_shadow`): both integrands are
+        smooth, where V's edge in the wall's panels is not (it left the occluder's light
+        uncertain by ~0.5%)."""
+        g_open = transfer(occ.x, self.w, _OCC_NORMAL, WALL_NORMAL)  # (O, K), nothing blocked
+        out = (g_cw * self.dA) @ g_open.T
+        nt = self.scene.target_normal
+        rules = [
+            board_shadow(self.scene.board, o, SHADOW_SIDE * self._fine, self.scene.wall_half_size)
+            for o in occ.x
+        ]
+        for start in range(0, len(occ.x), SHADOW_CHUNK):  # the shadows of a chunk of nodes at once
+            part = rules[start : start + SHADOW_CHUNK]
+            q = np.concatenate([r[0] for r in part])
+            owner = np.repeat(np.arange(len(part)), [len(r[1]) for r in part])
+            o = occ.x[start : start + len(part)][owner]
+            # G(k, o) of each shadow node k with its own occluder node, by the same formula
+            d = o - q
+            r2 = (d * d).sum(1)
+            g_q = np.maximum(d @ WALL_NORMAL, 0) * np.maximum(-(d @ _OCC_NORMAL), 0) / (r2 * r2)
+            v = g_q * np.concatenate([r[1] for r in part])
+            gv = transfer(self.x, q, nt, WALL_NORMAL) * v[None, :]  # (N, Q)
+            edges = np.concatenate([[0], np.cumsum([len(r[1]) for r in part])[:-1]])
+            out[:, start : start + len(part)] -= np.add.reduceat(gv, edges, axis=1)
+        return out
 
     # ------------------------------------------------------------------ per target
     def cell_irradiance(self, lit: np.ndarray, f: np.ndarray, orders: int):
@@ -233,7 +398,8 @@ class WallExchange:
     def _occluder_view(self, w: np.ndarray, weights: np.ndarray) -> np.ndarray:
         occ = self.occluder
         P, R = w.shape[:2]
-        g = transfer(occ.x, w.reshape(-1, 3), _OCC_NORMAL, WALL_NORMAL, [self.scene.board])
+        board = [self.scene.board]
+        g = transfer(occ.x, w.reshape(-1, 3), _OCC_NORMAL, WALL_NORMAL, board, occ.patch)
         return (g.reshape(-1, P, R) @ weights) * occ.a[:, None]
 
     def relay(self, view: np.ndarray, dE_o: np.ndarray) -> np.ndarray:
