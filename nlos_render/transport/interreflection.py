@@ -119,12 +119,15 @@ def board_shadow(
     board: Rectangle, o: np.ndarray, h: float, wall_half
 ) -> tuple[np.ndarray, np.ndarray]:
     """(Q, 3) points and (Q,) weights (m^2) of a quadrature over the board's shadow on the wall
-    (z = 0) seen from the point ``o`` behind it: the board's corners projected from o span a
-    quadrilateral (a plane's central projection keeps straight edges), clipped to the wall
+    (z = 0) seen from the point ``o`` behind it (none where the board lies beyond o): its
+    corners projected from o span a quadrilateral (a plane's central projection keeps straight
+    edges), clipped to the wall
     (``wall_half`` (hx, hy) m): one quadrilateral, or where the clip left more corners a fan
     of degenerate ones (triangles), each mapped bilinearly from rectangles of sides <= ``h``
     (m) with SHADOW_ORDER^2 Gauss-Legendre nodes."""
     c = board.corners
+    if np.all(c[:, 2] >= o[2]):  # the board lies beyond o: it casts no shadow from o
+        return np.zeros((0, 3)), np.zeros(0)
     if np.any(c[:, 2] >= o[2]):
         raise ConfigError(
             "scene.occluder.center",
@@ -336,10 +339,9 @@ class WallExchange:
             d = o - q
             r2 = (d * d).sum(1)
             g_q = np.maximum(d @ WALL_NORMAL, 0) * np.maximum(-(d @ _OCC_NORMAL), 0) / (r2 * r2)
-            v = g_q * np.concatenate([r[1] for r in part])
-            gv = transfer(self.x, q, nt, WALL_NORMAL) * v[None, :]  # (N, Q)
-            edges = np.concatenate([[0], np.cumsum([len(r[1]) for r in part])[:-1]])
-            out[:, start : start + len(part)] -= np.add.reduceat(gv, edges, axis=1)
+            by_node = np.zeros((len(q), len(part)))  # each shadow node's weight, in its column
+            by_node[np.arange(len(q)), owner] = g_q * np.concatenate([r[1] for r in part])
+            out[:, start : start + len(part)] -= transfer(self.x, q, nt, WALL_NORMAL) @ by_node
         return out
 
     # ------------------------------------------------------------------ per target
