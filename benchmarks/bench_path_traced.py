@@ -67,7 +67,7 @@ RENDER_COLUMNS = [
 DECODE_COLUMNS = ["scene", "light", "decoder", "exact", "ssim", "psnr", "seconds_per_stack"]
 FMT = {
     "seconds_per_stack": "{:.2f}",
-    "total_vs_model": "{:.4f}",
+    "total_vs_model": "{:.5f}",
     "z": "{:+.1f}",
     "three_bounce_vs_closed": "{:.5f}",
     "z3": "{:+.1f}",
@@ -135,9 +135,19 @@ def render_set(label, preset, n, spp, cap, noise_stacks, three_bounce):
         np.savez(path.with_suffix(".tmp.npz"), Y=Y, Y2=Y2, seconds=sec, key=key)
         path.with_suffix(".tmp.npz").replace(path)
     # agreement of the totals with the model, in standard errors of the paired MC difference
-    # the radiosity model truncated at the same depth (orders = (depth - 3) / 2)
-    closed = truth.factors.transport.with_orders((depth - 3) // 2)
-    model_tot = np.array([closed.render(truth.target_of(int(i))[1]).sum() for i in idx])
+    # the radiosity model truncated at the same depth (orders = (depth - 3) / 2), its
+    # three-bounce part at the set's quadrature where the set takes that part from the closed
+    # form (CLOSED_ORDERS against the corpus's: ~3e-4 of the light at 0.3 m)
+    model = truth.factors.transport.with_orders((depth - 3) // 2)
+    three = model.with_orders(0)
+
+    def model_total(f):
+        tot = float(model.render(f).sum())
+        if three_bounce == "closed":
+            tot += float(pt.closed_form().render(f.reshape(-1)).sum() - three.render(f).sum())
+        return tot
+
+    model_tot = np.array([model_total(truth.target_of(int(i))[1]) for i in idx])
     ratio = Y.sum((1, 2, 3)) / model_tot
     se_one = np.std(Y[: len(Y2)].sum((1, 2, 3)) - Y2.sum((1, 2, 3)), ddof=1) / np.sqrt(2)
     se = np.sqrt(np.mean((se_one / model_tot) ** 2) / n)
@@ -251,8 +261,8 @@ def main() -> None:
         f"{args.spp} spp, the "
         "depth `transport=auto` picks (capped at "
         f"{args.max_depth}); `benchmarks/bench_path_traced.py`. `total_vs_model`: the path-traced"
-        " light over the radiosity model's at the same depth (z: its distance from 1 in "
-        "standard errors); "
+        " light over the radiosity model's at the same depth (under `closed` its three-bounce "
+        "part at the set's quadrature; z: its distance from 1 in standard errors); "
         "`mc_over_camera`: the Monte Carlo noise per pixel over the camera's; "
         "`three_bounce_vs_closed`: the three-bounce paths traced over the closed form that "
         "`closed` adds (z3: in standard errors).\n\n"
