@@ -12,11 +12,12 @@ lights, each with the same camera-noise draw, separate the two causes:
 - the path-traced stack Y: both;
 - (Y + Y2) / 2: the same model error, half the Monte Carlo variance.
 
-And two controls on the model's side: its stacks truncated at the set's depth (the orders the
-set leaves out), and with their three-bounce part at the set's quadrature orders
-(``CLOSED_ORDERS`` against the corpus's).
+And controls on the model's side: its stacks truncated at the set's depth (the orders the set
+leaves out), with their three-bounce part at the set's quadrature orders (``CLOSED_ORDERS``
+against the corpus's), and with the interreflection (every order beyond three bounces) scaled by
+1 + e for a few e: how far the pair-term decoder's model of it may be off.
 
-    .venv/bin/python benchmarks/bench_path_traced_gap.py      # 60 targets, ~10 min (2 cores)
+    .venv/bin/python benchmarks/bench_path_traced_gap.py      # 60 targets, ~15 min (2 cores)
 
 The second renders are kept in outputs/bench/path_traced/0.3_m_second.npz. Writes
 benchmarks/results/path_traced_gap.{md,json}.
@@ -41,6 +42,7 @@ from nlos_render.corpus.sampler import Sampler
 SCENE = "0.3 m"
 SPP, DEPTH, SEED = 768, 5, 2**30  # the set's settings; its second renders' seed offset
 COLUMNS = ["light", "monte_carlo", "model_error", "exact", "ssim", "psnr"]
+SCALES = (-0.01, -0.005, -0.002, 0.005)  # e: the model's interreflection times 1 + e
 FMT = {"exact": "{:.3f}", "ssim": "{:.4f}", "psnr": "{:.2f}"}
 
 
@@ -105,6 +107,10 @@ def main() -> None:
         "radiosity model": ("none", "none"),
         f"radiosity model truncated at depth {DEPTH}": ("none", "orders > 1 left out"),
         "radiosity model, three-bounce part at the set's quadrature": ("none", "none"),
+        **{
+            f"radiosity model, interreflection x {1 + e:.3f}": ("none", f"{100 * e:+.1f}% of it")
+            for e in SCALES
+        },
         "radiosity model + its own Monte Carlo residual": ("full", "none"),
         "path traced": ("full", "full"),
         "mean of two path-traced renders": ("half", "full"),
@@ -119,7 +125,9 @@ def main() -> None:
         short = truncated.render(f).numpy()
         expected.append(short + quad)
         interreflection.append(short - three.render(f).numpy())
-        clean = [M, short, M + quad, M + R, Y[j], (Y[j] + Y2[j]) / 2]
+        H = M - three.render(f).numpy()  # every order beyond three bounces
+        scaled = [M + e * H for e in SCALES]
+        clean = [M, short, M + quad, *scaled, M + R, Y[j], (Y[j] + Y2[j]) / 2]
         for name, y in zip(lights, clean, strict=True):  # the same camera draw for each
             noisy, _ = truth.capture(np.asarray(y, np.float32), int(i))
             F[name].append(dec(np.asarray(noisy, np.float64).reshape(-1) / like.peak))

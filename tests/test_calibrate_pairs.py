@@ -57,9 +57,10 @@ def test_one_known_target_calibrates_the_radiosity_model(moved):
     stack grows 2.8% per mm of distance, so gain and distance trade: 1 mm is worth 0.028 of
     gain, and the laser is 1.6 of the gain's spreads weaker than assumed; fitted 108.8 mm),
     and every one of the 7 decodes exactly, their gain within 0.01 of what the fitted distance
-    calls for (the true 0.92, plus 0.028 per mm short). The fit to the unknown stacks takes as its prior what the known capture left, centred on that fit, not
-    on the assumption (centred there, the prior pulled a 1 deg tilt in the attainable scene
-    back to 0 of 10; benchmarks/results/mismatch_interreflection_known.md)."""
+    calls for (the true 0.92, plus 0.028 per mm short). The fit to the unknown stacks takes
+    as its prior what the known capture left, centred on that fit, not on the assumption
+    (centred there, the prior pulled a 1 deg tilt in the attainable scene back to 0 of 10;
+    benchmarks/results/mismatch_interreflection_known.md)."""
     from nlos_learn.decoders.calibrate_pairs import SelfCalibratingPairDecoder
     from nlos_learn.decoders.interreflection import PairTermDecoder
 
