@@ -3,9 +3,10 @@
 Scene: the wall (diffuse rectangle), one small emitting rectangle per spot filling a hole in the
 wall (radiance rho_w E(s)/pi from the spot profile, so the spot is the wall's own reflection of
 the beam; the wall's BSDF, so light from the board reflects there as on the rest of the wall),
-the board's lit cells (diffuse, albedo rho_t f_j) on a black board, the
-occluder, and a perspective camera whose sensor is parallel to the wall (shifted principal point)
-so that its pixels see exactly the wall points of ``meta.json``.
+the board's cells (diffuse, albedo rho_t f_j, unlit ones black: they tile the board, so they
+are its only surface) or a glyph mesh on a black board, the occluder, and a perspective camera
+whose sensor is parallel to the wall (shifted principal point) so that its pixels see exactly
+the wall points of ``meta.json``.
 
 Estimators:
 ``targeted`` (default): a three-bounce estimator written as a Mitsuba ``SamplingIntegrator``.
@@ -56,7 +57,7 @@ from nlos_render.scene.spot import SpotProfile
 from nlos_render.transport.analytic import AnalyticTransport
 
 POINT_SPOT_SIZE = 1e-3  # m, edge of the emitting square of a `point` spot
-BOARD_GAP = 1e-3  # m between the cells and the black board behind them
+BOARD_GAP = 1e-3  # m behind the target plane: the black board of a scene without cells
 OTHER_SPOTS_SCALE = 1e-30  # radiance factor of the spots not being rendered (path estimator)
 SPOT_ORDER = 8  # spot quadrature order that sizes and normalises the emitter bitmap
 # (cell, pixel, spot) quadrature orders of three_bounce="closed": against (8, 8, 24) a pixel's
@@ -95,7 +96,7 @@ def spot_half_extent(scene: Scene, spot: SpotProfile, l: int) -> tuple[float, fl
 def spot_emitter(scene: Scene, spot: SpotProfile, l: int, texels: int = 32) -> dict:
     """The emitting rectangle of spot l in the wall plane (it fills the wall's hole there):
     radiance rho_w E / pi as a raw bitmap (W m^-2 sr^-1), and the wall's diffuse BSDF (a black
-    one took ~0.4% of the 0.3 m scene's interreflection: 25 holes of ~7 cm^2 beside the board)."""
+    one took 0.43% of the 0.3 m scene's interreflection: 25 holes of ~7 cm^2 beside the board)."""
     mi = _mi()
     s = scene.spots[l]
     center = s.copy()
@@ -154,8 +155,9 @@ def scene_dict(
 ) -> dict:
     """The Mitsuba scene of ``scene`` showing target f (J,) as cells of albedo rho_t f_j (all
     J cells, unlit ones black, so every f gives the same scene structure and kernels), or the
-    glyph ``mesh`` (of value ``mesh_value``), or no target when both are None. The black
-    board sits ``board_gap`` behind the target plane (default: behind the cells or the mesh).
+    glyph ``mesh`` (of value ``mesh_value``), or no target when both are None. Without cells a
+    black board sits ``board_gap`` behind the target plane (default: behind the mesh, or
+    BOARD_GAP); the cells tile the board, so a cell target has no other board.
 
     Shapes whose id starts with ``target_`` are the ones the targeted estimator samples.
     """
