@@ -90,6 +90,13 @@ def traced(cfg, depth: int, spp: int, three_bounce: str) -> MitsubaTransport:
     )
 
 
+def quadrature_offset(pt, three, f) -> np.ndarray:
+    """(L, H, W) float64: the three-bounce light of cell values ``f`` at the quadrature that
+    ``pt`` (three_bounce="closed") adds (CLOSED_ORDERS), minus the model ``three``'s (orders 0,
+    the corpus's quadrature): what a model stack needs to carry a closed set's light."""
+    return pt.closed_form().render(np.reshape(f, -1)).numpy() - three.render(f).numpy()
+
+
 def three_bounce_check(pt, stacks, seed0):
     """The closed form's three-bounce light against the same paths traced (``pt``'s scene,
     spp and sampler, max_depth 3) on ``stacks`` [(index, f)]: (mean ratio of the totals,
@@ -144,7 +151,7 @@ def render_set(label, preset, n, spp, cap, noise_stacks, three_bounce):
     def model_total(f):
         tot = float(model.render(f).sum())
         if three_bounce == "closed":
-            tot += float(pt.closed_form().render(f.reshape(-1)).sum() - three.render(f).sum())
+            tot += float(quadrature_offset(pt, three, f).sum())
         return tot
 
     model_tot = np.array([model_total(truth.target_of(int(i))[1]) for i in idx])

@@ -32,7 +32,7 @@ import numpy as np
 from _common import quiet, table, write_results
 from _scoring import cell_scores
 from bench_light import CACHE, PROTOCOL, model
-from bench_path_traced import SCENES, STACKS, traced
+from bench_path_traced import SCENES, STACKS, quadrature_offset, traced
 
 from nlos_learn.bayes.bound import test_indices
 from nlos_learn.decoders.interreflection import PairTermDecoder
@@ -121,11 +121,12 @@ def main() -> None:
         M = np.asarray(truth.sample(int(i)).y_clean, np.float64)
         R = (Y[j] - Y2[j]) / np.sqrt(2)
         f = truth.target_of(int(i))[1]
-        quad = pt.closed_form().render(f.reshape(-1)).numpy() - three.render(f).numpy()
+        quad = quadrature_offset(pt, three, f)
         short = truncated.render(f).numpy()
         expected.append(short + quad)
-        interreflection.append(short - three.render(f).numpy())
-        H = M - three.render(f).numpy()  # every order beyond three bounces
+        m3 = three.render(f).numpy()
+        interreflection.append(short - m3)
+        H = M - m3  # every order beyond three bounces
         scaled = [M + e * H for e in SCALES]
         clean = [M, short, M + quad, *scaled, M + R, Y[j], (Y[j] + Y2[j]) / 2]
         for name, y in zip(lights, clean, strict=True):  # the same camera draw for each

@@ -214,18 +214,17 @@ def transfer(
     # |dst - src|^2 by one product (coordinates ~1 m, distances >= ~1 cm: no cancellation)
     r2 = (dst * dst).sum(1)[None, :] + (src * src).sum(1)[:, None] - 2.0 * (src @ dst.T)
     g = np.maximum(cs, 0.0) * np.maximum(cd, 0.0) / (r2 * r2)
-    if src_patch is None:
-        for rect in blockers:
-            g[_crosses(src, dst, rect, along)] = 0.0
+    if not blockers:
         return g
+    points = src[:, None] if src_patch is None else src_patch  # the node itself: M = 1
     seen = np.zeros(g.shape)
-    for m in range(src_patch.shape[1]):
-        p = np.ascontiguousarray(src_patch[:, m])
+    for m in range(points.shape[1]):
+        p = np.ascontiguousarray(points[:, m])
         open_ = np.ones(g.shape, dtype=bool)
         for rect in blockers:
             open_ &= ~_crosses(p, dst, rect, _along(p, dst))
         seen += open_
-    return g * (seen / src_patch.shape[1])
+    return g * (seen / points.shape[1])
 
 
 def _along(src: np.ndarray, dst: np.ndarray):
@@ -334,13 +333,10 @@ class WallExchange:
             part = rules[start : start + SHADOW_CHUNK]
             q = np.concatenate([r[0] for r in part])
             owner = np.repeat(np.arange(len(part)), [len(r[1]) for r in part])
-            o = occ.x[start : start + len(part)][owner]
-            # G(k, o) of each shadow node k with its own occluder node, by the same formula
-            d = o - q
-            r2 = (d * d).sum(1)
-            g_q = np.maximum(d @ WALL_NORMAL, 0) * np.maximum(-(d @ _OCC_NORMAL), 0) / (r2 * r2)
-            by_node = np.zeros((len(q), len(part)))  # each shadow node's weight, in its column
-            by_node[np.arange(len(q)), owner] = g_q * np.concatenate([r[1] for r in part])
+            # G(k, o) dA_k of each shadow node k in the column of its own occluder node o
+            g_oq = transfer(occ.x[start : start + len(part)], q, _OCC_NORMAL, WALL_NORMAL)
+            by_node = np.where(owner[:, None] == np.arange(len(part)), g_oq.T, 0.0)
+            by_node *= np.concatenate([r[1] for r in part])[:, None]
             out[:, start : start + len(part)] -= transfer(self.x, q, nt, WALL_NORMAL) @ by_node
         return out
 
