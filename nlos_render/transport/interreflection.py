@@ -210,10 +210,19 @@ def transfer(
     wholly). Every quantity is a projection of the segments on a fixed vector, so only (S, D)
     arrays are formed."""
     along = _along(src, dst)
-    cs, cd = along(n_src), -along(n_dst)
+    # (S, D) arrays are the cost: each one formed once, then updated in place
+    g = along(n_src)
+    np.maximum(g, 0.0, out=g)  # cos at src, 0 behind it
+    cd = along(n_dst)
+    np.negative(cd, out=cd)
+    g *= np.maximum(cd, 0.0, out=cd)  # cos at dst
     # |dst - src|^2 by one product (coordinates ~1 m, distances >= ~1 cm: no cancellation)
-    r2 = (dst * dst).sum(1)[None, :] + (src * src).sum(1)[:, None] - 2.0 * (src @ dst.T)
-    g = np.maximum(cs, 0.0) * np.maximum(cd, 0.0) / (r2 * r2)
+    r2 = np.add((dst * dst).sum(1)[None, :], (src * src).sum(1)[:, None])
+    cross = src @ dst.T
+    cross *= 2.0
+    r2 -= cross
+    r2 *= r2
+    g /= r2
     if not blockers:
         return g
     points = src[:, None] if src_patch is None else src_patch  # the node itself: M = 1
@@ -235,14 +244,16 @@ def _along(src: np.ndarray, dst: np.ndarray):
 def _crosses(src, dst, rect: Rectangle, along) -> np.ndarray:
     """(S, D) bool: the open segment src -> dst crosses the rectangle."""
     n = rect.normal
-    denom = along(n)
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = ((rect.center - src) @ n)[:, None] / denom
-        inside = (t > 1e-9) & (t < 1 - 1e-9)
-        for half in (rect.half_u, rect.half_v):
+        t = np.divide(((rect.center - src) @ n)[:, None], along(n))  # the plane's crossing
+        inside = t > 1e-9
+        inside &= t < 1 - 1e-9
+        for half in (rect.half_u, rect.half_v):  # |offset + t along . half| <= |half|^2
             k = half @ half
-            offset = ((src - rect.center) @ half)[:, None]
-            inside &= np.abs(offset + t * along(half)) <= k
+            u = along(half)
+            u *= t
+            u += ((src - rect.center) @ half)[:, None]
+            inside &= np.abs(u, out=u) <= k
     return inside
 
 
