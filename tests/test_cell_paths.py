@@ -105,6 +105,26 @@ def test_at_three_bounces_the_closed_estimator_traces_nothing():
     assert np.abs(closed - fine).max() < 1e-5 * fine.max()
 
 
+def test_a_wall_to_cell_step_weighs_the_segment_not_the_offset_ray():
+    """One lit cell, board 0.1 m away, every three-bounce path traced (max_depth 3): the total
+    is the closed form's within 0.1% (measured 0.99968 +- 0.00007; the targeted estimator
+    0.99970 +- 0.00014). Mitsuba lifts the traced ray's origin ~2e-4 m off the wall; the
+    cosines taken along that ray instead of the segment wall -> cell read 0.997 here
+    (offset / distance: measured 0.99697 +- 0.00007), > 10 standard errors and 2x the
+    tolerance away."""
+    cfg = small_cfg(**{"scene.target.distance": 0.1})
+    f = np.zeros(16)
+    f[5] = 1.0
+    mt = MitsubaTransport.from_config(
+        cfg, estimator="cell_paths", max_depth=3, spp=512, sampler="independent"
+    )
+    closed = mt.closed_form().render(f).numpy().sum()
+    ratio = np.array([mt.render(f, seed=10 + k).sum() / closed for k in range(4)])
+    se = ratio.std(ddof=1) / np.sqrt(len(ratio))
+    assert se < 2e-4, se
+    assert abs(ratio.mean() - 1.0) < 1e-3, (ratio.mean(), se)
+
+
 # Spots beside a board 0.1 m from the wall, their emitting rectangles ~10 cm wide (the laser
 # 200 m away), no occluder: ~12% of the interreflection lands on the rectangles
 BESIDE = {

@@ -42,6 +42,10 @@ from nlos_render.mitsuba.variant import mitsuba
 from nlos_render.scene.geometry import Rectangle, Scene
 from nlos_render.transport.auto import occluder_in_light_paths
 
+# what the estimator estimates, as a number: raised whenever a change moves its expectation (2:
+# the wall -> cell cosines along the segment, not the offset ray), so that stored renders
+# (benchmarks' caches) of an earlier one are not reused
+REVISION = 2
 CELL_FRACTION = 0.5  # probability of the lit cells' part at a vertex that can see them
 # Of the rest, the share of a relay rectangle's area against the BSDF: from the wall the
 # occluder, from the occluder the wall under the board (the board's outline grown by its
@@ -260,12 +264,17 @@ def _walk(self, scene, sampler, si, alive, shapes, first):
         )
         si_next = scene.ray_intersect(nxt, alive)
         valid = si_next.is_valid()
-        # the cells' weight: BSDF x cos at v, cos at x / (dist^2 density p), if x is hit first
+        # the cells' weight: BSDF x cos at v, cos at x / (dist^2 density p), if x is hit first;
+        # the cosines along v -> x itself, not along the traced ray: its origin is lifted off
+        # the wall by Mitsuba's offset (~2e-4 m), which read cos_v short by offset / distance
+        # (0.27% of every wall -> cell step with the board 0.1 m away, 0.07% at 0.3 m)
         to_x = ps.p - si.p
-        f_a = bsdf.eval(ctx, si, si.to_local(nxt.d), to_cells)
+        dir_x = dr.normalize(to_x)
+        f_a = bsdf.eval(ctx, si, si.to_local(dir_x), to_cells)
         hit_a = valid & (si_next.shape == ptrs)
-        cos_x = dr.abs(dr.dot(si_next.n, nxt.d))
+        cos_x = dr.abs(dr.dot(si_next.n, dir_x))
         g_a = dr.select(hit_a, cos_x / (dr.squared_norm(to_x) * pdf_a * p), 0.0)
+        si_next.wi = dr.select(to_cells, si_next.to_local(-dir_x), si_next.wi)
         # the rest's weight: BSDF x cos / mixture density / (1 - p), off the cells' plane
         wo = si.to_local(nxt.d)
         density = (1.0 - q) * bsdf.pdf(ctx, si, wo, rest)
