@@ -72,6 +72,20 @@ def cell_scores(F: np.ndarray, T: np.ndarray, cells) -> dict:
     return {"exact": exact, "ssim": sc["ssim"], "psnr": sc["psnr"]}
 
 
+def paired_exact(F: np.ndarray, G: np.ndarray, T: np.ndarray) -> dict:
+    """Two decodes (S, J) of the same targets T (S, J) compared target by target (McNemar's
+    exact test): {"gained": recovered by G only, "lost": by F only, "p": the two-sided
+    binomial probability of so uneven a split of the discordant targets if neither light
+    decoded better}."""
+    from scipy.stats import binomtest
+
+    a = np.all((F > 0.5) == (T > 0.5), axis=1)
+    b = np.all((G > 0.5) == (T > 0.5), axis=1)
+    gained, lost = int(np.sum(b & ~a)), int(np.sum(a & ~b))
+    p = binomtest(gained, gained + lost).pvalue if gained + lost else 1.0
+    return {"gained": gained, "lost": lost, "p": float(p)}
+
+
 def method_row(name: str, method, items, cells, extra=None) -> tuple[dict, list]:
     """Score ``method`` (x (1, C, H, W) -> image) on ``items`` [(x, f)], timing every call."""
     preds, truth = [], []

@@ -41,6 +41,7 @@ from nlos_learn.decoders.refine import LatticeDecoder
 from nlos_learn.decoders.solvers import Tikhonov
 from nlos_render.corpus.config import compose
 from nlos_render.corpus.sampler import Sampler
+from nlos_render.mitsuba.cell_paths import REVISION
 from nlos_render.mitsuba.transport import MitsubaTransport
 from nlos_render.transport.auto import depth_for, omitted_light
 
@@ -123,7 +124,7 @@ def render_set(label, preset, n, spp, cap, noise_stacks, three_bounce):
     depth = depth_for(tail, float(compose(["transport=auto"]).transport.tolerance), cap)
     pt = traced(cfg, depth, spp, three_bounce)
     path = STACKS / f"{label.replace(' ', '_')}.npz"
-    key = np.array([n, spp, depth, noise_stacks, three_bounce == "closed"])
+    key = np.array([n, spp, depth, noise_stacks, three_bounce == "closed", REVISION])
     if path.exists() and np.array_equal(np.load(path)["key"], key):
         z = np.load(path)
         Y, Y2, sec = z["Y"], z["Y2"], float(z["seconds"])

@@ -30,7 +30,7 @@ import time
 
 import numpy as np
 from _common import quiet, table, write_results
-from _scoring import cell_scores
+from _scoring import cell_scores, paired_exact
 from bench_light import CACHE, PROTOCOL, model
 from bench_path_traced import SCENES, STACKS, quadrature_offset, traced
 
@@ -38,25 +38,29 @@ from nlos_learn.bayes.bound import test_indices
 from nlos_learn.decoders.interreflection import PairTermDecoder
 from nlos_render.corpus.config import compose
 from nlos_render.corpus.sampler import Sampler
+from nlos_render.mitsuba.cell_paths import REVISION
 
 SCENE = "0.3 m"
 SPP, DEPTH, SEED = 768, 5, 2**30  # the set's settings; its second renders' seed offset
-COLUMNS = ["light", "monte_carlo", "model_error", "exact", "ssim", "psnr"]
+COLUMNS = ["light", "monte_carlo", "model_error", "exact", "ssim", "psnr", "gained", "lost", "p"]
+REFERENCE = "radiosity model + its own Monte Carlo residual"  # the paired tests' baseline
 SCALES = (-0.01, -0.005, -0.002, 0.005)  # e: the model's interreflection times 1 + e
-FMT = {"exact": "{:.3f}", "ssim": "{:.4f}", "psnr": "{:.2f}"}
+FMT = {"exact": "{:.3f}", "ssim": "{:.4f}", "psnr": "{:.2f}", "p": "{:.3f}"}
 
 
 def second_renders(pt, truth, idx, Y2_first):
     """(T, L, H, W) second renders by ``pt`` (the set's estimator) of the targets ``idx``: the
     set's own for its first noise stacks, the rest rendered here (cached)."""
     path = STACKS / "0.3_m_second.npz"
-    if path.exists() and len(stored := np.load(path)["Y2"]) >= len(idx):
-        return stored[: len(idx)].astype(np.float64)
+    if path.exists():
+        stored = np.load(path)
+        if stored.get("revision", 1) == REVISION and len(stored["Y2"]) >= len(idx):
+            return stored["Y2"][: len(idx)].astype(np.float64)
     Y2 = [y.astype(np.float64) for y in Y2_first]
     for i in idx[len(Y2) :]:
         Y2.append(pt.render(truth.target_of(int(i))[1].reshape(-1), seed=int(i) + SEED))
     Y2 = np.stack(Y2).astype(np.float64)
-    np.savez(path.with_suffix(".tmp.npz"), Y2=Y2)
+    np.savez(path.with_suffix(".tmp.npz"), Y2=Y2, revision=REVISION)
     path.with_suffix(".tmp.npz").replace(path)
     return Y2
 
@@ -93,7 +97,7 @@ def main() -> None:
     cfg = compose([*PROTOCOL, *preset, "transport.orders=-1", f"corpus.basis_cache={CACHE}"])
     truth = Sampler(cfg)
     z = np.load(STACKS / "0.3_m.npz")
-    if not np.array_equal(z["key"][1:3], [SPP, DEPTH]):
+    if not np.array_equal(z["key"][[1, 2, -1]], [SPP, DEPTH, REVISION]):
         raise SystemExit("run bench_path_traced.py --scenes '0.3 m' --spp 768 first")
     idx = test_indices(cfg, int(z["key"][0]))[: args.targets]
     Y = z["Y"][: args.targets].astype(np.float64)
@@ -139,6 +143,7 @@ def main() -> None:
         rows.append(
             {"light": name, "monte_carlo": mc, "model_error": err}
             | cell_scores(np.stack(F[name]), T, cells)
+            | paired_exact(np.stack(F[REFERENCE]), np.stack(F[name]), T)
         )
         print(rows[-1], flush=True)
     stats = residual_stats(Y, Y2, np.stack(expected), np.stack(interreflection))
@@ -150,6 +155,9 @@ def main() -> None:
         "a second render; the pair-term decoder (every order, the scene known exactly), the "
         "same camera-noise draw on every light; `benchmarks/bench_path_traced_gap.py`.\n\n"
         + table(rows, COLUMNS, FMT)
+        + f"\n`gained` / `lost`: targets each light recovers and the {REFERENCE} does not, and "
+        "the reverse (the same targets and camera draws); `p`: McNemar's exact two-sided test "
+        "of that split (no light better).\n"
         + "\nThe path-traced light against the model at the set's depth and quadrature, E: per "
         "pixel, (Y - E) and (Y2 - E) in units of the Monte Carlo sd (from R, pooled over the "
         "targets): mean "
