@@ -78,8 +78,13 @@ def residual_stats(Y, Y2, E, H) -> dict:
     by_row = traced.sum((0, 2, 3)).reshape(rows, -1).sum(1) / H.sum((0, 2, 3)).reshape(
         rows, -1
     ).sum(1)
+    z = [((y - E) / np.where(ok, sd, 1.0))[:, ok] for y in (Y, Y2)]
     return {
-        "bias_z": [float(np.mean(((y - E) / np.where(ok, sd, 1.0))[:, ok])) for y in (Y, Y2)],
+        "bias_z": [float(np.mean(v)) for v in z],
+        # mean (y - E)^2 over mean R^2: 1 where E is each render's expectation (both estimate
+        # the MC variance), 1 + (model error)^2 / var_MC where the model misses the light
+        # pixel by pixel (a pattern the mean above averages out)
+        "mean_square_over_mc": [float(np.mean((y - E) ** 2) / np.mean(R**2)) for y in (Y, Y2)],
         "kurtosis": float(np.mean((R / np.where(ok, sd, 1.0))[:, ok] ** 4)),
         "interreflection_by_spot_row": by_row.tolist(),
         "interreflection_ratio": float(traced.sum() / H.sum()),
@@ -161,7 +166,11 @@ def main() -> None:
         + "\nThe path-traced light against the model at the set's depth and quadrature, E: per "
         "pixel, (Y - E) and (Y2 - E) in units of the Monte Carlo sd (from R, pooled over the "
         "targets): mean "
-        f"{stats['bias_z'][0]:+.3f} and {stats['bias_z'][1]:+.3f}; R's kurtosis "
+        f"{stats['bias_z'][0]:+.3f} and {stats['bias_z'][1]:+.3f}; the mean square of Y - E and "
+        "of Y2 - E over R's: "
+        + " and ".join(f"{v:.4f}" for v in stats["mean_square_over_mc"])
+        + " (1 where E is each render's expectation, 1 + model error^2 / MC variance "
+        "otherwise); R's kurtosis "
         f"{stats['kurtosis']:.1f} (3: Gaussian). The traced interreflection (Y - the closed "
         "three-bounce form) over the model's, by row of spots: "
         + ", ".join(f"{r:.4f}" for r in stats["interreflection_by_spot_row"])
