@@ -108,9 +108,9 @@ def test_at_three_bounces_the_closed_estimator_traces_nothing():
 def test_a_wall_to_cell_step_weighs_the_segment_not_the_offset_ray():
     """One lit cell, board 0.1 m away, every three-bounce path traced (max_depth 3): the total
     is the closed form's within 0.1% (measured 0.99968 +- 0.00007; the targeted estimator
-    0.99970 +- 0.00014). Mitsuba lifts the traced ray's origin ~2e-4 m off the wall; the
-    cosines taken along that ray instead of the segment wall -> cell read 0.997 here
-    (offset / distance: measured 0.99697 +- 0.00007), > 10 standard errors and 2x the
+    0.99970 +- 0.00014). Mitsuba lifts the traced ray's origin ~1e-4 m off the wall; the two
+    cosines taken along that ray instead of the segment wall -> cell read 0.997 here (each
+    short by offset / distance: measured 0.99697 +- 0.00007), > 10 standard errors and 2x the
     tolerance away."""
     cfg = small_cfg(**{"scene.target.distance": 0.1})
     f = np.zeros(16)

@@ -266,8 +266,8 @@ def _walk(self, scene, sampler, si, alive, shapes, first):
         valid = si_next.is_valid()
         # the cells' weight: BSDF x cos at v, cos at x / (dist^2 density p), if x is hit first;
         # the cosines along v -> x itself, not along the traced ray: its origin is lifted off
-        # the wall by Mitsuba's offset (~2e-4 m), which read cos_v short by offset / distance
-        # (0.27% of every wall -> cell step with the board 0.1 m away, 0.07% at 0.3 m)
+        # the wall by Mitsuba's offset (~1e-4 m), which read both cosines short by offset /
+        # distance (0.27% of every wall -> cell step with the board 0.1 m away, 0.07% at 0.3 m)
         to_x = ps.p - si.p
         dir_x = dr.normalize(to_x)
         f_a = bsdf.eval(ctx, si, si.to_local(dir_x), to_cells)
