@@ -9,11 +9,13 @@ need not be. Here, on the same first ``--targets`` targets and camera draws:
   mean of the two renders, E the model at the set's depth and quadrature;
 - the decoder on the second render Y2 (a replicate of the path-traced score);
 - the decoder on the model + R mapped per value to a right skew (u + a (u^2 - 1), its variance
-  kept): whether a skew like the renders' costs what the renders lose.
+  kept): whether a skew like the renders' costs what the renders lose;
+- the decoder on the model + the next target's noise, its residual R or its own Y - E: a
+  render's noise with its joint structure, but no error tied to this target.
 
 Each row is compared target by target with the model + R (McNemar's exact test).
 
-    .venv/bin/python benchmarks/bench_path_traced_noise_shape.py   # ~5 min (2 cores)
+    .venv/bin/python benchmarks/bench_path_traced_noise_shape.py   # ~6 min (one thread)
 
 Needs the stacks of bench_path_traced_gap.py. Writes
 benchmarks/results/path_traced_noise_shape.{md,json}.
@@ -90,6 +92,12 @@ def main() -> None:
         "path traced, second render Y2": list(Y2),
         f"radiosity model + R skewed (skewness {skew['skewness']:+.2f}, kurtosis "
         f"{skew['kurtosis']:.1f})": [m + x * sd for m, x in zip(M, v, strict=True)],
+        "radiosity model + the next target's R": [
+            m + r for m, r in zip(M, np.roll(R, -1, axis=0), strict=True)
+        ],
+        "radiosity model + the next target's Y - E": [
+            m + r for m, r in zip(M, np.roll(Y - E, -1, axis=0), strict=True)
+        ],
     }
     _, like, sampler = model(preset, -1)
     dec = PairTermDecoder(like, sampler.factors, max_nodes=2_000_000)
