@@ -65,6 +65,24 @@ def second_renders(pt, truth, idx, Y2_first):
     return Y2
 
 
+def the_set(targets: int):
+    """The first ``targets`` of the 0.3 m path-traced set (``bench_path_traced.py``'s stacks, at
+    this estimator's REVISION) with their second renders: (truth Sampler, indices, Y, Y2
+    (T, L, H, W) float64, the set's estimator, the model truncated at its depth, the model's
+    three-bounce part)."""
+    cfg = compose([*PROTOCOL, *SCENES[SCENE], "transport.orders=-1", f"corpus.basis_cache={CACHE}"])
+    truth = Sampler(cfg)
+    z = np.load(STACKS / "0.3_m.npz")
+    if not np.array_equal(z["key"][[1, 2, -1]], [SPP, DEPTH, REVISION]):
+        raise SystemExit("run bench_path_traced.py --scenes '0.3 m' --spp 768 first")
+    idx = test_indices(cfg, int(z["key"][0]))[:targets]
+    Y = z["Y"][:targets].astype(np.float64)
+    pt = traced(cfg, DEPTH, SPP, "closed")  # its closed form also serves the model's controls
+    Y2 = second_renders(pt, truth, idx, z["Y2"])
+    full = truth.factors.transport
+    return truth, idx, Y, Y2, pt, full.with_orders((DEPTH - 3) // 2), full.with_orders(0)
+
+
 def residual_stats(Y, Y2, E, H) -> dict:
     """The two renders Y, Y2 (T, L, H, W) against the model's expectation E (same shape) in
     units of the Monte Carlo sd per pixel (from R = (Y - Y2) / sqrt 2, pooled over targets);
@@ -98,20 +116,9 @@ def main() -> None:
     args = ap.parse_args()
     quiet()
     t0 = time.perf_counter()
-    preset = SCENES[SCENE]
-    cfg = compose([*PROTOCOL, *preset, "transport.orders=-1", f"corpus.basis_cache={CACHE}"])
-    truth = Sampler(cfg)
-    z = np.load(STACKS / "0.3_m.npz")
-    if not np.array_equal(z["key"][[1, 2, -1]], [SPP, DEPTH, REVISION]):
-        raise SystemExit("run bench_path_traced.py --scenes '0.3 m' --spp 768 first")
-    idx = test_indices(cfg, int(z["key"][0]))[: args.targets]
-    Y = z["Y"][: args.targets].astype(np.float64)
-    pt = traced(cfg, DEPTH, SPP, "closed")  # its closed form also serves the model's controls
-    Y2 = second_renders(pt, truth, idx, z["Y2"])
-    _, like, sampler = model(preset, -1)
+    truth, idx, Y, Y2, pt, truncated, three = the_set(args.targets)
+    _, like, sampler = model(SCENES[SCENE], -1)
     dec = PairTermDecoder(like, sampler.factors, max_nodes=args.max_nodes)
-    full = truth.factors.transport
-    truncated, three = full.with_orders((DEPTH - 3) // 2), full.with_orders(0)
     lights = {
         "radiosity model": ("none", "none"),
         f"radiosity model truncated at depth {DEPTH}": ("none", "orders > 1 left out"),

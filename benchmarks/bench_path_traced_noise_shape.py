@@ -17,8 +17,8 @@ Each row is compared target by target with the model + R (McNemar's exact test).
 
     .venv/bin/python benchmarks/bench_path_traced_noise_shape.py   # ~6 min (one thread)
 
-Needs the stacks of bench_path_traced_gap.py. Writes
-benchmarks/results/path_traced_noise_shape.{md,json}.
+Needs bench_path_traced.py's 0.3 m stacks (and the gap bench's second renders, else it
+renders them). Writes benchmarks/results/path_traced_noise_shape.{md,json}.
 """
 
 from __future__ import annotations
@@ -29,14 +29,11 @@ import time
 import numpy as np
 from _common import quiet, table, write_results
 from _scoring import cell_scores, paired_exact
-from bench_light import CACHE, PROTOCOL, model
-from bench_path_traced import SCENES, STACKS, quadrature_offset, traced
-from bench_path_traced_gap import DEPTH, SCENE, SPP
+from bench_light import model
+from bench_path_traced import SCENES, quadrature_offset
+from bench_path_traced_gap import DEPTH, SCENE, SPP, the_set
 
-from nlos_learn.bayes.bound import test_indices
 from nlos_learn.decoders.interreflection import PairTermDecoder
-from nlos_render.corpus.config import compose
-from nlos_render.corpus.sampler import Sampler
 
 SKEW = 0.05  # a: u -> u + a (u^2 - 1), skewness ~6a for a Gaussian u
 FMT = {"exact": "{:.3f}", "ssim": "{:.4f}", "psnr": "{:.2f}", "p": "{:.3f}"}
@@ -49,19 +46,7 @@ def main() -> None:
     args = ap.parse_args()
     quiet()
     t0 = time.perf_counter()
-    preset = SCENES[SCENE]
-    cfg = compose([*PROTOCOL, *preset, "transport.orders=-1", f"corpus.basis_cache={CACHE}"])
-    truth = Sampler(cfg)
-    z = np.load(STACKS / "0.3_m.npz")
-    second = STACKS / "0.3_m_second.npz"
-    if not second.exists() or len(np.load(second)["Y2"]) < args.targets:
-        raise SystemExit("run bench_path_traced_gap.py first (its second renders)")
-    idx = test_indices(cfg, int(z["key"][0]))[: args.targets]
-    Y = z["Y"][: args.targets].astype(np.float64)
-    Y2 = np.load(second)["Y2"][: args.targets].astype(np.float64)
-    pt = traced(cfg, DEPTH, SPP, "closed")
-    full = truth.factors.transport
-    short, three = full.with_orders((DEPTH - 3) // 2), full.with_orders(0)
+    truth, idx, Y, Y2, pt, short, three = the_set(args.targets)
     fs = [truth.target_of(int(i))[1] for i in idx]
     E = np.stack([short.render(f).numpy() + quadrature_offset(pt, three, f) for f in fs])
     R = (Y - Y2) / np.sqrt(2)
@@ -99,7 +84,7 @@ def main() -> None:
             m + r for m, r in zip(M, np.roll(Y - E, -1, axis=0), strict=True)
         ],
     }
-    _, like, sampler = model(preset, -1)
+    _, like, sampler = model(SCENES[SCENE], -1)
     dec = PairTermDecoder(like, sampler.factors, max_nodes=2_000_000)
     T = np.stack([(f.reshape(-1) > 0.5) for f in fs]).astype(float)
     cells = tuple(truth.cfg.scene.target.cells)
