@@ -227,6 +227,13 @@ def test_orders_are_refused_where_the_model_does_not_hold():
         AnalyticTransport(scene, spot, form="paper", orders=1)
     with pytest.raises(ConfigError, match="transport.orders"):
         AnalyticTransport(scene, spot, orders=-2)
+    # 128 x 128 cells x 4 nodes: a 65536^2 exchange (32 GiB a matrix), refused before any is
+    # taken, in one line naming the key; the three-bounce form of the same board still builds
+    fine = small_cfg(**{"scene.target.cells": [128, 128], "transport.orders": -1})
+    with pytest.raises(ConfigError, match=r"^transport\.orders=-1: .*65536 cell nodes") as err:
+        AnalyticTransport.from_config(fine)
+    assert "\n" not in str(err.value)
+    assert AnalyticTransport.from_config(fine, orders=0).shape[-1] == 128 * 128
 
 
 def test_a_radiosity_corpus_is_the_render_and_equals_the_stream(tmp_path):

@@ -105,6 +105,7 @@ class AnalyticTransport:
         if form not in ("radiometric", "paper"):
             raise ConfigError("transport.form", form, "choose radiometric or paper")
         self.orders = _checked_orders(orders, form)
+        _check_exchange_size(self.orders, scene.n_cells * cell_order**2)
         self._wall = None  # the WallExchange, built on first use
         self.scene, self.spot, self.form = scene, spot, form
         self.dtype = {"float32": torch.float32, "float64": torch.float64}[dtype]
@@ -483,6 +484,24 @@ def _checked_orders(orders: int, form: str) -> int:
             "transport.orders", orders, "use 0, k >= 1 or -1 (all); only the radiometric form"
         )
     return int(orders)
+
+
+# The radiosity exchange couples every cell node with every other: (N, N) float64 matrices,
+# a few alive at once. 16384 nodes (64 x 64 cells at cell_order 2) is 2 GiB a matrix.
+MAX_EXCHANGE_NODES = 16384
+
+
+def _check_exchange_size(orders: int, nodes: int) -> None:
+    """A ConfigError naming ``transport.orders`` where every order would need an exchange of
+    more than MAX_EXCHANGE_NODES cell nodes (before any memory is taken)."""
+    if orders and nodes > MAX_EXCHANGE_NODES:
+        raise ConfigError(
+            "transport.orders",
+            orders,
+            f"the interreflection couples all {nodes} cell nodes ({nodes**2 * 8 / 2**30:.0f} GiB "
+            f"a matrix), at most {MAX_EXCHANGE_NODES}: use fewer scene.target.cells, a lower "
+            "transport.cell_order, or transport.orders=0 (three bounces)",
+        )
 
 
 def _peak(t: torch.Tensor) -> float:
