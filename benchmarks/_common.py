@@ -5,13 +5,14 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
-from nlos_render.config.schema import REFERENCE_SETTINGS
+from nlos_render.config.schema import REFERENCE_SETTINGS, THREE_BOUNCE
 
 RESULTS = Path(__file__).resolve().parent / "results"
 # the paper's protocol at CPU size (25 spots, a 256 px sensor read out 8x8-binned into 32 px
-# stacks) under the noise the recorded decoder results were measured with (REFERENCE_SETTINGS)
+# stacks) under the noise and the light (three bounces) the recorded decoder results were
+# measured with (REFERENCE_SETTINGS, THREE_BOUNCE; a later transport.orders=-1 overrides it)
 CPU_STACKS = ["scene.camera.resolution=[32,32]", "scene.camera.binning=8"]
-PROTOCOL = ["corpus=units_paper", *CPU_STACKS, *REFERENCE_SETTINGS]
+PROTOCOL = ["corpus=units_paper", *CPU_STACKS, *REFERENCE_SETTINGS, THREE_BOUNCE]
 
 
 def table(rows: list[dict], cols: list[str], fmt: dict) -> str:

@@ -29,7 +29,8 @@ def _rss_mb() -> float:
 def _cfg(**over):
     from nlos_render.config import load
 
-    return load(**{"noise.enabled": False, **over})
+    # the three-bounce operator (its quadrature and speed; every order: bench_interreflection*)
+    return load(**{"noise.enabled": False, "transport.orders": 0, **over})
 
 
 def case(name: str) -> dict:

@@ -27,13 +27,14 @@ from _common import RESULTS, table
 
 from nlos_learn.cli.bound import SHOWN
 from nlos_render import io
-from nlos_render.config.schema import REFERENCE_SETTINGS
+from nlos_render.config.schema import REFERENCE_SETTINGS, THREE_BOUNCE
 
 SWEEP = [
     "scene.target.distance=0.1,0.15,0.2,0.25,0.3,0.4,0.5",
     "bound.targets=200",
     "bound.engine=lattice",
     *REFERENCE_SETTINGS,  # each stack at 15.76 dB, as the recorded numbers were measured
+    THREE_BOUNCE,  # the certified bound's light (PAIR_SWEEP: every order)
 ]
 COLUMNS = [
     "distance",
@@ -159,6 +160,7 @@ def readings(targets: int) -> str:
         for label, over in READINGS.items():
             out = Path("outputs/bound/readings") / f"{scene.split('=')[1]}-{len(rows)}"
             cmd = [sys.executable, "-m", "nlos_learn.cli.bound", scene, *over, *REFERENCE_SETTINGS]
+            cmd.append(THREE_BOUNCE)
             cmd += [f"bound.targets={targets}", f"bound.out_dir={out}", "progress=false"]
             cmd.append(f"hydra.run.dir={out}/hydra")
             env = dict(os.environ, OMP_NUM_THREADS="2")

@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 
 from nlos_render import io
+from nlos_render.config.schema import THREE_BOUNCE
 
 RESULTS = Path(__file__).resolve().parent / "results"
 PAPER_N = 10_000
@@ -55,6 +56,7 @@ def _corpus_args(n: int, dtype: str, cache: Path, extra=()) -> list[str]:
         f"corpus.dtype={dtype}",
         f"corpus.split.test={max(1, n // 25)}",
         f"corpus.basis_cache={cache}",
+        THREE_BOUNCE,  # the recorded speeds (every order: bench_interreflection_speed.py)
         *extra,
     ]
 

@@ -23,12 +23,13 @@ from __future__ import annotations
 import numpy as np
 from _common import quiet, table, write_results
 
-from nlos_render.config.schema import REFERENCE_SETTINGS
+from nlos_render.config.schema import REFERENCE_SETTINGS, THREE_BOUNCE
 from nlos_render.corpus.config import compose
 from nlos_render.corpus.sampler import Sampler
 from nlos_render.scene.targets import make_target
 
 BASE = ["corpus=units_paper", "corpus.n=64", "corpus.split.test=16", *REFERENCE_SETTINGS]
+BASE.append(THREE_BOUNCE)  # the linear model's information
 CASES = {
     "paper protocol, 32 px stacks from the 256 px sensor (binning 8)": [
         "scene.camera.resolution=[32,32]",

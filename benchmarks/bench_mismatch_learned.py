@@ -23,6 +23,7 @@ from _common import quiet, table, write_results
 from bench_light_learned import DEMO, score_on, train_demo
 from bench_mismatch import ROWS, values
 
+from nlos_render.config.schema import THREE_BOUNCE
 from nlos_render.corpus.config import compose as compose_corpus
 from nlos_render.corpus.writer import generate
 
@@ -42,7 +43,7 @@ def main() -> None:
     t0 = time.perf_counter()
     shutil.rmtree(WORK, ignore_errors=True)
     cache = WORK / "basis"
-    scene = SCENES[args.scene]
+    scene = [*SCENES[args.scene], THREE_BOUNCE]  # the recorded light; the spread needs it
     v = values(compose_corpus([*DEMO, *scene]))
     corpora = {}
     for row, over in ROWS.items():

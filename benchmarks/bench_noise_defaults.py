@@ -27,7 +27,7 @@ from _scoring import cell_scores
 from nlos_learn.bayes.bound import test_indices
 from nlos_learn.decoders.refine import LatticeDecoder, LikelihoodSearch
 from nlos_render.camera.noise import NoiseModel, model_kwargs
-from nlos_render.config.schema import REFERENCE_SETTINGS
+from nlos_render.config.schema import REFERENCE_SETTINGS, THREE_BOUNCE
 from nlos_render.corpus.config import compose
 from nlos_render.corpus.sampler import Sampler
 
@@ -54,7 +54,7 @@ def rows_of(label: str, preset: list[str], n: int, max_nodes: int) -> list[dict]
     for name, noise in NOISE.items():
         t0 = time.perf_counter()
         cache = f"corpus.basis_cache={CACHE}"
-        cfg = compose(["corpus=units_paper", *CPU_STACKS, *preset, *noise, cache])
+        cfg = compose(["corpus=units_paper", *CPU_STACKS, THREE_BOUNCE, *preset, *noise, cache])
         sampler = Sampler(cfg)
         like = LikelihoodSearch(cfg, "all", str(CACHE), sampler=sampler)
         decoder = LatticeDecoder(like, max_nodes=max_nodes)

@@ -47,6 +47,7 @@ from bench_corpus import _cli, _du
 from torch.utils.data import DataLoader, Dataset, Subset
 
 from nlos_learn.data import PaperLoader
+from nlos_render.config.schema import THREE_BOUNCE
 
 PROTOCOL = [
     "corpus=units_paper",
@@ -54,6 +55,7 @@ PROTOCOL = [
     "corpus.n=24000",
     "corpus.split.test=400",
     "corpus.split.train_val=[19,1]",
+    THREE_BOUNCE,  # the recorded rates (every order: bench_interreflection_speed.py)
 ]
 SMALL = ["scene.camera.resolution=[32,32]", "scene.camera.binning=8"]
 # noise variants: label -> overrides (the first is the reference of vs_exact), each spelled

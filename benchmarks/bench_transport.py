@@ -134,7 +134,8 @@ def by_design_rows(res: int) -> list[dict]:
     from nlos_render.scene.geometry import Scene
     from nlos_render.scene.meshes import glyph_mesh
 
-    base = {"scene.camera.resolution": [res, res], "noise.enabled": False}
+    # the three-bounce closed form, what the targeted estimator traces
+    base = {"scene.camera.resolution": [res, res], "noise.enabled": False, "transport.orders": 0}
     cfg = load(**base)
     f = make_target(cfg, rng_for(0, STREAM_TARGET)).reshape(-1)
     ref = AnalyticTransport.from_config(cfg, dtype="float64", cell_order=6).render(f).numpy()
@@ -335,7 +336,13 @@ def main() -> None:
     payload = json.loads(out.read_text()) if sections != {"speed", "basis", "design"} else {}
     payload.update(variant=_mi().variant(), threads=THREADS, res=args.res)
     payload["design_res"] = args.design_res
-    cfg = load(**{"scene.camera.resolution": [args.res, args.res], "noise.enabled": False})
+    cfg = load(
+        **{
+            "scene.camera.resolution": [args.res, args.res],
+            "noise.enabled": False,
+            "transport.orders": 0,  # the three-bounce operator against the targeted estimator
+        }
+    )
     f = make_target(cfg, rng_for(0, STREAM_TARGET)).reshape(-1)
     if "speed" in sections:
         reference = AnalyticTransport.from_config(

@@ -1,7 +1,9 @@
 # nlos-bound: what a scene allows. The corpus groups of nlos-generate (scene, target, noise,
 # transport, corpus) plus a `bound` node (typed by BoundConfig, nlos_learn/config.py).
-#   nlos-bound                                   # the paper protocol's default scene
-#   nlos-bound scene=attainable                  # the scene where Table 1 is attainable
+#   nlos-bound                      # the paper protocol's default scene, every wall <-> board
+#                                   # order (the default light): a search, not certified
+#   nlos-bound transport.orders=0   # three bounces: the certified bound
+#   nlos-bound scene=attainable     # the scene where Table 1 is attainable
 #   nlos-bound -m scene.target.distance=0.1,0.2,0.3,0.5
 defaults:
   - bound_schema

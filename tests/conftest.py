@@ -20,8 +20,11 @@ SMALL = {
 
 
 def small_cfg(**overrides):
-    """A validated render config: 3x3 spots, 4x4 cells, 16x16 pixels, point spot."""
-    return load(**{**SMALL, **overrides})
+    """A validated render config: 3x3 spots, 4x4 cells, 16x16 pixels, point spot; the
+    three-bounce closed form (``transport.orders=0``, linear in f: the operator most tests
+    check) unless ``overrides`` choose another transport or order."""
+    three_bounce = {"transport.orders": 0} if "transport.kind" not in overrides else {}
+    return load(**{**SMALL, **three_bounce, **overrides})
 
 
 def bound_config(*overrides: str):

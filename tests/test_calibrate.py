@@ -91,6 +91,7 @@ TINY = [
     "corpus.split.test=8",
     "noise.snr_db=25",
     "scene.target.distance=0.1",
+    "transport.orders=0",  # three-bounce self-calibration (every order: test_calibrate_pairs)
 ]
 
 

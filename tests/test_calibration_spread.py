@@ -18,6 +18,7 @@ from nlos_render.transport.analytic import AnalyticTransport
 # the board 0.1 m from the wall: the spread's +-1 cm is 10% of its distance
 SMALL = [
     "corpus=units_small",
+    "transport.orders=0",  # a spread is composed from three-bounce bases
     "scene=attainable",
     "scene.camera.resolution=[16,16]",
     "corpus.n=16",

@@ -15,6 +15,8 @@ import pytest
 from nlos_render.io import read_stack_exr
 
 SMALL = ["scene.camera.resolution=[24,20]", "scene.target.cells=[5,5]", "scene.scan.grid=[3,3]"]
+# the three-bounce form (the meta-only recomputation below has no interreflection)
+THREE_BOUNCE = [*SMALL, "transport.orders=0"]
 
 
 def run(tmp: Path, *args: str, check: bool = True) -> subprocess.CompletedProcess:
@@ -62,7 +64,7 @@ def rendered(tmp_path_factory):
     out = tmp_path_factory.mktemp("render")
     proc = run(
         out,
-        *SMALL,
+        *THREE_BOUNCE,
         "scene.laser.profile=point",
         "transport.cell_order=6",
         "transport.report_conditioning=true",
@@ -121,11 +123,24 @@ def test_stack_recomputed_independently_from_meta(rendered):
     assert np.abs(stack - ref).max() / np.abs(ref).max() < 1e-4
 
 
+def test_the_default_adds_every_wall_board_order(rendered, tmp_path):
+    """Without transport.orders the closed form keeps every wall <-> board order: light the
+    three-bounce stack lacks, on every pixel, about 2% at the default 0.5 m."""
+    out, _ = rendered
+    run(tmp_path, *SMALL, "scene.laser.profile=point", "transport.cell_order=6", "seed=5")
+    meta = json.loads((tmp_path / "meta.json").read_text())
+    assert meta["transport"]["orders"] == -1 and meta["config"]["transport"]["orders"] == -1
+    _, every = read_stack_exr(tmp_path / "stack.exr")
+    _, three = read_stack_exr(out / "stack.exr")
+    assert (every.astype(float) >= three * (1 - 1e-6)).all()
+    assert 1.005 < every.sum() / three.sum() < 1.1
+
+
 def test_same_config_and_seed_same_bytes(rendered, tmp_path):
     out, _ = rendered
     run(
         tmp_path,
-        *SMALL,
+        *THREE_BOUNCE,
         "scene.laser.profile=point",
         "transport.cell_order=6",
         "transport.report_conditioning=true",

@@ -30,6 +30,7 @@ GEN4_LIST = [
     "target.max_units=8",
     "corpus.n=20",
     "corpus.split.test=4",
+    "transport.orders=0",  # the linear solvers' and the three-bounce lattice's own model
 ]
 GEN4 = "[" + ",".join(f'"{o}"' for o in GEN4_LIST) + "]"
 # every stack at SNR 30 dB (a gain per sample): the decoders' tests then do not depend on how

@@ -20,6 +20,7 @@ GLYPH = {
     "scene.scan.grid": [2, 2],
     "scene.laser.profile": "point",
     "noise.enabled": False,
+    "transport.orders": 0,  # the targeted estimator traces the three-bounce paths
 }
 
 

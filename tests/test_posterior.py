@@ -143,6 +143,7 @@ def test_nlos_bound_writes_its_record(tmp_path, engine):
         "-m",
         "nlos_learn.cli.bound",
         "corpus=units_small",
+        "transport.orders=0",  # the certified three-bounce bound (every order: test_pair_bound)
         "scene.camera.resolution=[16,16]",
         "scene.camera.binning=1",
         "scene.target.cells=[4,4]",

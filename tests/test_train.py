@@ -262,7 +262,14 @@ def test_physics_aware_input(tmp_path):
     from nlos_learn.datasets import generate_config
     from nlos_render.transport.analytic import AnalyticTransport
 
-    cfg = tiny(tmp_path, "data.physics=true", "data.clean=true", "train.epochs=1")
+    three_bounce = GEN[:-1] + ',"transport.orders=0"]'  # checked against the linear A below
+    cfg = tiny(
+        tmp_path,
+        f"data.generate={three_bounce}",
+        "data.physics=true",
+        "data.clean=true",
+        "train.epochs=1",
+    )
     parts, info = split_datasets(cfg.data)
     x, f = parts["train"][0]
     assert info.channels == 76 and info.spots == 25 and x.shape == (76, 16, 16)
@@ -358,3 +365,6 @@ def test_every_experiment_preset_composes_and_validates(preset, tmp_path):
         elif preset in RECORDED:  # the settings their recorded numbers were measured with
             assert set(REFERENCE_SETTINGS) <= set(cfg.data.generate)
             assert gen.noise.sampler == "exact" and gen.corpus.factor_tol is None
+        # the light: make demo's preset takes the default (every order), the others the three
+        # bounces their numbers were made on
+        assert gen.transport.orders == (-1 if preset == "demo" else 0), gen.transport.orders

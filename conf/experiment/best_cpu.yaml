@@ -19,6 +19,9 @@ model:
 data:
   generate:
     - corpus=units_paper
+    # three bounces, the light its recorded numbers were made on (THREE_BOUNCE in
+    # nlos_render/config/schema.py); without it, every wall <-> board order (the default)
+    - transport.orders=0
     - scene=attainable
     - corpus.n=24000
     - corpus.split.test=400

@@ -9,6 +9,9 @@ name: nlos_ot_cpu
 data:
   generate:
     - corpus=units_small
+    # three bounces, the light its recorded numbers were made on (THREE_BOUNCE in
+    # nlos_render/config/schema.py); without it, every wall <-> board order (the default)
+    - transport.orders=0
     - corpus.n=512
     - corpus.split.test=32
     # the noise and composition its recorded numbers were measured with (REFERENCE_SETTINGS

@@ -17,6 +17,9 @@ name: units_paper_stream
 data:
   generate:
     - corpus=units_paper
+    # three bounces, the light its recorded numbers were made on (THREE_BOUNCE in
+    # nlos_render/config/schema.py); without it, every wall <-> board order (the default)
+    - transport.orders=0
     - noise.sampler=vector
     - noise.exact_below=1
     - noise.background_capture=once

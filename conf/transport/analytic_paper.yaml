@@ -2,3 +2,4 @@
 defaults:
   - analytic_schema
 form: paper
+orders: 0  # the paper's equations have no interreflection

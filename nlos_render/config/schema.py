@@ -27,6 +27,10 @@ REFERENCE_SETTINGS = (
     "noise.background_capture=per_sample",
     "corpus.factor_tol=null",
 )
+# the light of results measured before every wall <-> board order became the closed form's
+# default (2026-12-24): three bounces; the benchmarks and the experiments whose recorded numbers
+# were made on it pin it (make demo and experiment=demo take the default)
+THREE_BOUNCE = "transport.orders=0"
 
 
 # --------------------------------------------------------------------------------------------
@@ -237,8 +241,9 @@ class AnalyticTransportConfig:
     threads: int = 0  # torch intra-op threads; 0 keeps torch's default
     report_conditioning: bool = False  # singular values of A in meta.json (float64, chunked QR)
     # wall <-> board (and occluder) interreflection: extra wall bounces beyond the three-bounce
-    # chain (Mitsuba max_depth 3 + 2 orders); -1 all (a linear solve); 0 the three-bounce form
-    orders: int = 0
+    # chain (Mitsuba max_depth 3 + 2 orders); -1 all (a linear solve, the default: what the
+    # stock path tracer sends); 0 the three-bounce form (linear in f)
+    orders: int = -1
     # paper form only (Eq. 2-3): D = cos / (K |.|^2), rho = Ka + Kd cos + Ks cos^gamma
     K: float = 1.0
     target_phong: list[float] = field(default_factory=lambda: [0.0, 1.0, 0.0, 1.0])  # Ka Kd Ks g

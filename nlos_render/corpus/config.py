@@ -153,7 +153,7 @@ def validate_spread(cfg: DictConfig) -> None:
             "calibration",
             spread,
             "a calibration spread needs transport=analytic with transport.orders=0 "
-            "(its stacks are composed from three-bounce bases)",
+            "(its stacks are composed from three-bounce bases): add transport.orders=0",
         )
 
 
