@@ -13,7 +13,15 @@ from pathlib import Path
 
 RUNS = {
     "outputs/demo/units": ["transport.report_conditioning=true"],
-    "outputs/demo/units_mitsuba": ["transport=mitsuba", "render.spp=64"],
+    # every path through a lit cell up to 9 bounces, the three-bounce ones from the closed form
+    # (their Monte Carlo noise removed): the light the default closed form (every order) models
+    "outputs/demo/units_mitsuba": [
+        "transport=mitsuba",
+        "transport.estimator=cell_paths",
+        "transport.max_depth=9",
+        "transport.three_bounce=closed",
+        "render.spp=16",
+    ],
     "outputs/demo/glyph_K": ["target=glyph", "target.glyph=K", "scene.target.cells=[32,32]"],
     "outputs/demo/glyph_K_mitsuba": [  # the foam-board mesh, path traced
         "target=glyph",
@@ -48,9 +56,13 @@ HANDMADE = str(Path(__file__).resolve().parents[1] / "conf" / "handmade_targets.
 EVALS = {  # label -> nlos-eval overrides
     "SubspaceMLP (trained)": ["checkpoint=last"],
     "Tikhonov (analytic A)": ["method=tikhonov", "solver.rel_lambda=1e-6"],
-    "lattice decoder (exact MAP of each stack)": ["method=lattice"],
+    # under every wall <-> board order: the pair-term decoder, self-calibrated from the stacks
+    # (~2 s a stack; 4 timed decodes for its FPS, not 25)
+    "lattice decoder (the MAP of each stack)": ["method=lattice", "warmup=1", "fps_iters=3"],
     "lattice decoder on the hand-made letters (16-32 lit cells)": [
         "method=lattice",
+        "warmup=1",
+        "fps_iters=3",
         "posterior.counts=any",
         f"targets={HANDMADE}",
         f"out_dir={TRAIN_DIR}/eval/handmade-lattice",
@@ -92,7 +104,8 @@ def _agreement(analytic: str, rendered: str) -> None:
     ratio = ym.mean(axis=(1, 2)) / ya.mean(axis=(1, 2))
     nmse = np.sum((ym - ya) ** 2) / np.sum(ya**2)
     print(
-        f"mitsuba (targeted, 64 spp) vs analytic (radiometric), same scene and target: "
+        f"mitsuba (cell_paths, depth 9, 16 spp) vs analytic (radiometric, every wall <-> board "
+        f"order), same scene and target: "
         f"per-spot mean ratio {ratio.mean():.5f} +- {ratio.std():.5f}, NMSE {nmse:.2e}, "
         f"per-pixel relative rms {np.sqrt(np.mean(((ym - ya) / ya) ** 2)):.2%}"
     )

@@ -44,7 +44,12 @@ def app(cfg: DictConfig) -> None:
         f"  {s['fps']:.1f} FPS (batch 1, {fs['device']}, {fs['threads']} threads, "
         f"after {fs['warmup']} warm-up)"
     )
-    if "certified_rate" in s:  # the lattice decoder / engine: how many MAPs are proven
+    if "certified_rate" in s and "pair_terms" in s:  # a search finished on a linearisation
+        print(
+            f"  search finished for {s['certified_rate']:.1%} (the MAP of the pair terms "
+            "linearised at the estimate: not a certificate under every order)"
+        )
+    elif "certified_rate" in s:  # the lattice decoder / engine: how many MAPs are proven
         print(f"  MAP certified (search finished) for {s['certified_rate']:.1%}")
     if "decodes_per_second" in s:
         print(f"  {s['decodes_per_second']:.1f} decodes/s over every stack decoded")
