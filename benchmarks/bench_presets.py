@@ -1,0 +1,140 @@
+"""Does the default closed form send the light of every preset scene? The default analytic
+transport (every wall <-> board order, ``transport.orders=-1``) and the three-bounce form
+against Mitsuba's stock ``path`` integrator (background subtracted) in each preset scene.
+
+    .venv/bin/python benchmarks/bench_presets.py              # ~9 min on 2 cores
+    .venv/bin/python benchmarks/bench_presets.py --quick      # 2 x 1024 spp, a smoke run
+
+Per preset (conf/scene: paper, attainable, close_range) the corpus's seed-0 random-units
+target at ``--res`` px, ``--seeds`` independent renders at ``--spp`` each, ``max_depth``
+``--depth``. Columns: the path tracer's total signal over the three-bounce form's (with its
+standard error from the spread of the renders), the default model's, their difference in
+standard errors, and the per-pixel agreement (``crosscheck.agreement``) of the renders with
+the default and with the three-bounce form. Writes benchmarks/results/presets.{md,json}.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from _common import quiet, table, write_results
+from bench_interreflection import _agreement, _passed
+
+from nlos_render.corpus.config import compose
+from nlos_render.pipeline import STREAM_TARGET, rng_for
+from nlos_render.scene.geometry import Scene
+from nlos_render.scene.spot import SpotProfile
+from nlos_render.scene.targets import make_target
+from nlos_render.transport.analytic import AnalyticTransport
+
+PRESETS = ("paper", "attainable", "close_range")
+
+
+def row(preset: str, args) -> dict:
+    """The record of one preset scene (its default transport as composed, untouched)."""
+    from nlos_render.mitsuba.transport import MitsubaTransport
+
+    cfg = compose([f"scene={preset}", f"scene.camera.resolution=[{args.res},{args.res}]"])
+    scene, spot = Scene.from_config(cfg), SpotProfile.from_config(cfg.scene.laser)
+    f = np.asarray(make_target(cfg, rng_for(0, STREAM_TARGET)), np.float64).reshape(-1)
+    default = AnalyticTransport.from_config(cfg, scene, dtype="float64")
+    three = default.with_orders(0)
+    y, y3 = default.render(f).numpy(), three.render(f).numpy()
+    path = MitsubaTransport(
+        scene, spot, estimator="path", spp=args.spp, max_depth=args.depth, background="subtract"
+    )
+    t0 = time.perf_counter()
+    mc = np.stack([path.render(f, seed=1000 * s + 1) for s in range(args.seeds)])
+    totals = mc.reshape(args.seeds, -1).sum(1) / y3.sum()
+    # every path through a lit cell, next-event estimation toward the cells: the same light
+    # as path minus its background, with far lighter tails (the stock path tracer finds a spot
+    # 0.1 m away by a BSDF sample, so at 0.1 m a pixel's 8 renders are mostly 0 or a spike)
+    cells = MitsubaTransport(
+        scene, spot, estimator="cell_paths", spp=args.cell_spp, max_depth=args.depth
+    )
+    cp = np.stack([cells.render(f, seed=1000 * s + 7) for s in range(args.seeds)])
+    cp_totals = cp.reshape(args.seeds, -1).sum(1) / y3.sum()
+    rec = {
+        "preset": preset,
+        "distance": float(cfg.scene.target.distance),
+        "orders": int(cfg.transport.orders),
+        "lit": int((f > 0).sum()),
+        "path_ratio": float(totals.mean()),
+        "path_se": float(totals.std(ddof=1) / np.sqrt(args.seeds)),
+        "default_ratio": float(y.sum() / y3.sum()),
+        "agreement": _agreement(mc, y),
+        "agreement_three_bounce": _agreement(mc, y3),
+        "cell_paths_ratio": float(cp_totals.mean()),
+        "cell_paths_se": float(cp_totals.std(ddof=1) / np.sqrt(args.seeds)),
+        "cell_paths_agreement": _agreement(cp, y),
+        "cell_paths_agreement_three_bounce": _agreement(cp, y3),
+        "path_seconds": time.perf_counter() - t0,
+    }
+    print(rec, flush=True)
+    return rec
+
+
+def report(rows: list[dict], args, seconds: float) -> str:
+    out = []
+    word = lambda ag: "agrees" if _passed(ag) else "differs"  # noqa: E731
+    for r in rows:
+        ratio, se, model = r["path_ratio"], r["path_se"], r["default_ratio"]
+        out.append(
+            {
+                "scene": r["preset"],
+                "board (m)": r["distance"],
+                "default orders": r["orders"],
+                f"path d{args.depth}": f"{ratio:.4f} ± {se:.4f}",
+                "default model": model,
+                "total diff": f"{(model - ratio) / ratio:+.2%} ({(model - ratio) / se:+.1f} se)",
+                "per pixel": word(r["agreement"]),
+                "NMSE / MC": r["agreement"]["nmse"] / r["agreement"]["nmse_expected"],
+                "3-bounce per pixel": word(r["agreement_three_bounce"]),
+                "cell_paths": f"{r['cell_paths_ratio']:.4f} ± {r['cell_paths_se']:.4f}",
+                "cell_paths per pixel": word(r["cell_paths_agreement"]),
+                "cell_paths NMSE / MC": r["cell_paths_agreement"]["nmse"]
+                / r["cell_paths_agreement"]["nmse_expected"],
+                "cell_paths 3-bounce per pixel": word(r["cell_paths_agreement_three_bounce"]),
+            }
+        )
+    cols = list(out[0])
+    head = (
+        "# The default closed form in every preset scene, against Mitsuba's stock path tracer\n\n"
+        f"`benchmarks/bench_presets.py`: {args.res} px, {args.seeds} x {args.spp} spp, "
+        f"max_depth {args.depth}, background subtracted; the seed-0 random-units target. Totals "
+        "are over the three-bounce form's; `default model` is each preset's transport as "
+        "composed (every wall <-> board order); `per pixel` is crosscheck.agreement (per-pixel "
+        "Bonferroni z, pooled t, NMSE within 2x its Monte Carlo expectation); the `cell_paths` "
+        f"columns the same for our estimator (every path through a lit cell, {args.cell_spp} spp "
+        "a render), whose per-pixel noise is not the stock path tracer's heavy-tailed one.\n\n"
+    )
+    fmt = {"default model": "{:.4f}", "NMSE / MC": "{:.2f}", "board (m)": "{:.2f}"}
+    fmt["cell_paths NMSE / MC"] = "{:.2f}"
+    return head + table(out, cols, fmt) + f"\n\nBenchmark wall time {seconds:.0f} s.\n"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--res", type=int, default=16)
+    ap.add_argument("--spp", type=int, default=4096)
+    ap.add_argument("--seeds", type=int, default=8)
+    ap.add_argument("--depth", type=int, default=9)
+    ap.add_argument("--cell-spp", type=int, default=512)
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args()
+    if args.quick:
+        args.spp, args.seeds, args.cell_spp = 1024, 2, 64
+    quiet()
+    t0 = time.perf_counter()
+    rows = [row(p, args) for p in PRESETS]
+    md = report(rows, args, time.perf_counter() - t0)
+    if args.quick:
+        print(md)
+    else:
+        write_results("presets", md, {"rows": rows, "args": vars(args)})
+
+
+if __name__ == "__main__":
+    main()
