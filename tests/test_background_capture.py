@@ -35,6 +35,7 @@ SMALL = [
     "corpus.shard_size=4",
     "corpus.split.test=4",
     "noise.snr_db=20",
+    "transport.orders=0",  # the camera's captures; the light does not matter, its cost does
 ]
 ONCE = ["noise.background_capture=once", "noise.calibration_stacks=16"]
 

@@ -19,8 +19,8 @@ from nlos_render.corpus.sampler import Sampler
 from nlos_render.corpus.writer import generate
 from nlos_render.transport.basis_factors import FactorError, combine, factorise
 
-# the factors of the three-bounce basis (a corpus with every order composes RadiosityFactors)
-SMALL = [*SMALL, "transport.orders=0"]
+# test_background_capture's SMALL has transport.orders=0: the factors of the three-bounce
+# basis (a corpus with every order composes RadiosityFactors instead)
 TOL = 1e-5
 
 

@@ -40,11 +40,17 @@ SMALL = [
     "corpus.dtype=float16",
     "corpus.split.test=4",
     "corpus.checksum=sha256",  # what sha256sum checks; the default, blake3: below
+    # the corpus machinery on three-bounce light (a corpus with every order, the default:
+    # test_interreflection.py::test_a_radiosity_corpus_is_the_render_and_equals_the_stream)
+    "transport.orders=0",
 ]
 
 
 def small(tmp: Path, *extra: str):
-    return compose([*SMALL, f"corpus.basis_cache={tmp / 'basis'}", *extra])
+    """SMALL's corpus config; another ``transport=`` group takes SMALL's orders out with it."""
+    other = any(e.startswith("transport=") for e in extra)
+    base = [o for o in SMALL if not (other and o.startswith("transport."))]
+    return compose([*base, f"corpus.basis_cache={tmp / 'basis'}", *extra])
 
 
 def shard_digests(corpus_dir: Path, algorithm: str = "sha256") -> dict:
@@ -207,6 +213,7 @@ def test_glyph_corpus_analytic(tmp_path):
             "scene.camera.resolution=[16,16]",
             "scene.scan.grid=[3,3]",
             f"corpus.basis_cache={tmp_path / 'basis'}",
+            "transport.orders=0",  # as _glyph_small
         ]
     )
     generate(cfg, tmp_path / "c")
@@ -234,6 +241,8 @@ def _glyph_small(tmp):
         "scene.camera.resolution=[16,16]",
         "scene.scan.grid=[3,3]",
         f"corpus.basis_cache={tmp / 'basis'}",
+        "transport.orders=0",  # a glyph raster's mechanics, on three-bounce light (a 32 x 32
+        # raster with every order builds a 4096-node exchange: 4x the suite's time for this)
     ]
 
 
@@ -460,6 +469,7 @@ KILL = [
     "corpus.shard_size=4",
     "corpus.dtype=float16",
     "corpus.split.test=8",
+    "transport.orders=0",  # as SMALL
 ]
 
 
@@ -685,7 +695,11 @@ def test_mitsuba_glyph_corpus_dispatch_and_regenerate(tmp_path):
     """Path-traced corpus through pipeline.make_transport (slow: Mitsuba start-up)."""
     cfg = compose(
         [
-            *_glyph_small(tmp_path)[:-1],
+            *(
+                o
+                for o in _glyph_small(tmp_path)
+                if not o.startswith(("corpus.basis", "transport."))
+            ),
             "transport=mitsuba",
             "corpus.n=2",
             "corpus.shard_size=1",
