@@ -21,7 +21,12 @@ from nlos_learn.train import learning_rate, torch_settings, train
 from nlos_render.config import ConfigError
 from nlos_render.config.schema import REFERENCE_SETTINGS
 
-GEN = '["corpus=units_small","scene.camera.resolution=[16,16]","corpus.n=20","corpus.split.test=4"]'
+# three bounces: the training machinery, not the light (a stream with every order, the default:
+# test_interreflection.py::test_a_radiosity_corpus_is_the_render_and_equals_the_stream)
+GEN = (
+    '["corpus=units_small","scene.camera.resolution=[16,16]","corpus.n=20","corpus.split.test=4",'
+    '"transport.orders=0"]'
+)
 TINY = [
     "model=unet_cpu",
     "model.depth=4",
@@ -262,10 +267,8 @@ def test_physics_aware_input(tmp_path):
     from nlos_learn.datasets import generate_config
     from nlos_render.transport.analytic import AnalyticTransport
 
-    three_bounce = GEN[:-1] + ',"transport.orders=0"]'  # checked against the linear A below
     cfg = tiny(
-        tmp_path,
-        f"data.generate={three_bounce}",
+        tmp_path,  # GEN is three-bounce: checked against the linear A below
         "data.physics=true",
         "data.clean=true",
         "train.epochs=1",
