@@ -81,12 +81,12 @@ def _record(dist, name, render, f, three, models, seeds) -> dict:
     t1 = time.perf_counter()
     mc = np.stack([render(1000 * s + 1) for s in range(seeds)])
     seconds = time.perf_counter() - t1
-    totals = mc.reshape(seeds, -1).sum(1) / ref.sum()
+    ratio, se = total_ratio(mc, ref)
     rec = {
         "distance": dist,
         "target": name,
-        "path_ratio": float(totals.mean()),
-        "path_se": float(totals.std(ddof=1) / np.sqrt(seeds)),
+        "path_ratio": ratio,
+        "path_se": se,
         "path_seconds": seconds,
         "agreement_three_bounce": _agreement(mc, ref),
     }
@@ -139,6 +139,13 @@ def merged(new: list[dict], old: list[dict]) -> list[dict]:
     fresh = {key(r) for r in new}
     rows = [r for r in old if key(r) not in fresh] + new
     return sorted(rows, key=lambda r: r["distance"])  # stable: each run's order kept
+
+
+def total_ratio(mc: np.ndarray, ref: np.ndarray) -> tuple[float, float]:
+    """(mean, standard error) over the K renders ``mc`` (K, L, H, W) of each one's total
+    signal over ``ref``'s."""
+    totals = mc.reshape(len(mc), -1).sum(1) / ref.sum()
+    return float(totals.mean()), float(totals.std(ddof=1) / np.sqrt(len(mc)))
 
 
 def _agreement(mc: np.ndarray, y: np.ndarray) -> dict:

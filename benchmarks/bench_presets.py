@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 from _common import quiet, table, write_results
-from bench_interreflection import _agreement, _passed
+from bench_interreflection import _agreement, _passed, total_ratio
 
 from nlos_render.corpus.config import compose
 from nlos_render.pipeline import STREAM_TARGET, rng_for
@@ -47,7 +47,7 @@ def row(preset: str, args) -> dict:
     )
     t0 = time.perf_counter()
     mc = np.stack([path.render(f, seed=1000 * s + 1) for s in range(args.seeds)])
-    totals = mc.reshape(args.seeds, -1).sum(1) / y3.sum()
+    path_seconds = time.perf_counter() - t0
     # every path through a lit cell, next-event estimation toward the cells: the same light
     # as path minus its background, with far lighter tails (the stock path tracer finds a spot
     # 0.1 m away by a BSDF sample, so at 0.1 m a pixel's 8 renders are mostly 0 or a spike)
@@ -55,22 +55,23 @@ def row(preset: str, args) -> dict:
         scene, spot, estimator="cell_paths", spp=args.cell_spp, max_depth=args.depth
     )
     cp = np.stack([cells.render(f, seed=1000 * s + 7) for s in range(args.seeds)])
-    cp_totals = cp.reshape(args.seeds, -1).sum(1) / y3.sum()
+    (ratio, se), (cp_ratio, cp_se) = total_ratio(mc, y3), total_ratio(cp, y3)
     rec = {
         "preset": preset,
         "distance": float(cfg.scene.target.distance),
         "orders": int(cfg.transport.orders),
         "lit": int((f > 0).sum()),
-        "path_ratio": float(totals.mean()),
-        "path_se": float(totals.std(ddof=1) / np.sqrt(args.seeds)),
+        "path_ratio": ratio,
+        "path_se": se,
         "default_ratio": float(y.sum() / y3.sum()),
         "agreement": _agreement(mc, y),
         "agreement_three_bounce": _agreement(mc, y3),
-        "cell_paths_ratio": float(cp_totals.mean()),
-        "cell_paths_se": float(cp_totals.std(ddof=1) / np.sqrt(args.seeds)),
+        "cell_paths_ratio": cp_ratio,
+        "cell_paths_se": cp_se,
         "cell_paths_agreement": _agreement(cp, y),
         "cell_paths_agreement_three_bounce": _agreement(cp, y3),
-        "path_seconds": time.perf_counter() - t0,
+        "path_seconds": path_seconds,
+        "cell_paths_seconds": time.perf_counter() - t0 - path_seconds,
     }
     print(rec, flush=True)
     return rec
