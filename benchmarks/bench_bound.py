@@ -160,8 +160,8 @@ def readings(targets: int) -> str:
         for label, over in READINGS.items():
             out = Path("outputs/bound/readings") / f"{scene.split('=')[1]}-{len(rows)}"
             cmd = [sys.executable, "-m", "nlos_learn.cli.bound", scene, *over, *REFERENCE_SETTINGS]
-            cmd.append(THREE_BOUNCE)
-            cmd += [f"bound.targets={targets}", f"bound.out_dir={out}", "progress=false"]
+            cmd += [THREE_BOUNCE, f"bound.targets={targets}", f"bound.out_dir={out}"]
+            cmd.append("progress=false")
             cmd.append(f"hydra.run.dir={out}/hydra")
             env = dict(os.environ, OMP_NUM_THREADS="2")
             proc = subprocess.run(cmd, capture_output=True, text=True, env=env)

@@ -28,8 +28,9 @@ from nlos_render.corpus.config import compose
 from nlos_render.corpus.sampler import Sampler
 from nlos_render.scene.targets import make_target
 
+# the linear (three-bounce) model's information
 BASE = ["corpus=units_paper", "corpus.n=64", "corpus.split.test=16", *REFERENCE_SETTINGS]
-BASE.append(THREE_BOUNCE)  # the linear model's information
+BASE += [THREE_BOUNCE]
 CASES = {
     "paper protocol, 32 px stacks from the 256 px sensor (binning 8)": [
         "scene.camera.resolution=[32,32]",

@@ -57,7 +57,7 @@ EVALS = {  # label -> nlos-eval overrides
     "SubspaceMLP (trained)": ["checkpoint=last"],
     "Tikhonov (analytic A)": ["method=tikhonov", "solver.rel_lambda=1e-6"],
     # under every wall <-> board order: the pair-term decoder, self-calibrated from the stacks
-    # (~2 s a stack; 4 timed decodes for its FPS, not 25)
+    # (~3 s a stack; 4 timed decodes for its FPS, not 25)
     "lattice decoder (the MAP of each stack)": ["method=lattice", "warmup=1", "fps_iters=3"],
     "lattice decoder on the hand-made letters (16-32 lit cells)": [
         "method=lattice",

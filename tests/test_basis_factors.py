@@ -10,7 +10,7 @@ import json
 
 import numpy as np
 import pytest
-from test_background_capture import SMALL
+from test_background_capture import SMALL  # three bounces (every order: RadiosityFactors)
 
 from nlos_render.config import ConfigError
 from nlos_render.corpus.config import compose, config_hash, identity, validate_generate
@@ -19,8 +19,6 @@ from nlos_render.corpus.sampler import Sampler
 from nlos_render.corpus.writer import generate
 from nlos_render.transport.basis_factors import FactorError, combine, factorise
 
-# test_background_capture's SMALL has transport.orders=0: the factors of the three-bounce
-# basis (a corpus with every order composes RadiosityFactors instead)
 TOL = 1e-5
 
 

@@ -12,11 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from nlos_render.config.schema import THREE_BOUNCE
 from nlos_render.io import read_stack_exr
 
 SMALL = ["scene.camera.resolution=[24,20]", "scene.target.cells=[5,5]", "scene.scan.grid=[3,3]"]
-# the three-bounce form (the meta-only recomputation below has no interreflection)
-THREE_BOUNCE = [*SMALL, "transport.orders=0"]
 
 
 def run(tmp: Path, *args: str, check: bool = True) -> subprocess.CompletedProcess:
@@ -64,7 +63,8 @@ def rendered(tmp_path_factory):
     out = tmp_path_factory.mktemp("render")
     proc = run(
         out,
-        *THREE_BOUNCE,
+        *SMALL,
+        THREE_BOUNCE,  # the meta-only recomputation below has no interreflection
         "scene.laser.profile=point",
         "transport.cell_order=6",
         "transport.report_conditioning=true",
@@ -140,7 +140,8 @@ def test_same_config_and_seed_same_bytes(rendered, tmp_path):
     out, _ = rendered
     run(
         tmp_path,
-        *THREE_BOUNCE,
+        *SMALL,
+        THREE_BOUNCE,  # the meta-only recomputation below has no interreflection
         "scene.laser.profile=point",
         "transport.cell_order=6",
         "transport.report_conditioning=true",

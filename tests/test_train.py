@@ -267,12 +267,8 @@ def test_physics_aware_input(tmp_path):
     from nlos_learn.datasets import generate_config
     from nlos_render.transport.analytic import AnalyticTransport
 
-    cfg = tiny(
-        tmp_path,  # GEN is three-bounce: checked against the linear A below
-        "data.physics=true",
-        "data.clean=true",
-        "train.epochs=1",
-    )
+    # GEN is three-bounce: checked against the linear A below
+    cfg = tiny(tmp_path, "data.physics=true", "data.clean=true", "train.epochs=1")
     parts, info = split_datasets(cfg.data)
     x, f = parts["train"][0]
     assert info.channels == 76 and info.spots == 25 and x.shape == (76, 16, 16)
