@@ -246,7 +246,8 @@ class EvalConfig:
     refine: str = "none"
     solver: SolverConfig = field(default_factory=SolverConfig)
     # method=posterior: the Bayes reference on the run's own prior and protocol; its image is
-    # the posterior mean ("mean") or the most probable state found ("map"). method=lattice:
+    # the posterior mean ("mean") or the most probable state found ("map"); under the assumed
+    # transport.orders=-1 nlos-bound's search on the exact energy (not certified). method=lattice:
     # the decoder's MAP ("map"), or the weighted mean of its states within posterior.spread
     # nats ("mean"). "sharp" (either): that mean with the cells lit with posterior
     # probability below sharp_threshold set dark. "auto": the posterior's mean, the

@@ -8,6 +8,7 @@ import time
 
 import numpy as np
 import torch
+from omegaconf import OmegaConf
 
 from nlos_learn.datasets import analytic_matrix
 from nlos_learn.metrics import cell_values
@@ -136,7 +137,9 @@ def stream_indices(data):
 class PosteriorMethod:
     """The Bayes reference (:mod:`nlos_learn.bayes.bound`, :mod:`nlos_learn.bayes.posterior`) on a
     split: every sample's posterior at once (``batch``), its mean or most probable state
-    found as the image; ``diagnostics`` holds R-hat, swap acceptance, better-than-truth."""
+    found as the image; ``diagnostics`` holds R-hat, swap acceptance, better-than-truth.
+    Under every wall <-> board order (the assumed ``transport.orders=-1``) the posterior is
+    ``nlos-bound``'s: the pair-term search on the exact energy, not certified."""
 
     def __init__(
         self,
@@ -157,26 +160,71 @@ class PosteriorMethod:
         self.diagnostics: dict = {}
 
     def batch(self, data) -> list[np.ndarray]:
-        from nlos_learn.bayes.bound import problem, run_engine, score
-        from nlos_learn.bayes.posterior import GaussianPosterior, sharp_mean
+        from nlos_learn.bayes.bound import score
+        from nlos_learn.bayes.posterior import sharp_mean
 
         stream, idx = stream_indices(data)
         if stream.spots != "all":
             raise ConfigError("data.spots", stream.spots, "method=posterior uses every spot")
-        p = problem(stream.cfg, idx, basis_cache=stream.basis_cache, assumed=self.assumed)
-        post = GaussianPosterior.from_stacks(p["A"], p["y"], p["var"], p["prior"])
-        res = run_engine(self.sampler_cfg, post, p["truth"], "nlos-eval: posterior", self.progress)
-        v = p["prior"].value
-        estimates = {
-            "mean": res.mean,
-            "map": res.map,
-            "sharp": sharp_mean(res.mean, v, self.threshold),
-        }
+        orders = int((self.assumed or OmegaConf.to_container(stream.cfg))["transport"]["orders"])
+        if orders:  # the stacks are not A f: the exact energy, as nlos-bound's
+            mean, best, truth, v = self._pair_terms(stream, idx)
+        else:
+            mean, best, truth, v = self._linear(stream, idx)
+        estimates = {"mean": mean, "map": best, "sharp": sharp_mean(mean, v, self.threshold)}
         est = estimates[self.estimate]
-        self.diagnostics = res.diagnostics() | {"engine": str(self.sampler_cfg.engine)}
         for name, e in estimates.items():  # every estimate, scored alike
-            sc = score(e, v * p["truth"], self.cells, self.metric_size)
+            sc = score(e, v * truth, self.cells, self.metric_size)
             self.diagnostics |= {f"{name}_ssim": sc["ssim"], f"{name}_psnr": sc["psnr"]}
             self.diagnostics[f"{name}_dataset_psnr"] = sc["dataset_psnr"]
         f = torch.from_numpy(est.reshape(-1, 1, *self.cells))
         return list(target_images(f, [self.size])[0][:, 0].numpy())
+
+    def _linear(self, stream, idx):
+        """(mean (T, J), MAP (T, J) f units, truth (T, J) 0/1, cell value): the Gaussian
+        posterior of y = A f (three bounces) by the configured engine."""
+        from nlos_learn.bayes.bound import problem, run_engine
+        from nlos_learn.bayes.posterior import GaussianPosterior
+
+        p = problem(stream.cfg, idx, basis_cache=stream.basis_cache, assumed=self.assumed)
+        post = GaussianPosterior.from_stacks(p["A"], p["y"], p["var"], p["prior"])
+        res = run_engine(self.sampler_cfg, post, p["truth"], "nlos-eval: posterior", self.progress)
+        self.diagnostics = res.diagnostics() | {"engine": str(self.sampler_cfg.engine)}
+        return res.mean, res.map, p["truth"], p["prior"].value
+
+    def _pair_terms(self, stream, idx):
+        """As :meth:`_linear` under every wall <-> board order: per stack the pair-term
+        search on the exact energy (:class:`nlos_learn.bayes.pair_bound.PairTermBound`), its
+        mean over the states it met; not certified (``better_than_truth_rate``: a state below
+        the truth's energy found, so the MAP is not the truth there)."""
+        from nlos_learn.bayes.pair_bound import PairTermBound
+        from nlos_render.corpus.sampler import Sampler
+        from nlos_render.progress import Progress
+
+        s = self.sampler_cfg
+        if s.engine != "lattice":
+            raise ConfigError(
+                "posterior.engine",
+                s.engine,
+                "under transport.orders=-1 the posterior is the "
+                "pair-term search's (engine=lattice)",
+            )
+        model = OmegaConf.create(self.assumed or OmegaConf.to_container(stream.cfg))
+        search = {"lam": s.lam, "max_nodes": s.max_nodes, "spread": s.spread}
+        pb = PairTermBound(model, search, stream.basis_cache)
+        data = Sampler(stream.cfg, stream.basis_cache)
+        rows, truth = [], []
+        with Progress(len(idx), "nlos-eval: posterior (pair terms): targets", self.progress) as bar:
+            for i in idx:
+                y, var, t = pb.stack(int(i), data)
+                rows.append(pb.target(y, var, t)), truth.append(t)
+                bar.update(1)
+        better = np.array([r["better"] for r in rows])
+        self.diagnostics = {
+            "engine": "pair_terms",
+            "better_than_truth_rate": float(np.mean(better)),
+            "exact_upper": float(1.0 - np.mean(better)),
+        }
+        v = pb.prior.value
+        mean = np.stack([r["mean"] for r in rows])
+        return mean, v * np.stack([r["map"] for r in rows]), np.stack(truth), v

@@ -559,3 +559,41 @@ def test_mismatch_lists_every_physics_key_that_differs():
     assert mismatch(a, b) == {"scene.laser.power": [1.0, 0.95]}  # corpus.n is bookkeeping
     b["noise"] = {"snr_db": 20.0}
     assert mismatch(a, b)["noise.snr_db"] == [None, 20.0]
+
+
+def test_posterior_under_every_order_is_the_pair_term_bound(tmp_path):
+    """method=posterior on a streamed run whose light carries every wall <-> board order: the
+    pair-term search on the exact energy, target for target nlos-bound transport.orders=-1's
+    (whose estimator test_pair_bound checks against the posterior enumerated state by state).
+    The linear posterior refuses that light in one line instead of decoding it with the cells
+    alone (it did: 0 of 4 exact in the attainable scene where this recovers 4 of 4)."""
+    from conftest import bound_config
+
+    from nlos_learn.bayes.bound import problem
+    from nlos_learn.bayes.pair_bound import measure_pair_terms
+    from nlos_learn.config import validate_bound
+    from nlos_learn.methods import stream_indices
+
+    lit = [*GEN4_LIST, *PER_STACK_30DB, "transport.orders=-1"]
+    gen = "[" + ",".join(f'"{o}"' for o in lit) + "]"
+    cfg = tiny(tmp_path, "train.epochs=1", f"data.generate={gen}")
+    train(cfg, tmp_path / "run")
+    common = [f"run_dir={tmp_path / 'run'}", "method=posterior", "figure=0", "fps_iters=1"]
+    s = evaluate(compose([*common, "warmup=0", "progress=false"], config_name="eval"))
+    assert s["engine"] == "pair_terms" and s["mismatch"] == {} and s["n"] == 4
+    size = "[" + ",".join(str(v) for v in s["metric_size"]) + "]"
+    b = bound_config(*lit, "bound.targets=4", f"bound.metric_size={size}", "progress=false")
+    b.corpus.basis_cache = cfg.data.basis_cache
+    validate_bound(b)
+    bound = measure_pair_terms(b)
+    assert s["exact_rate"] == bound["exact_rate"]
+    assert s["better_than_truth_rate"] == bound["better_than_truth_rate"]
+    assert s["mean_ssim"] == pytest.approx(bound["posterior_ssim"], abs=1e-9)
+    assert s["map_ssim"] == pytest.approx(bound["map_ssim"], abs=1e-9)
+    with pytest.raises(ConfigError, match=r"^posterior\.engine='tempering': under transport"):
+        evaluate(compose([*common, "posterior.engine=tempering"], config_name="eval"))
+    parts, _ = split_datasets(cfg.data)
+    stream, idx = stream_indices(parts["test"])
+    assert list(idx) == bound["indices"]  # the same targets and noise
+    with pytest.raises(ConfigError, match=r"^transport\.orders=-1: the linear posterior"):
+        problem(stream.cfg, idx)

@@ -63,6 +63,14 @@ def problem(cfg: DictConfig, indices, basis_cache=None, assumed=None) -> dict:
     from nlos_render.corpus.sampler import Sampler
 
     model_cfg = cfg if assumed is None else OmegaConf.create(assumed)
+    orders = int(model_cfg.transport.get("orders", 0))
+    if orders:  # a radiosity corpus's basis is its cells alone: not the stacks' model
+        raise ConfigError(
+            "transport.orders",
+            orders,
+            "the linear posterior needs y = A f (orders 0); "
+            "every order's is nlos_learn.bayes.pair_bound's",
+        )
     if not model_cfg.noise.enabled:
         raise ConfigError("noise", "none", "the bound needs a noise model (noise.enabled=true)")
     cache = basis_cache if basis_cache is not None else cfg.corpus.basis_cache

@@ -115,11 +115,13 @@ def affine_estimates(factors, prior, Y, w, draws: int, seed: int) -> np.ndarray:
 
 
 class PairTermBound:
-    """The pieces of the bound under interreflection for a bound config: the corpus's
-    ``sampler`` and radiosity ``factors``, the pair-term ``decoder`` (its likelihood
-    ``like``), the prior, and per target :meth:`stack` and :meth:`target`."""
+    """The pieces of the bound under interreflection for a corpus config ``cfg`` with
+    ``transport.orders=-1``: the corpus's ``sampler`` and radiosity ``factors``, the pair-term
+    ``decoder`` (its likelihood ``like``), the prior, and per target :meth:`stack` and
+    :meth:`target`. ``search``: the lattice's ``lam``, ``max_nodes`` and ``spread`` (default:
+    the bound config's ``cfg.bound``); ``basis_cache`` default ``cfg.corpus.basis_cache``."""
 
-    def __init__(self, cfg: DictConfig):
+    def __init__(self, cfg: DictConfig, search=None, basis_cache=None):
         from nlos_learn.decoders.interreflection import PairTermDecoder
         from nlos_learn.decoders.refine import LikelihoodSearch
         from nlos_render.camera.noise import model_kwargs
@@ -129,30 +131,41 @@ class PairTermBound:
             raise ConfigError(
                 "transport.orders", cfg.transport.orders, "the bound takes 0 or -1 (every order)"
             )
-        b = cfg.bound
+        b = cfg.bound if search is None else search
+        cache = cfg.corpus.basis_cache if basis_cache is None else basis_cache
         self.prior = units_prior(cfg)
-        self.sampler = Sampler(cfg, cfg.corpus.basis_cache)
+        self.sampler = Sampler(cfg, cache)
         self.factors = self.sampler.factors
         config = OmegaConf.to_container(cfg, resolve=True)
-        self.like = LikelihoodSearch(config, "all", cfg.corpus.basis_cache, sampler=self.sampler)
-        lattice = {"lam": float(b.lam), "max_nodes": int(b.max_nodes)}
-        self.spread = float(b.spread)
+        self.like = LikelihoodSearch(config, "all", cache, sampler=self.sampler)
+        lattice = {"lam": float(b["lam"]), "max_nodes": int(b["max_nodes"])}
+        self.spread = float(b["spread"])
         self.restarts = RESTARTS
         self.decoder = PairTermDecoder(self.like, self.factors, spread=self.spread, **lattice)
         self.mean_f, _ = prior_moments(self.prior)
         self._y_ref = model_stack(self.factors, self.mean_f).reshape(self.sampler.stack_shape)
         self._noise_kw = model_kwargs(cfg)
 
-    def stack(self, index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(y (M,) W m^-2 sr^-1, var (M,), truth (J,) 0/1) of corpus sample ``index``."""
-        return sample_stack(
-            self.sampler, int(index), self._noise_kw, self._y_ref, self.sampler.background
-        )
+    def stack(self, index: int, data=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(y (M,) W m^-2 sr^-1, var (M,), truth (J,) 0/1) of sample ``index`` of ``data`` (a
+        Sampler; default this config's own), var this config's noise model."""
+        data = self.sampler if data is None else data
+        return sample_stack(data, int(index), self._noise_kw, self._y_ref, self.sampler.background)
+
+    def variance(self, k: float) -> np.ndarray:
+        """(M,) the noise model's per-pixel variance at gain ``k`` (e- per W m^-2 sr^-1), at
+        the prior-mean stack: the likelihood's, as :meth:`stack` gives it."""
+        from nlos_render.camera.noise import NoiseModel
+
+        model = NoiseModel(k=k, **self._noise_kw)
+        return model.variance(self._y_ref, self.sampler.background).reshape(-1)
 
     def target(self, y, var, truth) -> dict:
         """One target: ``map`` (J,) 0/1 the estimate (decoder, then descent), ``mean`` (J,)
         the posterior mean over the states its search met, ``better`` a state below the
-        truth's U found, ``distance`` the cells between the truth and its descent's end."""
+        truth's U found, ``distance`` the cells between the truth and its descent's end,
+        ``decoded`` (J,) 0/1 the pair-term decoder's answer before the descents, ``u_map`` and
+        ``u_truth`` the energies (nats) of the estimate and the truth."""
         v = self.prior.value
         energy = ExactEnergy(y, var, self.factors, self.prior)
         first = self.decoder(y / self.like.peak) > 0.5 * v
@@ -171,6 +184,9 @@ class PairTermBound:
             "mean": v * (wts @ S[near]) / wts.sum(),
             "better": bool(min(energy(reached), energy(found)) < U_truth),
             "distance": int(np.sum(reached != truth)),
+            "decoded": starts[0],
+            "u_map": float(energy(found)),
+            "u_truth": float(U_truth),
         }
 
 

@@ -51,6 +51,12 @@ def app(cfg: DictConfig) -> None:
         )
     elif "certified_rate" in s:  # the lattice decoder / engine: how many MAPs are proven
         print(f"  MAP certified (search finished) for {s['certified_rate']:.1%}")
+    if s.get("engine") == "pair_terms":  # method=posterior under every order
+        print(
+            f"  no certificate under every order: a state more probable than the truth found "
+            f"for {s['better_than_truth_rate']:.1%} (the MAP exact for at most "
+            f"{s['exact_upper']:.1%})"
+        )
     if "decodes_per_second" in s:
         print(f"  {s['decodes_per_second']:.1f} decodes/s over every stack decoded")
     for key, (assumed, actual) in s["mismatch"].items():
