@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -262,25 +263,44 @@ def test_overfits_a_few_samples(tmp_path):
     assert first[1] < 0.05 and final > 0.5 and loss.item() < 0.5 * first[0]
 
 
-def test_physics_aware_input(tmp_path):
-    """data.physics adds A^T y / diag(A^T A), checked against the transport's own A_adjoint."""
+@pytest.mark.parametrize("orders", [0, -1])
+def test_physics_aware_input(tmp_path, orders):
+    """data.physics adds A^T y / diag(A^T A), checked against the transport's own A_adjoint
+    (three bounces) and, under every wall <-> board order, against the radiosity model's
+    cells-alone columns rendered one lit cell at a time (its tangent at f = 0: the exchange
+    of each cell with the wall, none between cells), not the three-bounce basis."""
     from nlos_learn.datasets import generate_config
     from nlos_render.transport.analytic import AnalyticTransport
 
-    # GEN is three-bounce: checked against the linear A below
-    cfg = tiny(tmp_path, "data.physics=true", "data.clean=true", "train.epochs=1")
+    gen = GEN.replace('"transport.orders=0"', f'"transport.orders={orders}"')
+    cfg = tiny(
+        tmp_path, "data.physics=true", "data.clean=true", "train.epochs=1", f"data.generate={gen}"
+    )
     parts, info = split_datasets(cfg.data)
     x, f = parts["train"][0]
     assert info.channels == 76 and info.spots == 25 and x.shape == (76, 16, 16)
     gcfg = generate_config(cfg.data)
     transport = AnalyticTransport.from_config(gcfg)
-    basis = transport.basis().double()  # (L, H, W, J), radiance
-    peak = float(basis.sum(-1).abs().max())  # the corpus's reference peak (all cells on)
+    assert transport.orders == orders
+    J = transport.shape[-1]
+    if orders:  # column j: the model's stack of cell j alone (L, H, W, J), radiance
+        basis = torch.stack([transport.render(np.eye(J)[j]) for j in range(J)], -1).double()
+    else:
+        basis = transport.basis().double()
+    peak = float(transport.render(np.ones(J)).abs().max())  # the reference peak: all cells on
     y = x[0:75:3].double() * peak  # radiance
-    g = transport.A_adjoint(y).double() / (basis**2).sum((0, 1, 2))
+    g = torch.einsum("lhwj,lhw->j", basis, y) / (basis**2).sum((0, 1, 2))
+    if not orders:
+        adjoint = transport.A_adjoint(y).double() / (basis**2).sum((0, 1, 2))
+        torch.testing.assert_close(g, adjoint, rtol=1e-5, atol=0)  # float32 sums
     want = target_images(g.view(1, 1, 8, 8).float(), [(16, 16)])[0][0, 0]
     torch.testing.assert_close(x[75], want, rtol=1e-4, atol=1e-4 * float(want.abs().max()))
     assert not torch.equal(x[75], torch.zeros_like(x[75]))
+    if orders:  # the three-bounce basis would give another channel
+        three = AnalyticTransport.from_config(gcfg, orders=0).basis().double()
+        g3 = torch.einsum("lhwj,lhw->j", three, y) / (three**2).sum((0, 1, 2))
+        assert (g3 - g).abs().max() > 1e-3 * g.abs().max()
+        return
     result = train(cfg, tmp_path / "run")
     assert result["epochs"] == 1
     ident = torch.load(tmp_path / "run/checkpoints/last.pt", weights_only=False)["identity"]
