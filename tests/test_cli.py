@@ -201,6 +201,7 @@ def test_mitsuba_transport_end_to_end(tmp_path):
         "scene.laser.profile=point",
     )
     assert "transport mitsuba/targeted, 16 spp" in proc.stdout
+    assert "three bounces only" in proc.stdout  # and how to render every order
     meta = json.loads((tmp_path / "meta.json").read_text())
     assert meta["transport"]["kind"] == "mitsuba" and meta["transport"]["spp"] == 16
     names, stack = read_stack_exr(tmp_path / "stack.exr")

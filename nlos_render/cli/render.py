@@ -59,6 +59,11 @@ def app(cfg: DictConfig) -> None:
         f"nlos-render: {L} spots x {H}x{W} px, {sc.n_cells} cells, "
         f"transport {auto}{m['kind']}/{what}"
     )
+    if m["kind"] == "mitsuba" and m["estimator"] == "targeted":  # the closed form's default
+        print(
+            "  three bounces only (wall -> lit cell -> spot); every wall <-> board order, as "
+            "transport=analytic renders: transport.estimator=cell_paths transport.max_depth=9"
+        )
     print(
         f"  peak radiance {rendered.y.max():.4g} W m^-2 sr^-1, "
         f"transport {rendered.timings['transport_s']:.2f} s, total "
