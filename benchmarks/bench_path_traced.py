@@ -114,16 +114,22 @@ def three_bounce_check(pt, stacks, seed0):
     return float(r.mean()), float((r.mean() - 1) / (r.std(ddof=1) / np.sqrt(len(r))))
 
 
-def render_set(label, preset, n, spp, cap, noise_stacks, three_bounce):
-    """(truth Sampler, indices, path-traced clean stacks (T, L, H, W), the render row)."""
-    cfg = compose([*PROTOCOL, *preset, "transport.orders=-1", f"corpus.basis_cache={CACHE}"])
+def stacks_path(label: str, depth: int = 0) -> Path:
+    """Where a set's stacks are kept: per scene, per forced depth (0: auto's pick)."""
+    return STACKS / f"{label.replace(' ', '_')}{f'_depth{depth}' if depth else ''}.npz"
+
+
+def render_set(label, n, spp, cap, noise_stacks, three_bounce, forced=0):
+    """(truth Sampler, indices, path-traced clean stacks (T, L, H, W), the render row); the
+    depth ``transport=auto`` picks (at most ``cap``), or ``forced``."""
+    cfg = set_config(label)
     truth = Sampler(cfg)
     idx = test_indices(cfg, n)
     _, f0, _ = truth.target_of(int(idx[0]))
     _, tail = omitted_light(cfg, f0.reshape(-1))
-    depth = depth_for(tail, float(compose(["transport=auto"]).transport.tolerance), cap)
+    depth = forced or depth_for(tail, float(compose(["transport=auto"]).transport.tolerance), cap)
     pt = traced(cfg, depth, spp, three_bounce)
-    path = STACKS / f"{label.replace(' ', '_')}.npz"
+    path = stacks_path(label, forced)
     key = np.array([n, spp, depth, noise_stacks, three_bounce == "closed", REVISION])
     if path.exists() and np.array_equal(np.load(path)["key"], key):
         z = np.load(path)
@@ -184,9 +190,41 @@ def render_set(label, preset, n, spp, cap, noise_stacks, three_bounce):
     return truth, idx, Y, row
 
 
+def set_config(label: str):
+    """The corpus config of a scene's set: the protocol, the preset, every order."""
+    over = ["transport.orders=-1", f"corpus.basis_cache={CACHE}"]
+    return compose([*PROTOCOL, *SCENES[label], *over])
+
+
+def stored_set(label: str, targets: int, depth: int = 0):
+    """(the set's corpus config, the indices of its first ``targets`` test targets, their
+    stored path-traced clean stacks (T, L, H, W), the stored key [targets, spp, depth, noise
+    stacks, closed, REVISION]) of a set :func:`render_set` made (at a forced ``depth``)."""
+    path = stacks_path(label, depth)
+    if not path.exists():
+        raise SystemExit(f"no {path}: run bench_path_traced.py --scenes '{label}' first")
+    z = np.load(path)
+    cfg = set_config(label)
+    return cfg, test_indices(cfg, int(z["key"][0]))[:targets], z["Y"][:targets], z["key"]
+
+
 def clipped(solver):
     """A linear solver's f, clipped to the cells' range [0, 1]."""
     return lambda y: np.clip(solver(y), 0.0, 1.0)
+
+
+def noisy_lights(preset, truth, idx, Y) -> dict[str, list[np.ndarray]]:
+    """{light: [noisy stack (L, H, W)]} of the targets ``idx``: the path-traced clean stacks
+    ``Y`` with ``truth``'s (the set's Sampler) camera noise, and the radiosity model's and the
+    three-bounce form's stacks of the same targets with the same noise draws."""
+    three = Sampler(compose([*PROTOCOL, *preset, f"corpus.basis_cache={CACHE}"]))
+    return {
+        "path traced (cell_paths)": [
+            truth.capture(y, int(i))[0] for i, y in zip(idx, Y, strict=True)
+        ],
+        "radiosity model": [truth.sample(int(i)).y for i in idx],
+        "three-bounce model": [three.sample(int(i)).y for i in idx],
+    }
 
 
 def decode_rows(label, preset, truth, idx, Y, max_nodes):
@@ -194,13 +232,7 @@ def decode_rows(label, preset, truth, idx, Y, max_nodes):
     with the same noise draws."""
     _, like3, _ = model(preset, 0)
     _, like_ir, s_ir = model(preset, -1)
-    three = Sampler(compose([*PROTOCOL, *preset, f"corpus.basis_cache={CACHE}"]))
-    traced = [truth.capture(y, int(i))[0] for i, y in zip(idx, Y, strict=True)]
-    lights = {
-        "path traced (cell_paths)": traced,
-        "radiosity model": [truth.sample(int(i)).y for i in idx],
-        "three-bounce model": [three.sample(int(i)).y for i in idx],
-    }
+    lights = noisy_lights(preset, truth, idx, Y)
     decoders = {
         "three-bounce lattice": (lambda: LatticeDecoder(like3, max_nodes=max_nodes), like3),
         "pair-term decoder": (
@@ -235,6 +267,7 @@ def main() -> None:
     ap.add_argument("--targets", type=int, default=200)
     ap.add_argument("--spp", type=int, default=64, help="samples per 32 px stack pixel")
     ap.add_argument("--max-depth", type=int, default=9, help="cap on auto's depth")
+    ap.add_argument("--depth", type=int, default=0, help="render to this depth (0: auto's)")
     ap.add_argument("--noise-stacks", type=int, default=8)
     ap.add_argument(
         "--three-bounce",
@@ -252,12 +285,12 @@ def main() -> None:
         preset = SCENES[label]
         truth, idx, Y, row = render_set(
             label,
-            preset,
             args.targets,
             args.spp,
             args.max_depth,
             args.noise_stacks,
             args.three_bounce,
+            args.depth,
         )
         renders.append(row)
         decodes += decode_rows(label, preset, truth, idx, copy.deepcopy(Y), args.max_nodes)
@@ -266,9 +299,13 @@ def main() -> None:
         f"{args.targets} test targets per scene at the paper's protocol (32 px, binning 8, "
         "SNR 15.76 dB), `transport.estimator=cell_paths`, "
         f"`transport.three_bounce={args.three_bounce}`, independent sampler, "
-        f"{args.spp} spp, the "
-        "depth `transport=auto` picks (capped at "
-        f"{args.max_depth}); `benchmarks/bench_path_traced.py`. `total_vs_model`: the path-traced"
+        f"{args.spp} spp, "
+        + (
+            f"depth {args.depth} (forced)"
+            if args.depth
+            else f"the depth `transport=auto` picks (capped at {args.max_depth})"
+        )
+        + "; `benchmarks/bench_path_traced.py`. `total_vs_model`: the path-traced"
         " light over the radiosity model's at the same depth (under `closed` its three-bounce "
         "part at the set's quadrature; z: its distance from 1 in standard errors); "
         "`mc_over_camera`: the Monte Carlo noise per pixel over the camera's; "

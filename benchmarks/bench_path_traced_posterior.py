@@ -1,0 +1,177 @@
+"""The Bayes reference on the path-traced test sets: is what a decoder loses there the search's
+or the light's?
+
+``nlos-bound transport.orders=-1``'s estimator (``method=posterior`` under every order,
+:class:`nlos_learn.bayes.pair_bound.PairTermBound`: the pair-term decoder, then descents on the
+exact energy U of the radiosity model, the posterior mean over the states met) on the stacks
+``bench_path_traced.py`` made (outputs/bench/path_traced/<scene>.npz) and on the radiosity
+model's stacks of the same targets with the same camera-noise draws. Both lights get the
+likelihood of the model at each stack's own gain. Per light, three estimates:
+
+- the pair-term decoder's answer alone (as in path_traced_*.md);
+- the MAP found (its descents on U), with ``better_than_truth``: a state below the truth's U found,
+  so that light's MAP is not the truth (not a search failure: the likelihood prefers it);
+- the posterior mean over the states met (SSIM and PSNR; it is no binary state).
+
+Then, of the targets the path-traced light loses against the model's (the MAP rows, McNemar),
+how many it loses because a state more probable than the truth exists (``light``) and how many
+because the search ended above the truth's energy (``search``).
+
+    .venv/bin/python benchmarks/bench_path_traced_posterior.py --scene "0.3 m"   # ~1 h
+
+Writes benchmarks/results/path_traced_posterior_<scene>.{md,json}.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from _common import quiet, table, write_results
+from _scoring import cell_scores, paired_exact
+from bench_path_traced import SCENES, stored_set
+
+from nlos_learn.bayes.pair_bound import PairTermBound
+from nlos_learn.config import SamplerConfig
+from nlos_render.progress import Progress
+
+COLUMNS = ["light", "estimate", "exact", "ssim", "psnr", "better_than_truth", "seconds_per_stack"]
+PAIRED = ["light", "estimate", "gained", "lost", "p", "lost_to_light", "lost_to_search"]
+FMT = {
+    "exact": "{:.3f}",
+    "ssim": "{:.4f}",
+    "psnr": "{:.2f}",
+    "better_than_truth": "{:.3f}",
+    "seconds_per_stack": "{:.2f}",
+    "p": "{:.3f}",
+}
+
+
+def the_set(scene: str, targets: int, depth: int = 0):
+    """(PairTermBound of the scene's set config, its indices, the path-traced clean stacks
+    (T, L, H, W), the set's key): the first ``targets`` of bench_path_traced.py's stored set."""
+    cfg, idx, Y, key = stored_set(scene, targets, depth)
+    s = SamplerConfig()  # nlos-eval's defaults, as method=posterior runs
+    pb = PairTermBound(cfg, {"lam": s.lam, "max_nodes": s.max_nodes, "spread": s.spread})
+    return pb, idx, Y, key
+
+
+def estimate(pb, stacks, T, label):
+    """Per stack [(y (M,), k)] the pair-term bound's record: decoded, MAP, mean (T, J), better
+    (T,), energies, seconds per stack."""
+    rows = []
+    t0 = time.perf_counter()
+    with Progress(len(stacks), f"{label}: targets") as bar:
+        for (y, k), t in zip(stacks, T, strict=True):
+            rows.append(pb.target(y, pb.variance(k), t))
+            bar.update(1)
+    out = {key: np.stack([r[key] for r in rows]) for key in ("decoded", "map", "mean")}
+    out |= {key: np.array([r[key] for r in rows]) for key in ("better", "u_map", "u_truth")}
+    return out | {"seconds": (time.perf_counter() - t0) / len(stacks)}
+
+
+def report(scene: str, targets: int, key, rows: list, paired: list, seconds: float) -> str:
+    """The results markdown of a run (``key``: the set's stored key)."""
+    return (
+        f"# The Bayes reference on the path-traced set: {scene}\n\n"
+        f"The first {targets} targets of the {scene} path-traced set "
+        f"(bench_path_traced.py: {int(key[1])} spp, depth {int(key[2])}) and the radiosity "
+        "model's stacks of the same targets and camera-noise draws (`to depth D`: only the "
+        "orders a set rendered to that depth carries, no Monte Carlo); the likelihood the "
+        "model's at each stack's gain. `method=posterior` under every order: the pair-term "
+        "decoder, descents on the exact energy U, the posterior mean over the states met "
+        "(`nlos_learn/bayes/pair_bound.py`); `better_than_truth`: a state below the truth's "
+        "U found (that light's MAP is not the truth); "
+        "`benchmarks/bench_path_traced_posterior.py`.\n\n"
+        + table(rows, COLUMNS, FMT)
+        + "\nTarget by target, each light against the radiosity model's stacks: `gained` / "
+        "`lost` the targets only it / only the model's stacks give exactly, `p` McNemar's exact "
+        "two-sided test; of the lost, `lost_to_light` where a state more probable than the "
+        "truth was found on that light's stack, `lost_to_search` where none was (the "
+        "search ended above the truth's energy).\n\n"
+        + table(paired, PAIRED, FMT)
+        + f"\nBenchmark wall time {seconds:.0f} s (2 cores).\n"
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--scene", default="0.3 m", choices=list(SCENES))
+    ap.add_argument("--targets", type=int, default=200)
+    ap.add_argument(
+        "--depths",
+        type=int,
+        nargs="*",
+        default=[],
+        help="also the radiosity model truncated at these path depths (no Monte Carlo)",
+    )
+    ap.add_argument("--set-depth", type=int, default=0, help="the set rendered to this depth")
+    ap.add_argument("--stem", default="", help="results/<stem>.{md,json}")
+    args = ap.parse_args()
+    quiet()
+    t0 = time.perf_counter()
+    pb, idx, Y, key = the_set(args.scene, args.targets, args.set_depth)
+    truth = pb.sampler
+    v = pb.prior.value
+    T = np.stack([(truth.target_of(int(i))[1].reshape(-1) > 0.5) for i in idx]).astype(float)
+    traced = [truth.capture(y, int(i)) for i, y in zip(idx, Y, strict=True)]
+    model = [truth.sample(int(i)) for i in idx]
+    lights = {
+        "path traced (cell_paths)": [(y.reshape(-1).astype(np.float64), k) for y, k in traced],
+        "radiosity model": [(s.y.reshape(-1).astype(np.float64), s.noise_k) for s in model],
+    }
+    full = truth.factors.transport
+    for depth in args.depths:  # the orders a set rendered to that depth carries
+        short = full.with_orders((depth - 3) // 2)
+        clean = [short.render(truth.target_of(int(i))[1]).numpy() for i in idx]
+        noisy = [
+            truth.capture(np.asarray(y, np.float32), int(i))
+            for i, y in zip(idx, clean, strict=True)
+        ]
+        lights[f"radiosity model to depth {depth}"] = [
+            (y.reshape(-1).astype(np.float64), k) for y, k in noisy
+        ]
+    cells = tuple(truth.cfg.scene.target.cells)
+    rows, got = [], {}
+    for light, stacks in lights.items():
+        r = got[light] = estimate(pb, stacks, T, light)
+        for name, F in (
+            ("pair-term decoder", v * r["decoded"]),
+            ("MAP found (descents on U)", v * r["map"]),
+            ("posterior mean (states met)", r["mean"]),
+        ):
+            row = {"light": light, "estimate": name} | cell_scores(F, v * T, cells)
+            row["better_than_truth"] = float(np.mean(r["better"])) if "MAP" in name else "-"
+            row["seconds_per_stack"] = r["seconds"]
+            rows.append(row)
+            print(row, flush=True)
+    m = got["radiosity model"]
+    paired = []
+    for light, pt in got.items():
+        if light == "radiosity model":
+            continue
+        for name, field in (("pair-term decoder", "decoded"), ("MAP found", "map")):
+            row = {"light": light, "estimate": name} | paired_exact(m[field], pt[field], T)
+            lost = np.all(m[field] == T, axis=1) & ~np.all(pt[field] == T, axis=1)
+            row["lost_to_light"] = int(np.sum(lost & pt["better"]))
+            row["lost_to_search"] = int(np.sum(lost & ~pt["better"]))
+            paired.append(row)
+    md = report(args.scene, len(idx), key, rows, paired, time.perf_counter() - t0)
+    per_target = {
+        light: {
+            "decoded_exact": np.all(r["decoded"] == T, axis=1).tolist(),
+            "map_exact": np.all(r["map"] == T, axis=1).tolist(),
+            "better_than_truth": r["better"].tolist(),
+            "u_map": r["u_map"].tolist(),
+            "u_truth": r["u_truth"].tolist(),
+        }
+        for light, r in got.items()
+    }
+    data = {"rows": rows, "paired": paired, "indices": idx.tolist(), "per_target": per_target}
+    stem = args.stem or "path_traced_posterior_" + args.scene.replace(" ", "").replace(".", "")
+    write_results(stem, md, data | {"args": vars(args)})
+
+
+if __name__ == "__main__":
+    main()
