@@ -166,7 +166,8 @@ class PosteriorMethod:
         stream, idx = stream_indices(data)
         if stream.spots != "all":
             raise ConfigError("data.spots", stream.spots, "method=posterior uses every spot")
-        orders = int((self.assumed or OmegaConf.to_container(stream.cfg))["transport"]["orders"])
+        model = self.assumed or OmegaConf.to_container(stream.cfg)
+        orders = int(model["transport"].get("orders", 0))  # Mitsuba's transports have none
         if orders:  # the stacks are not A f: the exact energy, as nlos-bound's
             mean, best, truth, v = self._pair_terms(stream, idx)
         else:
