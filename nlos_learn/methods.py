@@ -169,7 +169,7 @@ class PosteriorMethod:
         model = self.assumed or OmegaConf.to_container(stream.cfg)
         orders = int(model["transport"].get("orders", 0))  # Mitsuba's transports have none
         if orders:  # the stacks are not A f: the exact energy, as nlos-bound's
-            mean, best, truth, v = self._pair_terms(stream, idx)
+            mean, best, truth, v = self._pair_terms(stream, idx, model)
         else:
             mean, best, truth, v = self._linear(stream, idx)
         estimates = {"mean": mean, "map": best, "sharp": sharp_mean(mean, v, self.threshold)}
@@ -193,8 +193,9 @@ class PosteriorMethod:
         self.diagnostics = res.diagnostics() | {"engine": str(self.sampler_cfg.engine)}
         return res.mean, res.map, p["truth"], p["prior"].value
 
-    def _pair_terms(self, stream, idx):
-        """As :meth:`_linear` under every wall <-> board order: per stack the pair-term
+    def _pair_terms(self, stream, idx, model: dict):
+        """As :meth:`_linear` under every wall <-> board order (``model``: the assumed corpus
+        config, a plain dict): per stack the pair-term
         search on the exact energy (:class:`nlos_learn.bayes.pair_bound.PairTermBound`), its
         mean over the states it met; not certified (``better_than_truth_rate``: a state below
         the truth's energy found, so the MAP is not the truth there)."""
@@ -210,9 +211,8 @@ class PosteriorMethod:
                 "under transport.orders=-1 the posterior is the "
                 "pair-term search's (engine=lattice)",
             )
-        model = OmegaConf.create(self.assumed or OmegaConf.to_container(stream.cfg))
         search = {"lam": s.lam, "max_nodes": s.max_nodes, "spread": s.spread}
-        pb = PairTermBound(model, search, stream.basis_cache)
+        pb = PairTermBound(OmegaConf.create(model), search, stream.basis_cache)
         data = Sampler(stream.cfg, stream.basis_cache)
         rows, truth = [], []
         with Progress(len(idx), "nlos-eval: posterior (pair terms): targets", self.progress) as bar:
