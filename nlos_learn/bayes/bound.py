@@ -94,14 +94,20 @@ def problem(cfg: DictConfig, indices, basis_cache=None, assumed=None) -> dict:
     }
 
 
+def model_variance(k: float, noise_kw: dict, y_ref, background) -> np.ndarray:
+    """(M,) the noise model's per-pixel variance (``noise_kw``, gain ``k`` e- per W m^-2
+    sr^-1) at the reference stack ``y_ref`` (L, H, W) over ``background``: the likelihood's."""
+    from nlos_render.camera.noise import NoiseModel
+
+    return NoiseModel(k=k, **noise_kw).variance(y_ref, background).reshape(-1)
+
+
 def sample_stack(sampler, index: int, noise_kw: dict, y_ref, background):
     """(y (M,) W m^-2 sr^-1, var (M,), truth (J,) 0/1) of sample ``index`` of ``sampler``:
     var the noise model (``noise_kw``, the sample's recorded gain) at the reference stack
     ``y_ref`` (L, H, W) over ``background``."""
-    from nlos_render.camera.noise import NoiseModel
-
     s = sampler.sample(index)
-    var = NoiseModel(k=s.noise_k, **noise_kw).variance(y_ref, background).reshape(-1)
+    var = model_variance(s.noise_k, noise_kw, y_ref, background)
     truth = (s.f.reshape(-1) > 0).astype(np.float64)
     return s.y.reshape(-1).astype(np.float64), var, truth
 

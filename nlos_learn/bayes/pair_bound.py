@@ -30,7 +30,14 @@ import time
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from nlos_learn.bayes.bound import sample_stack, score, spectrum, test_indices, units_prior
+from nlos_learn.bayes.bound import (
+    model_variance,
+    sample_stack,
+    score,
+    spectrum,
+    test_indices,
+    units_prior,
+)
 from nlos_learn.bayes.posterior import prior_moments
 from nlos_render.config import ConfigError, plain
 from nlos_render.progress import Progress
@@ -155,10 +162,7 @@ class PairTermBound:
     def variance(self, k: float) -> np.ndarray:
         """(M,) the noise model's per-pixel variance at gain ``k`` (e- per W m^-2 sr^-1), at
         the prior-mean stack: the likelihood's, as :meth:`stack` gives it."""
-        from nlos_render.camera.noise import NoiseModel
-
-        model = NoiseModel(k=k, **self._noise_kw)
-        return model.variance(self._y_ref, self.sampler.background).reshape(-1)
+        return model_variance(k, self._noise_kw, self._y_ref, self.sampler.background)
 
     def target(self, y, var, truth) -> dict:
         """One target: ``map`` (J,) 0/1 the estimate (decoder, then descent), ``mean`` (J,)
