@@ -31,31 +31,13 @@ from omegaconf import OmegaConf
 
 from nlos_learn.config import CalibrateConfig, SamplerConfig
 from nlos_learn.decoders.calibrate import value_of
-from nlos_learn.decoders.calibrate_pairs import SelfCalibratingPairDecoder
 from nlos_learn.decoders.interreflection import PairTermDecoder
+from nlos_learn.evaluate import calibrating_decoder
 from nlos_render.corpus.sampler import Sampler
 from nlos_render.progress import Progress
 
 COLUMNS = ["light", "decoder", "exact", "ssim", "psnr", "gained", "lost", "p", "fitted"]
 FMT = {"exact": "{:.3f}", "ssim": "{:.4f}", "psnr": "{:.2f}", "p": "{:.3f}"}
-
-
-def calibrated(config: dict, like, lattice: dict) -> SelfCalibratingPairDecoder:
-    """nlos-eval's self-calibrating pair-term decoder (its calibrate defaults) of ``config``."""
-    cal = OmegaConf.structured(CalibrateConfig())
-    spread = {key: float(cal.spread[key]) for key in cal.fit}
-    return SelfCalibratingPairDecoder(
-        like,
-        config,
-        spread,
-        cal.gain_sigma,
-        "all",
-        str(CACHE),
-        rounds=int(cal.rounds),
-        per_stack=bool(cal.per_stack),
-        profile=int(cal.profile),
-        **lattice,
-    )
 
 
 def decode(decoder, stacks, label) -> tuple[np.ndarray, float]:
@@ -90,7 +72,8 @@ def main() -> None:
         stacks = np.stack([np.asarray(y, np.float64).reshape(-1) / like.peak for y in noisy])
         assumed = PairTermDecoder(like, sampler.factors, lam=s.lam, max_nodes=s.max_nodes)
         F0, sec0 = decode(assumed, stacks, f"{light}, as assumed")
-        dec = calibrated(config, like, lattice)
+        cal = OmegaConf.structured(CalibrateConfig())  # nlos-eval's calibrate defaults
+        dec = calibrating_decoder(cal, config, "all", str(CACHE), lattice, lateral=False)
         t1 = time.perf_counter()
         fit = dec.calibrate(stacks.T)
         fit_seconds = time.perf_counter() - t1

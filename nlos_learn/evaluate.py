@@ -327,6 +327,40 @@ def prepare(cfg: DictConfig):
     return data, info, method, provenance | assumption
 
 
+def calibrating_decoder(cal, assumed: dict, spots, basis_cache, lattice: dict, lateral: bool):
+    """The self-calibrating lattice decoder of ``calibrate`` node ``cal`` for the assumed
+    corpus config (not yet calibrated), its keys ``cal.fit`` plus the lateral offset
+    (``LATERAL``, where ``cal.spread`` has it) when ``lateral``: under
+    ``transport.orders=-1`` the pair-term decoder under the radiosity model's fit
+    (decoders/calibrate_pairs.py), else the three-bounce one (decoders/calibrate.py)."""
+    from nlos_learn.decoders.calibrate import LATERAL, SelfCalibratingDecoder
+    from nlos_learn.decoders.refine import LikelihoodSearch
+
+    keys = list(cal.fit)
+    radiosity = bool(int(assumed["transport"].get("orders", 0)))
+    if lateral:
+        keys += [k for k in LATERAL if k in cal.spread and k not in keys]
+    likelihood = LikelihoodSearch(assumed, spots, basis_cache)
+    spread = {key: float(cal.spread[key]) for key in keys}
+    cls, extra = SelfCalibratingDecoder, {}
+    if radiosity:
+        from nlos_learn.decoders.calibrate_pairs import SelfCalibratingPairDecoder as cls
+
+        extra = {"profile": int(cal.profile)}
+    return cls(
+        likelihood,
+        assumed,
+        spread,
+        cal.gain_sigma,
+        spots,
+        basis_cache,
+        rounds=int(cal.rounds),
+        per_stack=bool(cal.per_stack),
+        **extra,
+        **lattice,
+    )
+
+
 def self_calibrating(cal, assumed: dict, data, data_cfg, lattice: dict, known=None):
     """The lattice decoder under a scene fitted to the stacks (``calibrate``): to the samples
     ``known`` (stacks and truths: known calibration targets) first when given, then jointly
@@ -335,32 +369,10 @@ def self_calibrating(cal, assumed: dict, data, data_cfg, lattice: dict, known=No
     ``transport.orders=-1`` the pair-term decoder under the radiosity model's fit
     (decoders/calibrate_pairs.py; from unknown stacks after a coarse search decoding
     ``calibrate.profile`` of them), else the three-bounce one (decoders/calibrate.py)."""
-    from nlos_learn.decoders.calibrate import LATERAL, SelfCalibratingDecoder
-    from nlos_learn.decoders.refine import LikelihoodSearch
-
-    keys = list(cal.fit)
-    radiosity = bool(int(assumed["transport"].get("orders", 0)))
-    if known is not None:
-        keys += [k for k in LATERAL if k in cal.spread and k not in keys]
-    likelihood = LikelihoodSearch(assumed, data_cfg.spots, data_cfg.basis_cache)
-    spread = {key: float(cal.spread[key]) for key in keys}
-    cls, extra = SelfCalibratingDecoder, {}
-    if radiosity:
-        from nlos_learn.decoders.calibrate_pairs import SelfCalibratingPairDecoder as cls
-
-        extra = {"profile": int(cal.profile)}
-    decoder = cls(
-        likelihood,
-        assumed,
-        spread,
-        cal.gain_sigma,
-        data_cfg.spots,
-        data_cfg.basis_cache,
-        rounds=int(cal.rounds),
-        per_stack=bool(cal.per_stack),
-        **extra,
-        **lattice,
+    decoder = calibrating_decoder(
+        cal, assumed, data_cfg.spots, data_cfg.basis_cache, lattice, known is not None
     )
+    likelihood = decoder.likelihood
     n = likelihood.A.shape[0] // (data[0][0].shape[1] * data[0][0].shape[2])
 
     def stacks(d):
