@@ -7,8 +7,9 @@ excluded: ``data.limit_train``), once on three-bounce stacks and once on every w
 order, each scored on the set's targets (``bench_path_traced.py``'s stored stacks) rendered
 three ways with the same camera-noise draws: path traced, by the radiosity model, by the
 three-bounce form. Each model reads every light in its own training stream's units (radiance
-over its reference peak), as ``nlos-eval`` would. Scores as nlos-eval's at 256 px; ``exact``:
-every cell's mean on the right side of 0.5.
+over its reference peak), as ``nlos-eval`` would. Scored as bench_decoders.py scores a model
+(``_scoring.method_row``: its cell means at 256 px); ``exact``: every cell on the right side
+of 0.5.
 
     .venv/bin/python benchmarks/bench_path_traced_learned.py       # both sets, ~15 min
 
@@ -25,15 +26,13 @@ from pathlib import Path
 import numpy as np
 import torch
 from _common import PROTOCOL, quiet, table, write_results
-from _scoring import paired_exact
+from _scoring import method_row, paired_exact
 from bench_light import CACHE
 from bench_path_traced import SCENES, noisy_lights, stored_set
 
 from nlos_learn.config import compose
 from nlos_learn.datasets import split_datasets
 from nlos_learn.methods import ModelMethod, stream_indices
-from nlos_learn.metrics import cell_values, image_metrics, summary_scores, upsample
-from nlos_learn.models.unet import target_images
 from nlos_learn.train import load_model, train
 from nlos_render.corpus.sampler import Sampler
 
@@ -64,22 +63,6 @@ def train_on(label: str, orders: int, n_train: int, run: Path):
     return cfg, model.eval()
 
 
-def scores(method, stream, stacks, F):
-    """(summary scores, (T, J) cell means) of ``method`` on noisy stacks (L, H, W) of the
-    targets F (T, rows, cols), each read through ``stream``'s input layout and units."""
-    rows, cells = [], []
-    for y, f in zip(stacks, F, strict=True):
-        x, _ = stream._item(np.asarray(y, np.float32), f)
-        pred = np.clip(method(x[None]), 0.0, 1.0)
-        want = target_images(torch.from_numpy(f[None, None]).float(), [pred.shape])[0][0, 0]
-        want = want.numpy().astype(np.float64)
-        m = image_metrics(upsample(pred, (256, 256)), upsample(want, (256, 256)))
-        c = cell_values(pred, f.shape).reshape(-1)
-        rows.append(m | {"exact": bool(np.array_equal(c > 0.5, f.reshape(-1) > 0.5))})
-        cells.append(c)
-    return summary_scores(rows), np.stack(cells)
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenes", nargs="+", default=["default", "0.3 m"], choices=list(SCENES))
@@ -102,13 +85,19 @@ def main() -> None:
             stream, test = stream_indices(parts["test"])
             assert set(idx) <= set(test.tolist()), "the set's targets are test targets"
             method = ModelMethod(model, torch.device("cpu"))
-            got = {light: scores(method, stream, s, F) for light, s in lights.items()}
+            got = {}  # each light read through the model's own stream (layout and units)
+            for light, stacks in lights.items():
+                items = [
+                    stream._item(np.asarray(y, np.float32), f)
+                    for y, f in zip(stacks, F, strict=True)
+                ]
+                got[light] = method_row(light, method, items, F.shape[1:])
             T = F.reshape(len(F), -1)
-            base = got["radiosity model"][1]
-            for light, (s, cells) in got.items():
+            base = np.stack(got["radiosity model"][1])
+            for light, (scored, cells) in got.items():
                 row = {"scene": label, "trained on": trained, "tested on": light}
-                row |= {"ssim": s["ssim_mean"], "psnr": s["psnr_mean"], "exact": s["exact_rate"]}
-                row |= paired_exact(base, cells, T)
+                row |= {key: scored[key] for key in ("ssim", "psnr", "exact")}
+                row |= paired_exact(base, np.stack(cells), T)
                 rows.append(row)
                 print(row, flush=True)
     md = (
