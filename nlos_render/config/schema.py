@@ -278,6 +278,11 @@ class AutoTransportConfig:
     # relative error accepted from omitted light (bounces, spot model); 0.005: half the 1% model
     # error (gain -1%, board +1 mm) at which exact decoding already fails (results/model_error.md)
     tolerance: float = 0.005
+    # chi2 accepted from omitted light against the camera noise (sum over the stack of
+    # error^2 / noise variance; with noise only): 0.01 moves the truth's log-likelihood by 0.1
+    # nats sd. At 0.3 m chi2 ~100 (depth 5) moved the MAP from 80% to 47%, ~0.1 (depth 7) to
+    # 70% (p 0.15), ~1e-5 (depth 9) not (results/path_traced_posterior_03m_depth.md)
+    noise_tolerance: float = 0.01
     estimator: str = "path"  # Mitsuba estimator when the closed form is not enough
     max_depth: int = 9  # upper bound of the depth the choice may pick
 

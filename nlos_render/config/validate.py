@@ -249,6 +249,7 @@ def _validate_transport(cfg: DictConfig) -> None:
         _in_range(cfg, "transport.max_depth", 3, 64)
         if not 0.0 < t.tolerance < 1.0:
             raise ConfigError("transport.tolerance", t.tolerance, "must lie in (0, 1)")
+        _positive(cfg, "transport.noise_tolerance")
         return
     _choice(cfg, "transport.form", ("radiometric", "paper"))
     _choice(cfg, "transport.dtype", ("float32", "float64"))

@@ -12,13 +12,18 @@ cells -> spot light with nothing in between, and with ``transport.orders=-1`` fo
    program;
 
 with ``orders=0`` (the three-bounce form, linear in f) where the light it omits, measured by
-the radiosity model for this target at 16 x 16 pixels (:func:`omitted_light`), is at most
-``transport.tolerance``, and ``orders=-1`` otherwise.
+the radiosity model for this target at 16 x 16 pixels (:func:`omitted_light`), is within both
+tolerances, and ``orders=-1`` otherwise. A model error is within them when it is at most
+``transport.tolerance`` of the light and, with camera noise, its chi2 against that noise (the
+sum over the stack of error^2 / variance) is at most ``transport.noise_tolerance``: what moves a
+decoder is the error against the noise, not against the light (at 0.3 m the orders past depth 5
+are 0.13-0.2% of the light, chi2 ~100-200, and they take the MAP from 80% of the targets to
+47%; benchmarks/results/path_traced_posterior_03m_depth.md).
 
 Otherwise Mitsuba's stock ``path`` estimator with background subtraction renders the scene, with
-the smallest odd ``max_depth`` whose omitted orders (by the same model) are below the tolerance,
-and with a point spot when the extended spot changes the closed-form stack by less than the
-tolerance (measured with the analytic transport at 16 x 16 pixels for this target).
+the smallest odd ``max_depth`` whose omitted orders (by the same model) are within both
+tolerances, and with a point spot when the extended spot changes the closed-form stack by an
+error within them (measured with the analytic transport at 16 x 16 pixels for this target).
 """
 
 from __future__ import annotations
@@ -89,28 +94,59 @@ def occluder_in_light_paths(scene: Scene, spot: SpotProfile, order: int = 4) -> 
     }
 
 
-def omitted_light(cfg: DictConfig, f: np.ndarray, max_orders: int = 16) -> tuple[float, list]:
-    """(eta, tail): eta = the light the three-bounce form omits for target f, sum(y_all -
-    y_3) / sum(y_3), and tail[k] = sum(y_all - y_k) / sum(y_all) for k extra wall bounces
-    (k = 0 ... until below 1e-6 or ``max_orders``), by the radiosity model at 16 x 16 pixels
-    (the scene's own field of view and spots)."""
+@dataclass(frozen=True)
+class OmittedLight:
+    """The light a truncated transport leaves out, for one target, by the radiosity model at
+    16 x 16 pixels (the scene's own field of view, spots and noise).
+
+    ``eta``: what the three-bounce form omits, sum(y_all - y_3) / sum(y_3). ``tail[k]``:
+    sum(y_all - y_k) / sum(y_all) for k extra wall bounces. ``chi2[k]``: the same omission
+    against the camera noise, sum((y_all - y_k)^2 / var) over the stack at the config's
+    resolution (the 16 px sum scaled by the pixel count: the omitted orders and the noise are
+    smooth over the wall), var the noise model's at y_all; None without noise. A model error
+    of chi2 c moves the truth's log-likelihood by c / 2 on average and sqrt(c) nats sd."""
+
+    eta: float
+    tail: list
+    chi2: list | None
+
+
+def omitted_light(cfg: DictConfig, f: np.ndarray, max_orders: int = 16) -> OmittedLight:
+    """The light each order count omits for target f (J,): k = 0 ... until both the relative
+    tail is below 1e-6 and chi2 below 1e-4 (or ``max_orders``); see :class:`OmittedLight`."""
     from nlos_render.transport.analytic import AnalyticTransport
 
     c = _closed_form_config(cfg, {})
     scene = Scene.from_config(c, log_warnings=False)
     spot = SpotProfile.from_config(c.scene.laser)
     full = AnalyticTransport(scene, spot, dtype="float64", orders=-1)
-    y_all = float(full.render(f).sum())
-    if y_all <= 0:
-        return 0.0, [0.0]
-    tail, k = [], 0
+    y_all = full.render(f).numpy()
+    if y_all.sum() <= 0:
+        return OmittedLight(0.0, [0.0], None if not cfg.noise.enabled else [0.0])
+    inv_var = _inverse_noise_variance(cfg, c, scene, spot, y_all)
+    tail, chi2, k = [], [], 0
     while k <= max_orders:
-        part = full.with_orders(k)
-        tail.append(max(0.0, (y_all - float(part.render(f).sum())) / y_all))
-        if tail[-1] < 1e-6:
+        d = y_all - full.with_orders(k).render(f).numpy()
+        tail.append(max(0.0, float(d.sum() / y_all.sum())))
+        chi2.append(float(np.sum(d * d * inv_var)) if inv_var is not None else 0.0)
+        if tail[-1] < 1e-6 and chi2[-1] < 1e-4:
             break
         k += 1
-    return tail[0] / (1.0 - tail[0]), tail
+    return OmittedLight(tail[0] / (1.0 - tail[0]), tail, chi2 if inv_var is not None else None)
+
+
+def _inverse_noise_variance(cfg, c, scene, spot, y):
+    """1 / var of the 16 px stack ``y`` (c: its config) under ``cfg``'s noise, times the
+    config's stack pixels per 16 px pixel (so that sums estimate the full stack's); None
+    without noise."""
+    from nlos_render.camera.noise import background, noise_from_config
+
+    if not cfg.noise.enabled:
+        return None
+    b = background(scene, spot, float(c.noise.ambient_radiance))
+    model = noise_from_config(c, y, b, scene.pixel_area, scene.fov_rectangle().center)
+    h, w = cfg.scene.camera.resolution
+    return (h * w / y[0].size) / model.variance(y, b)
 
 
 def _closed_form_config(cfg: DictConfig, extra: dict) -> DictConfig:
@@ -124,16 +160,24 @@ def _closed_form_config(cfg: DictConfig, extra: dict) -> DictConfig:
     )
 
 
-def depth_for(tail: list, tolerance: float, cap: int) -> int:
-    """Smallest odd max_depth >= 3 whose omitted orders (``tail`` of :func:`omitted_light`)
-    are below ``tolerance``, at most ``cap``."""
-    k = next((k for k, t in enumerate(tail) if t <= tolerance), len(tail))
-    return min(3 + 2 * k, cap - (cap + 1) % 2)
+def orders_needed(omitted: OmittedLight, tolerance: float, noise_tolerance: float) -> int:
+    """The fewest extra wall bounces k whose omitted orders are below ``tolerance`` of the
+    light and (with noise) below ``noise_tolerance`` in chi2; one past the tail if none."""
+    chi2 = omitted.chi2 or [0.0] * len(omitted.tail)
+    ok = (t <= tolerance and c <= noise_tolerance for t, c in zip(omitted.tail, chi2, strict=True))
+    return next((k for k, good in enumerate(ok) if good), len(omitted.tail))
 
 
-def point_spot_error(cfg: DictConfig, f: np.ndarray) -> float:
-    """Relative L2 difference of the closed-form stack with a point spot vs the configured
-    extended spot, for target f, at 16 x 16 pixels (measured, not modelled)."""
+def depth_for(omitted: OmittedLight, tolerance: float, noise_tolerance: float, cap: int) -> int:
+    """Smallest odd max_depth >= 3 whose omitted orders (:func:`orders_needed`) are below both
+    tolerances, at most ``cap``."""
+    return min(3 + 2 * orders_needed(omitted, tolerance, noise_tolerance), cap - (cap + 1) % 2)
+
+
+def point_spot_error(cfg: DictConfig, f: np.ndarray) -> tuple[float, float | None]:
+    """(relative L2 difference, its chi2 against the camera noise as in :class:`OmittedLight`,
+    None without noise) of the closed-form stack with a point spot vs the configured extended
+    spot, for target f, at 16 x 16 pixels (measured, not modelled)."""
     from nlos_render.transport.analytic import AnalyticTransport
 
     stacks = []
@@ -141,23 +185,46 @@ def point_spot_error(cfg: DictConfig, f: np.ndarray) -> float:
         c = _closed_form_config(cfg, {"scene.laser.profile": profile})
         stacks.append(AnalyticTransport.from_config(c, dtype="float64").render(f).numpy())
     ref = np.linalg.norm(stacks[1])
-    return float(np.linalg.norm(stacks[0] - stacks[1]) / ref) if ref > 0 else 0.0
+    if ref <= 0:
+        return 0.0, None if not cfg.noise.enabled else 0.0
+    scene = Scene.from_config(c, log_warnings=False)
+    inv_var = _inverse_noise_variance(
+        cfg, c, scene, SpotProfile.from_config(c.scene.laser), stacks[1]
+    )
+    d = stacks[0] - stacks[1]
+    return float(np.linalg.norm(d) / ref), None if inv_var is None else float(
+        np.sum(d * d * inv_var)
+    )
+
+
+def _within(rel: float, chi2: float | None, tol: float, noise_tol: float) -> bool:
+    """Is a model error of relative size ``rel`` and noise chi2 ``chi2`` within both tolerances?"""
+    return rel <= tol and (chi2 is None or chi2 <= noise_tol)
+
+
+def _size(rel: float, chi2: float | None) -> str:
+    """A model error in words: its relative size and, with noise, its chi2."""
+    return f"{rel:.2g} of the signal" + ("" if chi2 is None else f" (chi2 {chi2:.2g})")
 
 
 def choose(cfg: DictConfig, scene: Scene, f: np.ndarray) -> TransportChoice:
     """The transport for a ``transport.kind=auto`` config and target f (J,)."""
     t = cfg.transport
-    tol = float(t.tolerance)
+    tol, noise_tol = float(t.tolerance), float(t.noise_tolerance)
+    bounds = f"tolerance {tol:g}" + (f", chi2 {noise_tol:g}" if cfg.noise.enabled else "")
     spot = SpotProfile.from_config(cfg.scene.laser)
-    eta, tail = omitted_light(cfg, f)
+    omitted = omitted_light(cfg, f)
+    eta, chi2_3 = omitted.eta, (omitted.chi2 or [None])[0]
     blocked = occluder_in_light_paths(scene, spot)
     mesh = cfg.target.kind == "glyph" and bool(cfg.target.mesh)
     checks = {
         "glyph_mesh": mesh,
         "occluder": blocked,
         "tolerance": tol,
+        "noise_tolerance": noise_tol,
         "omitted_by_three_bounce": eta,
-        "omitted_after_orders": tail,
+        "omitted_after_orders": omitted.tail,
+        "omitted_chi2_after_orders": omitted.chi2,
     }
     reasons = []
     if mesh:
@@ -168,30 +235,39 @@ def choose(cfg: DictConfig, scene: Scene, f: np.ndarray) -> TransportChoice:
     for path, hit in blocked.items():
         if hit:
             reasons.append(f"the occluder meets the {path.replace('_', ' ')} light paths")
+    size = _size(eta, chi2_3)
     if not reasons:
-        orders = 0 if eta <= tol else -1
+        orders = 0 if _within(eta, chi2_3, tol, noise_tol) else -1
         why = [
             "target is planar cells",
             "occluder clear of the three-bounce paths"
             if scene.occluder is not None
             else "no occluder",
-            f"interreflection {eta:.2g} of the signal <= tolerance {tol:g}: three bounces"
+            f"interreflection {size} within {bounds}: three bounces"
             if orders == 0
-            else f"interreflection {eta:.2g} of the signal > tolerance {tol:g}: every order "
-            "(transport.orders=-1)",
+            else f"interreflection {size} exceeds {bounds}: every order (transport.orders=-1)",
         ]
         return TransportChoice(
             "analytic", why, eta, spot_profile=cfg.scene.laser.profile, checks=checks, orders=orders
         )
-    depth = depth_for(tail, tol, int(t.max_depth)) if t.estimator == "path" else 3
-    if depth > 3:
-        reasons.append(f"interreflection {eta:.2g} of the signal: max_depth {depth}")
+    depth = 3
+    if t.estimator == "path":
+        depth = depth_for(omitted, tol, noise_tol, int(t.max_depth))
+        if depth > 3:
+            reasons.append(f"interreflection {size}: max_depth {depth}")
+        if 3 + 2 * orders_needed(omitted, tol, noise_tol) > depth:  # the cap binds
+            k = (depth - 3) // 2
+            left = _size(omitted.tail[k], (omitted.chi2 or [None] * (k + 1))[k])
+            reasons.append(f"capped at transport.max_depth: depth {depth} omits {left}")
     profile, err = cfg.scene.laser.profile, None
     if profile != "point":
-        err = point_spot_error(cfg, f)
-        if err < tol:
+        err, err_chi2 = point_spot_error(cfg, f)
+        checks["point_spot_chi2"] = err_chi2
+        if _within(err, err_chi2, tol, noise_tol):
             profile = "point"
-            reasons.append(f"point spot: the extended spot changes the stack by {err:.2g}")
+            reasons.append(
+                f"point spot: the extended spot changes the stack by {_size(err, err_chi2)}"
+            )
     return TransportChoice("mitsuba", reasons, eta, depth, profile, err, checks)
 
 
