@@ -13,7 +13,7 @@ per pixel, MC from a second render (another seed) of the first ``--noise-stacks`
 camera from two noise draws of the same clean stack; the ratio is sqrt(mean var_MC / mean
 var_camera). Then the lattice decoder of the three-bounce model, the pair-term decoder
 (every order) and Tikhonov (rel_lambda 1e-6, Table 1's value; f clipped to [0, 1]) on either
-model's basis, on each light. Stacks are kept in outputs/bench/path_traced/<scene>.npz
+model's basis, on each light. Stacks are kept in outputs/bench/path_traced/<scene>_depth<N>.npz
 (reused when their settings match). Writes benchmarks/results/<--stem>.{md,json}.
 
 ``--three-bounce closed`` (the default) takes the paths wall -> cell -> spot from the closed form
@@ -114,9 +114,18 @@ def three_bounce_check(pt, stacks, seed0):
     return float(r.mean()), float((r.mean() - 1) / (r.std(ddof=1) / np.sqrt(len(r))))
 
 
-def stacks_path(label: str, depth: int = 0) -> Path:
-    """Where a set's stacks are kept: per scene, per forced depth (0: auto's pick)."""
-    return STACKS / f"{label.replace(' ', '_')}{f'_depth{depth}' if depth else ''}.npz"
+def stacks_path(label: str, depth: int) -> Path:
+    """Where a set's stacks are kept: per scene, per depth."""
+    return STACKS / f"{label.replace(' ', '_')}_depth{depth}.npz"
+
+
+def auto_depth(label: str, cap: int = 9) -> int:
+    """The depth ``transport=auto`` (its default tolerances) picks for a set: for its first
+    test target, at most ``cap``."""
+    cfg = set_config(label)
+    f0 = Sampler(cfg).target_of(int(test_indices(cfg, 1)[0]))[1].reshape(-1)
+    t = compose(["transport=auto"]).transport
+    return depth_for(omitted_light(cfg, f0), t.tolerance, t.noise_tolerance, cap)
 
 
 def render_set(label, n, spp, cap, noise_stacks, three_bounce, forced=0):
@@ -125,26 +134,32 @@ def render_set(label, n, spp, cap, noise_stacks, three_bounce, forced=0):
     cfg = set_config(label)
     truth = Sampler(cfg)
     idx = test_indices(cfg, n)
-    _, f0, _ = truth.target_of(int(idx[0]))
-    _, tail = omitted_light(cfg, f0.reshape(-1))
-    depth = forced or depth_for(tail, float(compose(["transport=auto"]).transport.tolerance), cap)
+    f0 = truth.target_of(int(idx[0]))[1]
+    depth = forced or auto_depth(label, cap)
     pt = traced(cfg, depth, spp, three_bounce)
-    path = stacks_path(label, forced)
+    path = stacks_path(label, depth)
     key = np.array([n, spp, depth, noise_stacks, three_bounce == "closed", REVISION])
-    if path.exists() and np.array_equal(np.load(path)["key"], key):
-        z = np.load(path)
-        Y, Y2, sec = z["Y"], z["Y2"], float(z["seconds"])
+    kept = np.load(path) if path.exists() else None
+    if kept is not None and not np.array_equal(kept["key"][1:], key[1:]):
+        kept = None  # other settings: render the set again
+    if kept is not None and int(kept["key"][0]) >= n:
+        Y, Y2, sec = kept["Y"][:n], kept["Y2"], float(kept["seconds"])
     else:
+        # a stack's seed is its index, so a set's first stacks are a smaller set's: keep those
+        Y, Y2, sec = (kept["Y"], kept["Y2"], float(kept["seconds"])) if kept else (None,) * 3
+        done = 0 if Y is None else len(Y)
         pt.render(f0.reshape(-1), seed=1)  # compile the kernel outside the timing
         t0 = time.perf_counter()
-        Y = np.stack([pt.render(truth.target_of(int(i))[1].reshape(-1), seed=int(i)) for i in idx])
-        sec = (time.perf_counter() - t0) / n
-        Y2 = np.stack(
-            [
-                pt.render(truth.target_of(int(i))[1].reshape(-1), seed=int(i) + 2**30)
-                for i in idx[:noise_stacks]
-            ]
-        )
+        new = [pt.render(truth.target_of(int(i))[1].reshape(-1), seed=int(i)) for i in idx[done:]]
+        sec = ((sec or 0.0) * done + time.perf_counter() - t0) / n
+        Y = np.concatenate([Y, np.stack(new)]) if done else np.stack(new)
+        if Y2 is None:
+            Y2 = np.stack(
+                [
+                    pt.render(truth.target_of(int(i))[1].reshape(-1), seed=int(i) + 2**30)
+                    for i in idx[:noise_stacks]
+                ]
+            )
         STACKS.mkdir(parents=True, exist_ok=True)
         np.savez(path.with_suffix(".tmp.npz"), Y=Y, Y2=Y2, seconds=sec, key=key)
         path.with_suffix(".tmp.npz").replace(path)
@@ -199,10 +214,13 @@ def set_config(label: str):
 def stored_set(label: str, targets: int, depth: int = 0):
     """(the set's corpus config, the indices of its first ``targets`` test targets, their
     stored path-traced clean stacks (T, L, H, W), the stored key [targets, spp, depth, noise
-    stacks, closed, REVISION]) of a set :func:`render_set` made (at a forced ``depth``)."""
+    stacks, closed, REVISION]) of a set :func:`render_set` made at ``depth`` (0: auto's)."""
+    depth = depth or auto_depth(label)
     path = stacks_path(label, depth)
     if not path.exists():
-        raise SystemExit(f"no {path}: run bench_path_traced.py --scenes '{label}' first")
+        raise SystemExit(
+            f"no {path}: run bench_path_traced.py --scenes '{label}' --depth {depth} first"
+        )
     z = np.load(path)
     cfg = set_config(label)
     return cfg, test_indices(cfg, int(z["key"][0]))[:targets], z["Y"][:targets], z["key"]

@@ -13,6 +13,7 @@ decoder as assumed and self-calibrated, its fitted offsets, and, target by targe
 calibrated decoder against the assumed one (McNemar).
 
     .venv/bin/python benchmarks/bench_path_traced_calibrated.py --scene "0.3 m"
+    .venv/bin/python benchmarks/bench_path_traced_calibrated.py --targets 24 --set-depth 5
 
 Writes benchmarks/results/path_traced_calibrated_<scene>.{md,json}.
 """
@@ -55,10 +56,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scene", default="0.3 m", choices=list(SCENES))
     ap.add_argument("--targets", type=int, default=200)
+    ap.add_argument("--set-depth", type=int, default=0, help="the set rendered to this depth")
     args = ap.parse_args()
     quiet()
     t0 = time.perf_counter()
-    cfg, idx, Y, key = stored_set(args.scene, args.targets)
+    cfg, idx, Y, key = stored_set(args.scene, args.targets, args.set_depth)
     truth = Sampler(cfg)
     config, like, sampler = model(SCENES[args.scene], -1)
     s = SamplerConfig()  # nlos-eval's search defaults

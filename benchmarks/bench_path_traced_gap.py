@@ -32,7 +32,7 @@ import numpy as np
 from _common import quiet, table, write_results
 from _scoring import cell_scores, paired_exact
 from bench_light import CACHE, PROTOCOL, model
-from bench_path_traced import SCENES, STACKS, quadrature_offset, traced
+from bench_path_traced import SCENES, STACKS, quadrature_offset, stacks_path, traced
 
 from nlos_learn.bayes.bound import test_indices
 from nlos_learn.decoders.interreflection import PairTermDecoder
@@ -72,7 +72,7 @@ def the_set(targets: int):
     three-bounce part)."""
     cfg = compose([*PROTOCOL, *SCENES[SCENE], "transport.orders=-1", f"corpus.basis_cache={CACHE}"])
     truth = Sampler(cfg)
-    z = np.load(STACKS / "0.3_m.npz")
+    z = np.load(stacks_path(SCENE, DEPTH))
     if not np.array_equal(z["key"][[1, 2, -1]], [SPP, DEPTH, REVISION]):
         raise SystemExit("run bench_path_traced.py --scenes '0.3 m' --spp 768 first")
     idx = test_indices(cfg, int(z["key"][0]))[:targets]

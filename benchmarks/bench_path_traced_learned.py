@@ -12,6 +12,9 @@ over its reference peak), as ``nlos-eval`` would. Scored as bench_decoders.py sc
 of 0.5.
 
     .venv/bin/python benchmarks/bench_path_traced_learned.py       # both sets, ~15 min
+    .venv/bin/python benchmarks/bench_path_traced_learned.py --set-depth 5   # the recorded run
+
+The sets are those at the depth ``transport=auto`` picks (``--set-depth`` another stored one).
 
 Runs go to outputs/bench/path_traced_learned/; writes
 benchmarks/results/path_traced_learned.{md,json}.
@@ -68,13 +71,14 @@ def main() -> None:
     ap.add_argument("--scenes", nargs="+", default=["default", "0.3 m"], choices=list(SCENES))
     ap.add_argument("--targets", type=int, default=200)
     ap.add_argument("--train", type=int, default=1024, help="training samples (data.limit_train)")
+    ap.add_argument("--set-depth", type=int, default=0, help="the sets rendered to this depth")
     args = ap.parse_args()
     quiet()
     torch.manual_seed(0)
     t0 = time.perf_counter()
     rows = []
     for label in args.scenes:
-        cfg, idx, Y, _ = stored_set(label, args.targets)
+        cfg, idx, Y, _ = stored_set(label, args.targets, args.set_depth)
         truth = Sampler(cfg)
         F = np.stack([truth.target_of(int(i))[1] for i in idx]).astype(np.float64)
         lights = noisy_lights(SCENES[label], truth, idx, Y)

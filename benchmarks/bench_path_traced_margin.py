@@ -28,7 +28,7 @@ import time
 import numpy as np
 from _common import quiet, table, write_results
 from bench_path_traced import quadrature_offset
-from bench_path_traced_gap import the_set
+from bench_path_traced_gap import DEPTH, the_set
 from bench_path_traced_posterior import the_set as posterior_set
 
 from nlos_learn.bayes.pair_bound import ExactEnergy, model_stack
@@ -55,7 +55,7 @@ def main() -> None:
     quiet()
     t0 = time.perf_counter()
     truth, idx, Y, Y2, pt, truncated, three = the_set(args.targets)
-    pb, same, _, key = posterior_set("0.3 m", args.targets)
+    pb, same, _, key = posterior_set("0.3 m", args.targets, DEPTH)
     assert list(idx) == list(same)
     full, v = truth.factors.transport, pb.prior.value
     rows = []

@@ -4,7 +4,7 @@ or the light's?
 ``nlos-bound transport.orders=-1``'s estimator (``method=posterior`` under every order,
 :class:`nlos_learn.bayes.pair_bound.PairTermBound`: the pair-term decoder, then descents on the
 exact energy U of the radiosity model, the posterior mean over the states met) on the stacks
-``bench_path_traced.py`` made (outputs/bench/path_traced/<scene>.npz) and on the radiosity
+``bench_path_traced.py`` made (outputs/bench/path_traced/<scene>_depth<N>.npz) and on the radiosity
 model's stacks of the same targets with the same camera-noise draws. Both lights get the
 likelihood of the model at each stack's own gain. Per light, three estimates:
 
@@ -18,6 +18,9 @@ how many it loses because a state more probable than the truth exists (``light``
 because the search ended above the truth's energy (``search``).
 
     .venv/bin/python benchmarks/bench_path_traced_posterior.py --scene "0.3 m"   # ~1 h
+
+The set is the one at the depth ``transport=auto`` picks; ``--set-depth`` another stored one
+(the recorded path_traced_posterior_{03m,default}: ``--set-depth 5``).
 
 Writes benchmarks/results/path_traced_posterior_<scene>.{md,json}.
 """
