@@ -289,9 +289,27 @@ def test_bitwise_identical_across_thread_counts():
     assert results[0] == results[1]
 
 
+def test_a_binned_pixel_is_rendered_as_its_mean():
+    """A binned camera's stack value is the mean over its sensor pixels: the default pixel
+    quadrature (transport.pixel_order=0) takes 2 x 2 nodes there and matches the mean over a
+    64 px render (4 x 4 nodes a pixel) 100x better than the pixel's centre does; unbinned it
+    stays the centre."""
+    f = np.random.default_rng(3).uniform(size=16)
+    fine = transport_for(small_cfg(**{"scene.camera.resolution": [64, 64]}), pixel_order=4)
+    y = fine.render(f)
+    mean = y.reshape(y.shape[0], 16, 4, 16, 4).mean(dim=(2, 4))
+    binned = small_cfg(**{"scene.camera.resolution": [16, 16], "scene.camera.binning": 4})
+    assert transport_for(binned).pixel_order == 2
+    assert transport_for(small_cfg(**{"scene.camera.resolution": [16, 16]})).pixel_order == 1
+    centre = (transport_for(binned, pixel_order=1).render(f) - mean).abs().max() / mean.max()
+    two = (transport_for(binned).render(f) - mean).abs().max() / mean.max()
+    assert 1e-6 < float(centre) < 1e-3 and float(two) < float(centre) / 100, (centre, two)
+
+
 def test_pixel_centre_value_is_the_mean_over_a_binned_pixel():
-    """scene.camera.binning renders a stack pixel at its centre; the images are smooth on the
-    pixel scale, so that equals the mean over its binning^2 sensor pixels to < 1e-3."""
+    """The pixel centre (transport.pixel_order=1) is close to the mean over a pixel: the images
+    are smooth on the pixel scale, to < 1e-3 of the peak (not close enough for a binned stack
+    against its noise: the test above)."""
     f = np.random.default_rng(3).uniform(size=16)
     coarse = transport_for(small_cfg(**{"scene.camera.resolution": [16, 16]})).render(f)
     fine = transport_for(small_cfg(**{"scene.camera.resolution": [64, 64]})).render(f)

@@ -22,3 +22,4 @@ data:
     - noise.exact_below=3
     - noise.background_capture=per_sample
     - corpus.factor_tol=null
+    - transport.pixel_order=1  # a binned pixel's centre (the default now follows binning)

@@ -20,6 +20,7 @@ data:
     - noise.exact_below=3
     - noise.background_capture=per_sample
     - corpus.factor_tol=null
+    - transport.pixel_order=1  # a binned pixel's centre (the default now follows binning)
 train:
   epochs: 10
   batch_size: 4

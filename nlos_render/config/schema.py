@@ -26,6 +26,7 @@ REFERENCE_SETTINGS = (
     "noise.exact_below=3",
     "noise.background_capture=per_sample",
     "corpus.factor_tol=null",
+    "transport.pixel_order=1",  # a binned pixel's centre, as before the default followed binning
 )
 # the light of results measured before every wall <-> board order became the closed form's
 # default (2026-12-24): three bounces; the benchmarks and the experiments whose recorded numbers
@@ -235,7 +236,12 @@ class AnalyticTransportConfig:
     form: str = "radiometric"
     dtype: str = "float32"  # "float32" or "float64"
     cell_order: int = 2  # Gauss-Legendre nodes per cell axis
-    pixel_order: int = 1  # Gauss-Legendre nodes per pixel axis (1: pixel centre)
+    # Gauss-Legendre nodes per pixel axis; 0: by the camera's binning, 1 (the pixel centre)
+    # unbinned, 2 binned. A binned value is the mean over binning^2 sensor pixels: at the 32 px
+    # protocol (binning 8, 0.3 m) its centre is 3e-4 of the light off, chi2 ~6 against the
+    # camera noise (a decoder feels it: results/path_traced_posterior_03m_set9_pixel2.md);
+    # 2 nodes leave chi2 1e-4
+    pixel_order: int = 0
     spot_order: int = 8  # Gauss-Legendre nodes per spot-window axis (extended spot only)
     chunk_elements: int = 16_000_000  # bound on temporaries: cell nodes x pixel nodes per chunk
     threads: int = 0  # torch intra-op threads; 0 keeps torch's default

@@ -253,8 +253,9 @@ def _validate_transport(cfg: DictConfig) -> None:
         return
     _choice(cfg, "transport.form", ("radiometric", "paper"))
     _choice(cfg, "transport.dtype", ("float32", "float64"))
-    for key in ("transport.cell_order", "transport.pixel_order", "transport.spot_order"):
+    for key in ("transport.cell_order", "transport.spot_order"):
         _in_range(cfg, key, 1, 64)
+    _in_range(cfg, "transport.pixel_order", 0, 64)  # 0: by the binning
     _positive(cfg, "transport.chunk_elements")
     if t.threads < 0:
         raise ConfigError("transport.threads", t.threads, "must be >= 0")

@@ -77,6 +77,12 @@ def _pow_clamped(c: torch.Tensor, gamma: float) -> torch.Tensor:
     )
 
 
+def pixel_order_for(cfg: DictConfig) -> int:
+    """``transport.pixel_order=0``'s rule: 1 (the pixel centre) for an unbinned camera, 2 for a
+    binned one (its value the mean of binning^2 sensor pixels: the centre is too far off)."""
+    return 1 if int(cfg.scene.camera.binning) == 1 else 2
+
+
 class AnalyticTransport:
     """The linear operator f (J,) -> y (L, H, W), radiance in W m^-2 sr^-1 (paper form: the
     paper's units, laser power times the Phong constants over K^2).
@@ -134,6 +140,7 @@ class AnalyticTransport:
         """The transport of a render config; ``overrides`` replace ``cfg.transport`` values
         (e.g. ``dtype="float64"``)."""
         t = {**OmegaConf.to_container(cfg.transport), **overrides}
+        t["pixel_order"] = t.get("pixel_order") or pixel_order_for(cfg)
         keys = ("form", "dtype", "cell_order", "pixel_order", "spot_order", "chunk_elements", "K")
         keys += ("orders",)
         return cls(
