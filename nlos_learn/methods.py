@@ -213,7 +213,8 @@ class PosteriorMethod:
             )
         search = {"lam": s.lam, "max_nodes": s.max_nodes, "spread": s.spread}
         pb = PairTermBound(OmegaConf.create(model), search, stream.basis_cache)
-        data = Sampler(stream.cfg, stream.basis_cache)
+        same = model == OmegaConf.to_container(stream.cfg)  # the model is the run's own
+        data = pb.sampler if same else Sampler(stream.cfg, stream.basis_cache)
         rows, truth = [], []
         with Progress(len(idx), "nlos-eval: posterior (pair terms): targets", self.progress) as bar:
             for i in idx:
