@@ -28,11 +28,13 @@ def table(rows: list[dict], cols: list[str], fmt: dict) -> str:
 
 
 def write_results(stem: str, md: str, data: dict) -> None:
-    """results/<stem>.json (``data`` plus the package versions) and results/<stem>.md (written
-    to a temporary name, then renamed), then the markdown printed."""
+    """results/<stem>.json (``data`` plus the package versions and the git commit) and
+    results/<stem>.md (written to a temporary name, then renamed), then the markdown printed."""
     from nlos_render import io
 
-    io.write_json(RESULTS / f"{stem}.json", data | {"versions": io.versions()})
+    io.write_json(
+        RESULTS / f"{stem}.json", data | {"versions": io.versions(), "git": io.git_state()}
+    )
     with io.atomic_path(RESULTS / f"{stem}.md") as tmp:
         tmp.write_text(md)
     print(md)

@@ -205,16 +205,18 @@ def render_set(label, n, spp, cap, noise_stacks, three_bounce, forced=0):
     return truth, idx, Y, row
 
 
-def set_config(label: str):
-    """The corpus config of a scene's set: the protocol, the preset, every order."""
+def set_config(label: str, extra=()):
+    """The corpus config of a scene's set: the protocol, the preset, every order, then the
+    overrides ``extra``."""
     over = ["transport.orders=-1", f"corpus.basis_cache={CACHE}"]
-    return compose([*PROTOCOL, *SCENES[label], *over])
+    return compose([*PROTOCOL, *SCENES[label], *over, *extra])
 
 
-def stored_set(label: str, targets: int, depth: int = 0):
+def stored_set(label: str, targets: int, depth: int = 0, extra=()):
     """(the set's corpus config, the indices of its first ``targets`` test targets, their
     stored path-traced clean stacks (T, L, H, W), the stored key [targets, spp, depth, noise
-    stacks, closed, REVISION]) of a set :func:`render_set` made at ``depth`` (0: auto's)."""
+    stacks, closed, REVISION]) of a set :func:`render_set` made at ``depth`` (0: auto's); the
+    config with the overrides ``extra`` (a decoder's assumption: the set's light is as made)."""
     depth = depth or auto_depth(label)
     path = stacks_path(label, depth)
     if not path.exists():
@@ -222,7 +224,7 @@ def stored_set(label: str, targets: int, depth: int = 0):
             f"no {path}: run bench_path_traced.py --scenes '{label}' --depth {depth} first"
         )
     z = np.load(path)
-    cfg = set_config(label)
+    cfg = set_config(label, extra)
     return cfg, test_indices(cfg, int(z["key"][0]))[:targets], z["Y"][:targets], z["key"]
 
 
@@ -231,15 +233,21 @@ def clipped(solver):
     return lambda y: np.clip(solver(y), 0.0, 1.0)
 
 
+def camera(truth, y, index: int) -> tuple[np.ndarray, float]:
+    """(noisy stack (L, H, W), gain k) of the clean stack ``y`` under sample ``index``'s camera
+    draw: its own seed, as ``truth.sample(index)`` captures the model's stack (so two lights of
+    a target share the draw; the exact sampler keeps it to ~2% of the noise for stacks 4e-7
+    apart)."""
+    return truth.capture(np.asarray(y, np.float32), truth.target_of(int(index))[0])
+
+
 def noisy_lights(preset, truth, idx, Y) -> dict[str, list[np.ndarray]]:
     """{light: [noisy stack (L, H, W)]} of the targets ``idx``: the path-traced clean stacks
     ``Y`` with ``truth``'s (the set's Sampler) camera noise, and the radiosity model's and the
     three-bounce form's stacks of the same targets with the same noise draws."""
     three = Sampler(compose([*PROTOCOL, *preset, f"corpus.basis_cache={CACHE}"]))
     return {
-        "path traced (cell_paths)": [
-            truth.capture(y, int(i))[0] for i, y in zip(idx, Y, strict=True)
-        ],
+        "path traced (cell_paths)": [camera(truth, y, i)[0] for i, y in zip(idx, Y, strict=True)],
         "radiosity model": [truth.sample(int(i)).y for i in idx],
         "three-bounce model": [three.sample(int(i)).y for i in idx],
     }
