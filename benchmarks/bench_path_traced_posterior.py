@@ -33,11 +33,12 @@ import time
 import numpy as np
 from _common import quiet, table, write_results
 from _scoring import cell_scores, paired_exact
-from bench_path_traced import SCENES, stored_set
+from bench_path_traced import SCENES, camera, stored_set
 
 from nlos_learn.bayes.pair_bound import PairTermBound
 from nlos_learn.config import SamplerConfig
 from nlos_render.progress import Progress
+from nlos_render.transport.analytic import AnalyticTransport
 
 COLUMNS = ["light", "estimate", "exact", "ssim", "psnr", "better_than_truth", "seconds_per_stack"]
 PAIRED = ["light", "estimate", "gained", "lost", "p", "lost_to_light", "lost_to_search"]
@@ -51,10 +52,11 @@ FMT = {
 }
 
 
-def the_set(scene: str, targets: int, depth: int = 0):
-    """(PairTermBound of the scene's set config, its indices, the path-traced clean stacks
-    (T, L, H, W), the set's key): the first ``targets`` of bench_path_traced.py's stored set."""
-    cfg, idx, Y, key = stored_set(scene, targets, depth)
+def the_set(scene: str, targets: int, depth: int = 0, assume=()):
+    """(PairTermBound of the scene's set config (with the overrides ``assume``), its indices,
+    the path-traced clean stacks (T, L, H, W), the set's key): the first ``targets`` of
+    bench_path_traced.py's stored set."""
+    cfg, idx, Y, key = stored_set(scene, targets, depth, assume)
     s = SamplerConfig()  # nlos-eval's defaults, as method=posterior runs
     pb = PairTermBound(cfg, {"lam": s.lam, "max_nodes": s.max_nodes, "spread": s.spread})
     return pb, idx, Y, key
@@ -74,8 +76,12 @@ def estimate(pb, stacks, T, label):
     return out | {"seconds": (time.perf_counter() - t0) / len(stacks)}
 
 
-def report(scene: str, targets: int, key, rows: list, paired: list, seconds: float) -> str:
-    """The results markdown of a run (``key``: the set's stored key)."""
+def report(
+    scene: str, targets: int, key, rows: list, paired: list, seconds: float, assume=()
+) -> str:
+    """The results markdown of a run (``key``: the set's stored key; ``assume``: the model's
+    overrides)."""
+    model = f" The model: `{' '.join(assume)}`." if assume else ""
     return (
         f"# The Bayes reference on the path-traced set: {scene}\n\n"
         f"The first {targets} targets of the {scene} path-traced set "
@@ -86,7 +92,7 @@ def report(scene: str, targets: int, key, rows: list, paired: list, seconds: flo
         "decoder, descents on the exact energy U, the posterior mean over the states met "
         "(`nlos_learn/bayes/pair_bound.py`); `better_than_truth`: a state below the truth's "
         "U found (that light's MAP is not the truth); "
-        "`benchmarks/bench_path_traced_posterior.py`.\n\n"
+        f"`benchmarks/bench_path_traced_posterior.py`.{model}\n\n"
         + table(rows, COLUMNS, FMT)
         + "\nTarget by target, each light against the radiosity model's stacks: `gained` / "
         "`lost` the targets only it / only the model's stacks give exactly, `p` McNemar's exact "
@@ -109,32 +115,60 @@ def main() -> None:
         default=[],
         help="also the radiosity model truncated at these path depths (no Monte Carlo)",
     )
+    ap.add_argument(
+        "--pixel-orders",
+        type=int,
+        nargs="*",
+        default=[],
+        help="also the radiosity model's stacks at these pixel quadratures (no Monte Carlo)",
+    )
+    ap.add_argument("--no-set", action="store_true", help="the model's lights only")
     ap.add_argument("--set-depth", type=int, default=0, help="the set rendered to this depth")
+    ap.add_argument(
+        "--assume",
+        nargs="*",
+        default=[],
+        help="config overrides of the model (the decoder's and the model's stacks), e.g. "
+        "transport.pixel_order=2",
+    )
     ap.add_argument("--stem", default="", help="results/<stem>.{md,json}")
     args = ap.parse_args()
     quiet()
     t0 = time.perf_counter()
-    pb, idx, Y, key = the_set(args.scene, args.targets, args.set_depth)
+    pb, idx, Y, key = the_set(args.scene, args.targets, args.set_depth, args.assume)
     truth = pb.sampler
     v = pb.prior.value
     T = np.stack([(truth.target_of(int(i))[1].reshape(-1) > 0.5) for i in idx]).astype(float)
-    traced = [truth.capture(y, int(i)) for i, y in zip(idx, Y, strict=True)]
+    traced = [camera(truth, y, i) for i, y in zip(idx, Y, strict=True)]
     model = [truth.sample(int(i)) for i in idx]
     lights = {
         "path traced (cell_paths)": [(y.reshape(-1).astype(np.float64), k) for y, k in traced],
         "radiosity model": [(s.y.reshape(-1).astype(np.float64), s.noise_k) for s in model],
     }
+    if args.no_set:
+        del lights["path traced (cell_paths)"]
     full = truth.factors.transport
+
+    def captured(transport):
+        """[(y (M,), k)]: ``transport``'s stacks of the targets with their camera draws."""
+        clean = [transport.render(truth.target_of(int(i))[1]).numpy() for i in idx]
+        noisy = [camera(truth, y, i) for i, y in zip(idx, clean, strict=True)]
+        return [(y.reshape(-1).astype(np.float64), k) for y, k in noisy]
+
     for depth in args.depths:  # the orders a set rendered to that depth carries
-        short = full.with_orders((depth - 3) // 2)
-        clean = [short.render(truth.target_of(int(i))[1]).numpy() for i in idx]
-        noisy = [
-            truth.capture(np.asarray(y, np.float32), int(i))
-            for i, y in zip(idx, clean, strict=True)
-        ]
-        lights[f"radiosity model to depth {depth}"] = [
-            (y.reshape(-1).astype(np.float64), k) for y, k in noisy
-        ]
+        lights[f"radiosity model to depth {depth}"] = captured(full.with_orders((depth - 3) // 2))
+    for order in args.pixel_orders:  # each stack value the mean over its pixel, not its centre
+        t = truth.cfg.transport
+        fine = AnalyticTransport(
+            truth.scene,
+            truth.spot,
+            dtype="float64",
+            orders=-1,
+            cell_order=int(t.cell_order),
+            pixel_order=order,
+            spot_order=int(t.spot_order),
+        )
+        lights[f"radiosity model at pixel_order {order}"] = captured(fine)
     cells = tuple(truth.cfg.scene.target.cells)
     rows, got = [], {}
     for light, stacks in lights.items():
@@ -160,7 +194,7 @@ def main() -> None:
             row["lost_to_light"] = int(np.sum(lost & pt["better"]))
             row["lost_to_search"] = int(np.sum(lost & ~pt["better"]))
             paired.append(row)
-    md = report(args.scene, len(idx), key, rows, paired, time.perf_counter() - t0)
+    md = report(args.scene, len(idx), key, rows, paired, time.perf_counter() - t0, args.assume)
     per_target = {
         light: {
             "decoded_exact": np.all(r["decoded"] == T, axis=1).tolist(),

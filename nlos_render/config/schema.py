@@ -239,8 +239,9 @@ class AnalyticTransportConfig:
     # Gauss-Legendre nodes per pixel axis; 0: by the camera's binning, 1 (the pixel centre)
     # unbinned, 2 binned. A binned value is the mean over binning^2 sensor pixels: at the 32 px
     # protocol (binning 8, 0.3 m) its centre is 3e-4 of the light off, chi2 ~6 against the
-    # camera noise (a decoder feels it: results/path_traced_posterior_03m_set9_pixel2.md);
-    # 2 nodes leave chi2 1e-4
+    # camera noise, past transport=auto's noise tolerance (on 60 path-traced targets decoding
+    # did not measurably change: results/path_traced_posterior_03m_set9_pixel2.md); 2 nodes
+    # leave chi2 1e-4
     pixel_order: int = 0
     spot_order: int = 8  # Gauss-Legendre nodes per spot-window axis (extended spot only)
     chunk_elements: int = 16_000_000  # bound on temporaries: cell nodes x pixel nodes per chunk
@@ -286,8 +287,9 @@ class AutoTransportConfig:
     tolerance: float = 0.005
     # chi2 accepted from omitted light against the camera noise (sum over the stack of
     # error^2 / noise variance; with noise only): 0.01 moves the truth's log-likelihood by 0.1
-    # nats sd. At 0.3 m chi2 ~100 (depth 5) moved the MAP from 80% to 47%, ~0.1 (depth 7) to
-    # 70% (p 0.15), ~1e-5 (depth 9) not (results/path_traced_posterior_03m_depth.md)
+    # nats sd. Conservative: dosed with the orders past depth 5 at 0.3 m the pair-term decoder
+    # loses 3-4 of 60 targets at every chi2 from 0.001 to 10, not growing with the dose, 6 at
+    # 100 and 11 at the depth-5 omission itself (chi2 ~190, p 0.001; results/tolerance.md)
     noise_tolerance: float = 0.01
     estimator: str = "path"  # Mitsuba estimator when the closed form is not enough
     max_depth: int = 9  # upper bound of the depth the choice may pick
