@@ -110,6 +110,10 @@ class OmittedLight:
     tail: list
     chi2: list | None
 
+    def chi2_at(self, k: int) -> float | None:
+        """chi2[k] (None without noise)."""
+        return None if self.chi2 is None else self.chi2[k]
+
 
 def omitted_light(cfg: DictConfig, f: np.ndarray, max_orders: int = 16) -> OmittedLight:
     """The light each order count omits for target f (J,): k = 0 ... until both the relative
@@ -163,8 +167,10 @@ def _closed_form_config(cfg: DictConfig, extra: dict) -> DictConfig:
 def orders_needed(omitted: OmittedLight, tolerance: float, noise_tolerance: float) -> int:
     """The fewest extra wall bounces k whose omitted orders are below ``tolerance`` of the
     light and (with noise) below ``noise_tolerance`` in chi2; one past the tail if none."""
-    chi2 = omitted.chi2 or [0.0] * len(omitted.tail)
-    ok = (t <= tolerance and c <= noise_tolerance for t, c in zip(omitted.tail, chi2, strict=True))
+    ok = (
+        _within(t, omitted.chi2_at(k), tolerance, noise_tolerance)
+        for k, t in enumerate(omitted.tail)
+    )
     return next((k for k, good in enumerate(ok) if good), len(omitted.tail))
 
 
@@ -180,18 +186,17 @@ def point_spot_error(cfg: DictConfig, f: np.ndarray) -> tuple[float, float | Non
     spot, for target f, at 16 x 16 pixels (measured, not modelled)."""
     from nlos_render.transport.analytic import AnalyticTransport
 
-    stacks = []
-    for profile in ("point", cfg.scene.laser.profile):
-        c = _closed_form_config(cfg, {"scene.laser.profile": profile})
-        stacks.append(AnalyticTransport.from_config(c, dtype="float64").render(f).numpy())
-    ref = np.linalg.norm(stacks[1])
+    c_point, c = (
+        _closed_form_config(cfg, {"scene.laser.profile": profile})
+        for profile in ("point", cfg.scene.laser.profile)
+    )
+    extended = AnalyticTransport.from_config(c, dtype="float64")
+    y = extended.render(f).numpy()
+    ref = np.linalg.norm(y)
     if ref <= 0:
         return 0.0, None if not cfg.noise.enabled else 0.0
-    scene = Scene.from_config(c, log_warnings=False)
-    inv_var = _inverse_noise_variance(
-        cfg, c, scene, SpotProfile.from_config(c.scene.laser), stacks[1]
-    )
-    d = stacks[0] - stacks[1]
+    d = AnalyticTransport.from_config(c_point, dtype="float64").render(f).numpy() - y
+    inv_var = _inverse_noise_variance(cfg, c, extended.scene, extended.spot, y)
     return float(np.linalg.norm(d) / ref), None if inv_var is None else float(
         np.sum(d * d * inv_var)
     )
@@ -214,7 +219,7 @@ def choose(cfg: DictConfig, scene: Scene, f: np.ndarray) -> TransportChoice:
     bounds = f"tolerance {tol:g}" + (f", chi2 {noise_tol:g}" if cfg.noise.enabled else "")
     spot = SpotProfile.from_config(cfg.scene.laser)
     omitted = omitted_light(cfg, f)
-    eta, chi2_3 = omitted.eta, (omitted.chi2 or [None])[0]
+    eta, chi2_3 = omitted.eta, omitted.chi2_at(0)
     blocked = occluder_in_light_paths(scene, spot)
     mesh = cfg.target.kind == "glyph" and bool(cfg.target.mesh)
     checks = {
@@ -257,7 +262,7 @@ def choose(cfg: DictConfig, scene: Scene, f: np.ndarray) -> TransportChoice:
             reasons.append(f"interreflection {size}: max_depth {depth}")
         if 3 + 2 * orders_needed(omitted, tol, noise_tol) > depth:  # the cap binds
             k = (depth - 3) // 2
-            left = _size(omitted.tail[k], (omitted.chi2 or [None] * (k + 1))[k])
+            left = _size(omitted.tail[k], omitted.chi2_at(k))
             reasons.append(f"capped at transport.max_depth: depth {depth} omits {left}")
     profile, err = cfg.scene.laser.profile, None
     if profile != "point":
