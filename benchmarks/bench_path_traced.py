@@ -119,11 +119,12 @@ def stacks_path(label: str, depth: int) -> Path:
     return STACKS / f"{label.replace(' ', '_')}_depth{depth}.npz"
 
 
-def auto_depth(label: str, cap: int = 9) -> int:
+def auto_depth(label: str, cap: int = 9, truth=None) -> int:
     """The depth ``transport=auto`` (its default tolerances) picks for a set: for its first
-    test target, at most ``cap``."""
+    test target, at most ``cap`` (``truth``: the set's Sampler, if the caller has it)."""
     cfg = set_config(label)
-    f0 = Sampler(cfg).target_of(int(test_indices(cfg, 1)[0]))[1].reshape(-1)
+    truth = truth or Sampler(cfg)
+    f0 = truth.target_of(int(test_indices(cfg, 1)[0]))[1].reshape(-1)
     t = compose(["transport=auto"]).transport
     return depth_for(omitted_light(cfg, f0), t.tolerance, t.noise_tolerance, cap)
 
@@ -135,7 +136,7 @@ def render_set(label, n, spp, cap, noise_stacks, three_bounce, forced=0):
     truth = Sampler(cfg)
     idx = test_indices(cfg, n)
     f0 = truth.target_of(int(idx[0]))[1]
-    depth = forced or auto_depth(label, cap)
+    depth = forced or auto_depth(label, cap, truth)
     pt = traced(cfg, depth, spp, three_bounce)
     path = stacks_path(label, depth)
     key = np.array([n, spp, depth, noise_stacks, three_bounce == "closed", REVISION])
@@ -146,12 +147,15 @@ def render_set(label, n, spp, cap, noise_stacks, three_bounce, forced=0):
         Y, Y2, sec = kept["Y"][:n], kept["Y2"], float(kept["seconds"])
     else:
         # a stack's seed is its index, so a set's first stacks are a smaller set's: keep those
-        Y, Y2, sec = (kept["Y"], kept["Y2"], float(kept["seconds"])) if kept else (None,) * 3
+        if kept is not None:
+            Y, Y2, sec = kept["Y"], kept["Y2"], float(kept["seconds"])
+        else:
+            Y, Y2, sec = None, None, 0.0
         done = 0 if Y is None else len(Y)
         pt.render(f0.reshape(-1), seed=1)  # compile the kernel outside the timing
         t0 = time.perf_counter()
         new = [pt.render(truth.target_of(int(i))[1].reshape(-1), seed=int(i)) for i in idx[done:]]
-        sec = ((sec or 0.0) * done + time.perf_counter() - t0) / n
+        sec = (sec * done + time.perf_counter() - t0) / n
         Y = np.concatenate([Y, np.stack(new)]) if done else np.stack(new)
         if Y2 is None:
             Y2 = np.stack(
