@@ -48,6 +48,7 @@ from nlos_render.mitsuba.cell_paths import (
     lit_wall,
 )
 from nlos_render.mitsuba.phong_bsdf import phong_dict
+from nlos_render.mitsuba.render import render_means
 from nlos_render.mitsuba.targeted import register_targeted
 from nlos_render.mitsuba.variant import mitsuba
 from nlos_render.progress import Progress
@@ -392,9 +393,8 @@ class MitsubaTransport:
         try:
             for j in range(J):  # target shapes are sorted by id: index j is cell j
                 integrator.only = dr.opaque(mi.UInt32, j)
-                cell_seed = mi.UInt32((seed * 1000003 + j) % 2**32)
-                img = np.array(mi.render(mi_scene, spp=self.spp, seed=cell_seed))
-                out[..., j] = np.moveaxis(img[..., 1:], -1, 0)
+                img = render_means(mi_scene, self.spp, (seed * 1000003 + j) % 2**32)
+                out[..., j] = np.moveaxis(img, -1, 0)
                 bar.update(1)
         finally:
             integrator.only = None
@@ -481,8 +481,8 @@ class MitsubaTransport:
 
         if first is not None:
             mi_scene.integrator().first = dr.opaque(mi.UInt32, first)
-        img = np.array(mi.render(mi_scene, spp=self.spp, seed=mi.UInt32(seed)))
-        return np.ascontiguousarray(np.moveaxis(img[..., 1:], -1, 0), dtype=np.float32)
+        img = render_means(mi_scene, self.spp, seed)
+        return np.ascontiguousarray(np.moveaxis(img, -1, 0), dtype=np.float32)
 
     def _render_per_spot(self, mi_scene, seed: int) -> np.ndarray:
         """The stock integrator, one render per spot from one scene load: the other spots'
@@ -515,8 +515,7 @@ class MitsubaTransport:
                     switch(l - 1, False)
                     switch(l, True)
                 params.update()
-                seed_l = mi.UInt32(seed + l)
-                out[l] = np.array(mi.render(mi_scene, params, spp=self.spp, seed=seed_l))[..., 0]
+                out[l] = render_means(mi_scene, self.spp, seed + l, aovs=False)[..., 0]
         finally:  # every spot back on: the loaded scene is reused by the next render
             for i in range(L):
                 switch(i, True)

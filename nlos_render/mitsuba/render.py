@@ -1,0 +1,72 @@
+"""Mitsuba's JIT render loop with each pixel's samples averaged in a fixed order.
+
+``mi.render`` adds each sample into the film by atomic scatter-adds. Where one pixel's samples
+fall into more than one of Dr.Jit's parallel work blocks (an spp that is not a power of two),
+the order of those adds follows the threads' timing, so the same seed gives stacks that differ
+by ~1e-8 of their value from run to run (*measured*: 384 and 768 spp differ between two renders
+in one process, 256, 512 and 1024 do not). :func:`render_means` draws the same samples as
+``mi.render`` (the sensor's sampler set up, seeded and queried in the same order, the same
+rays), evaluates every sample's values in one kernel, and averages each pixel's ``spp`` samples
+in numpy, in float64, in sample order: the same bytes for the same seed on any thread count.
+
+A sample belongs to the pixel it was drawn for. (The film bins it by the floor of its position,
+which float32 rounds up into the next pixel with probability ~1e-6 per sample at x ~ 30.)
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from nlos_render.mitsuba.variant import mitsuba
+
+
+def render_means(scene, spp: int, seed: int, aovs: bool = True) -> np.ndarray:
+    """(H, W, C) float32: each pixel's mean over its ``spp`` samples of the integrator's AOVs
+    (``aovs``, C = their count) or of its radiance times the sensor's ray weight (C = 1), for
+    the scene's first sensor, its sampler seeded with ``seed``. Same units as the scene's
+    radiance (W m^-2 sr^-1 here). Without a JIT variant (``scalar_rgb``), ``mi.render``, whose
+    blocks each own their pixels."""
+    mi = mitsuba()
+    import drjit as dr
+
+    if not dr.is_jit_v(mi.Float):
+        img = np.array(mi.render(scene, spp=int(spp), seed=int(seed)), np.float32)
+        return img[..., 1:] if aovs else img[..., :1]
+    sensor = scene.sensors()[0]
+    film = sensor.film()
+    if film.sample_border():
+        raise ValueError("render_means needs a film without sample_border")
+    w, h = (int(v) for v in film.crop_size())
+    ox, oy = (int(v) for v in film.crop_offset())
+    n = w * h * int(spp)
+    if n >= 2**32:
+        raise ValueError(f"{w} x {h} px at {spp} spp is over the LLVM wavefront limit of 2^32")
+    sampler = sensor.sampler()
+    sampler.set_sample_count(int(spp))
+    sampler.set_samples_per_wavefront(int(spp))
+    sampler.seed(dr.opaque(mi.UInt32, int(seed) % 2**32), n)
+
+    pixel = dr.arange(mi.UInt32, n) // dr.opaque(mi.UInt32, int(spp))
+    row = pixel // w
+    pos = mi.Vector2f(mi.Float(pixel - row * w) + ox, mi.Float(row) + oy)
+    sample_pos = pos + sampler.next_2d()
+    scale = mi.ScalarVector2f(1.0 / w, 1.0 / h)
+    adjusted = dr.fma(sample_pos, scale, -mi.ScalarVector2f(ox, oy) * scale)
+    aperture = sampler.next_2d() if sensor.needs_aperture_sample() else mi.Point2f(0.5)
+    time = mi.Float(sensor.shutter_open())
+    if sensor.shutter_open_time() > 0:
+        time += sampler.next_1d() * sensor.shutter_open_time()
+    wavelength = sampler.next_1d() if mi.is_spectral else mi.Float(0.0)
+    ray, weight = sensor.sample_ray_differential(time, wavelength, adjusted, aperture)
+    if ray.has_differentials:
+        ray.scale_differential(1.0 / math.sqrt(spp))
+    spec, _, extra = scene.integrator().sample(scene, sampler, ray, sensor.get_medium(), True)
+    channels = list(extra) if aovs else [mi.unpolarized_spectrum(weight * spec)[0]]
+    dr.eval(*channels)
+    out = np.empty((h * w, len(channels)), np.float64)
+    for c, values in enumerate(channels):
+        v = np.broadcast_to(np.asarray(values, np.float64), (n,))  # a literal: one value
+        out[:, c] = v.reshape(h * w, int(spp)).sum(axis=1) / spp
+    return out.reshape(h, w, len(channels)).astype(np.float32)
