@@ -1,10 +1,11 @@
 """What costs a decoder on path-traced stacks: the Monte Carlo noise or the model?
 
-On the 0.3 m path-traced set (``bench_path_traced.py --scenes "0.3 m" --spp 768``, its stacks
-in outputs/bench/path_traced/0.3_m.npz) the pair-term decoder recovers fewer targets than on
-the radiosity model's stacks of the same targets. A second render (another seed) of the first
-``--targets`` of them gives each its own Monte Carlo residual R = (Y - Y2) / sqrt 2, so four
-lights, each with the same camera-noise draw, separate the two causes:
+On the 0.3 m path-traced set (``bench_path_traced.py --scenes "0.3 m" --spp 768 --depth D``,
+its stacks in outputs/bench/path_traced/0.3_m_depth<D>.npz) the pair-term decoder recovers
+fewer targets than on the radiosity model's stacks of the same targets. A second render
+(another seed) of the first ``--targets`` of them gives each its own Monte Carlo residual
+R = (Y - Y2) / sqrt 2, so four lights, each with the same camera-noise draw, separate the two
+causes:
 
 - the model's stack: neither;
 - the model's stack + R: the Monte Carlo noise with its real structure (~0.9 correlated across
@@ -18,9 +19,10 @@ against the corpus's), and with the interreflection (every order beyond three bo
 1 + e for a few e: how far the pair-term decoder's model of it may be off.
 
     .venv/bin/python benchmarks/bench_path_traced_gap.py      # 60 targets, ~15 min (2 cores)
+    .venv/bin/python benchmarks/bench_path_traced_gap.py --depth 9   # auto's depth, ~40 min
 
-The second renders are kept in outputs/bench/path_traced/0.3_m_second.npz. Writes
-benchmarks/results/path_traced_gap.{md,json}.
+The second renders are kept in outputs/bench/path_traced/0.3_m_depth<D>_second.npz. Writes
+benchmarks/results/path_traced_gap.{md,json} (depth 5) or path_traced_gap_depth<D>.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ import numpy as np
 from _common import quiet, table, write_results
 from _scoring import cell_scores, paired_exact
 from bench_light import CACHE, PROTOCOL, model
-from bench_path_traced import SCENES, STACKS, quadrature_offset, stacks_path, traced
+from bench_path_traced import SCENES, camera, quadrature_offset, stacks_path, traced
 
 from nlos_learn.bayes.bound import test_indices
 from nlos_learn.decoders.interreflection import PairTermDecoder
@@ -41,7 +43,7 @@ from nlos_render.corpus.sampler import Sampler
 from nlos_render.mitsuba.cell_paths import REVISION
 
 SCENE = "0.3 m"
-SPP, DEPTH, SEED = 768, 5, 2**30  # the set's settings; its second renders' seed offset
+SPP, DEPTH, SEED = 768, 5, 2**30  # the set's spp, default depth; second renders' seed offset
 COLUMNS = ["light", "monte_carlo", "model_error", "exact", "ssim", "psnr", "gained", "lost", "p"]
 REFERENCE = "radiosity model + its own Monte Carlo residual"  # the paired tests' baseline
 SCALES = (-0.01, -0.005, -0.002, 0.005)  # e: the model's interreflection times 1 + e
@@ -49,9 +51,11 @@ FMT = {"exact": "{:.3f}", "ssim": "{:.4f}", "psnr": "{:.2f}", "p": "{:.3f}"}
 
 
 def second_renders(pt, truth, idx, Y2_first):
-    """(T, L, H, W) second renders by ``pt`` (the set's estimator) of the targets ``idx``: the
-    set's own for its first noise stacks, the rest rendered here (cached)."""
-    path = STACKS / "0.3_m_second.npz"
+    """(T, L, H, W) second renders by ``pt`` (the set's estimator, at its depth) of the targets
+    ``idx``: the set's own for its first noise stacks, the rest rendered here (cached beside
+    the set's stacks)."""
+    first = stacks_path(SCENE, pt.max_depth)
+    path = first.with_name(first.stem + "_second.npz")
     if path.exists():
         stored = np.load(path)
         if stored.get("revision", 1) == REVISION and len(stored["Y2"]) >= len(idx):
@@ -65,22 +69,25 @@ def second_renders(pt, truth, idx, Y2_first):
     return Y2
 
 
-def the_set(targets: int):
-    """The first ``targets`` of the 0.3 m path-traced set (``bench_path_traced.py``'s stacks, at
-    this estimator's REVISION) with their second renders: (truth Sampler, indices, Y, Y2
-    (T, L, H, W) float64, the set's estimator, the model truncated at its depth, the model's
-    three-bounce part)."""
+def the_set(targets: int, depth: int = DEPTH):
+    """The first ``targets`` of the 0.3 m path-traced set rendered to ``depth``
+    (``bench_path_traced.py``'s stacks, at this estimator's REVISION) with their second
+    renders: (truth Sampler, indices, Y, Y2 (T, L, H, W) float64, the set's estimator, the
+    model truncated at its depth, the model's three-bounce part)."""
     cfg = compose([*PROTOCOL, *SCENES[SCENE], "transport.orders=-1", f"corpus.basis_cache={CACHE}"])
     truth = Sampler(cfg)
-    z = np.load(stacks_path(SCENE, DEPTH))
-    if not np.array_equal(z["key"][[1, 2, -1]], [SPP, DEPTH, REVISION]):
-        raise SystemExit("run bench_path_traced.py --scenes '0.3 m' --spp 768 first")
+    path = stacks_path(SCENE, depth)
+    z = np.load(path) if path.exists() else {"key": np.zeros(6, int)}
+    if not np.array_equal(z["key"][[1, 2, -1]], [SPP, depth, REVISION]):
+        raise SystemExit(
+            f"run bench_path_traced.py --scenes '0.3 m' --spp {SPP} --depth {depth} first"
+        )
     idx = test_indices(cfg, int(z["key"][0]))[:targets]
     Y = z["Y"][:targets].astype(np.float64)
-    pt = traced(cfg, DEPTH, SPP, "closed")  # its closed form also serves the model's controls
+    pt = traced(cfg, depth, SPP, "closed")  # its closed form also serves the model's controls
     Y2 = second_renders(pt, truth, idx, z["Y2"])
     full = truth.factors.transport
-    return truth, idx, Y, Y2, pt, full.with_orders((DEPTH - 3) // 2), full.with_orders(0)
+    return truth, idx, Y, Y2, pt, full.with_orders((depth - 3) // 2), full.with_orders(0)
 
 
 def residual_stats(Y, Y2, E, H) -> dict:
@@ -113,15 +120,20 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--targets", type=int, default=60)
     ap.add_argument("--max-nodes", type=int, default=2_000_000, help="lattice search budget")
+    ap.add_argument("--depth", type=int, default=DEPTH, help="the set rendered to this depth")
     args = ap.parse_args()
     quiet()
     t0 = time.perf_counter()
-    truth, idx, Y, Y2, pt, truncated, three = the_set(args.targets)
+    depth = args.depth
+    truth, idx, Y, Y2, pt, truncated, three = the_set(args.targets, depth)
     _, like, sampler = model(SCENES[SCENE], -1)
     dec = PairTermDecoder(like, sampler.factors, max_nodes=args.max_nodes)
     lights = {
         "radiosity model": ("none", "none"),
-        f"radiosity model truncated at depth {DEPTH}": ("none", "orders > 1 left out"),
+        f"radiosity model truncated at depth {depth}": (
+            "none",
+            f"orders > {(depth - 3) // 2} left out",
+        ),
         "radiosity model, three-bounce part at the set's quadrature": ("none", "none"),
         **{
             f"radiosity model, interreflection x {1 + e:.3f}": ("none", f"{100 * e:+.1f}% of it")
@@ -146,7 +158,7 @@ def main() -> None:
         scaled = [M + e * H for e in SCALES]
         clean = [M, short, M + quad, *scaled, M + R, Y[j], (Y[j] + Y2[j]) / 2]
         for name, y in zip(lights, clean, strict=True):  # the same camera draw for each
-            noisy, _ = truth.capture(np.asarray(y, np.float32), int(i))
+            noisy, _ = camera(truth, y, i)
             F[name].append(dec(np.asarray(noisy, np.float64).reshape(-1) / like.peak))
     T = np.stack([(truth.target_of(int(i))[1].reshape(-1) > 0.5) for i in idx]).astype(float)
     cells = tuple(truth.cfg.scene.target.cells)
@@ -163,7 +175,7 @@ def main() -> None:
     md = (
         "# Path-traced stacks: the Monte Carlo noise or the model?\n\n"
         f"The first {args.targets} targets of the 0.3 m path-traced set ({SPP} spp, depth "
-        f"{DEPTH}, `transport.three_bounce=closed`), each with its own Monte Carlo residual from "
+        f"{depth}, `transport.three_bounce=closed`), each with its own Monte Carlo residual from "
         "a second render; the pair-term decoder (every order, the scene known exactly), the "
         "same camera-noise draw on every light; `benchmarks/bench_path_traced_gap.py`.\n\n"
         + table(rows, COLUMNS, FMT)
@@ -184,7 +196,8 @@ def main() -> None:
         + f"; in all {stats['interreflection_ratio']:.4f}.\n"
         + f"\nBenchmark wall time {time.perf_counter() - t0:.0f} s (2 cores).\n"
     )
-    write_results("path_traced_gap", md, {"rows": rows, "stats": stats, "args": vars(args)})
+    stem = "path_traced_gap" + ("" if depth == DEPTH else f"_depth{depth}")
+    write_results(stem, md, {"rows": rows, "stats": stats, "args": vars(args)})
 
 
 if __name__ == "__main__":

@@ -27,7 +27,7 @@ import time
 
 import numpy as np
 from _common import quiet, table, write_results
-from bench_path_traced import quadrature_offset
+from bench_path_traced import camera, quadrature_offset
 from bench_path_traced_gap import DEPTH, the_set
 from bench_path_traced_posterior import the_set as posterior_set
 
@@ -51,18 +51,19 @@ FMT = {c: "{:+.1f}" for c in COLUMNS[2:]}
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--targets", type=int, default=60)
+    ap.add_argument("--depth", type=int, default=DEPTH, help="the set rendered to this depth")
     args = ap.parse_args()
     quiet()
     t0 = time.perf_counter()
-    truth, idx, Y, Y2, pt, truncated, three = the_set(args.targets)
-    pb, same, _, key = posterior_set("0.3 m", args.targets, DEPTH)
+    truth, idx, Y, Y2, pt, truncated, three = the_set(args.targets, args.depth)
+    pb, same, _, key = posterior_set("0.3 m", args.targets, args.depth)
     assert list(idx) == list(same)
     full, v = truth.factors.transport, pb.prior.value
     rows = []
     for j, i in enumerate(idx):
         f = truth.target_of(int(i))[1]
         t = (f.reshape(-1) > 0.5).astype(np.float64)
-        noisy, k = truth.capture(np.asarray(Y[j], np.float32), int(i))
+        noisy, k = camera(truth, Y[j], i)
         c = noisy.reshape(-1).astype(np.float64) - Y[j].reshape(-1)
         var = pb.variance(k)
         r = pb.target(noisy.reshape(-1).astype(np.float64), var, t)
@@ -111,7 +112,8 @@ def main() -> None:
         + ", ".join(f"{c} {x:+.1f}" for c, x in med.items())
         + f".\n\nBenchmark wall time {time.perf_counter() - t0:.0f} s (2 cores).\n"
     )
-    write_results("path_traced_margin", md, {"rows": rows, "medians": med, "args": vars(args)})
+    stem = "path_traced_margin" + ("" if args.depth == DEPTH else f"_depth{args.depth}")
+    write_results(stem, md, {"rows": rows, "medians": med, "args": vars(args)})
 
 
 if __name__ == "__main__":

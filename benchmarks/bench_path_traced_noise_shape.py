@@ -30,7 +30,7 @@ import numpy as np
 from _common import quiet, table, write_results
 from _scoring import cell_scores, paired_exact
 from bench_light import model
-from bench_path_traced import SCENES, quadrature_offset
+from bench_path_traced import SCENES, camera, quadrature_offset
 from bench_path_traced_gap import DEPTH, SCENE, SPP, the_set
 
 from nlos_learn.decoders.interreflection import PairTermDecoder
@@ -43,10 +43,11 @@ FMT_SHAPE = {"skewness": "{:+.3f}", "kurtosis": "{:.2f}"}
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--targets", type=int, default=60)
+    ap.add_argument("--depth", type=int, default=DEPTH, help="the set rendered to this depth")
     args = ap.parse_args()
     quiet()
     t0 = time.perf_counter()
-    truth, idx, Y, Y2, pt, short, three = the_set(args.targets)
+    truth, idx, Y, Y2, pt, short, three = the_set(args.targets, args.depth)
     fs = [truth.target_of(int(i))[1] for i in idx]
     E = np.stack([short.render(f).numpy() + quadrature_offset(pt, three, f) for f in fs])
     R = (Y - Y2) / np.sqrt(2)
@@ -92,12 +93,7 @@ def main() -> None:
     for name, ys in lights.items():
         F[name] = np.stack(
             [
-                dec(
-                    np.asarray(
-                        truth.capture(np.asarray(y, np.float32), int(i))[0], np.float64
-                    ).reshape(-1)
-                    / like.peak
-                )
+                dec(np.asarray(camera(truth, y, i)[0], np.float64).reshape(-1) / like.peak)
                 for i, y in zip(idx, ys, strict=True)
             ]
         )
@@ -110,7 +106,7 @@ def main() -> None:
         print(r, flush=True)
     md = (
         "# The 0.3 m path-traced set: the Monte Carlo noise's shape, or the light?\n\n"
-        f"The first {args.targets} targets of the 0.3 m set ({SPP} spp, depth {DEPTH}), their "
+        f"The first {args.targets} targets of the 0.3 m set ({SPP} spp, depth {args.depth}), their "
         "second renders, E the model at the set's depth and quadrature; moments per pixel in "
         "units of the MC sd (from R, pooled over the targets); "
         "`benchmarks/bench_path_traced_noise_shape.py`.\n\n"
@@ -120,9 +116,8 @@ def main() -> None:
         + table(rows, ["light", "exact", "ssim", "psnr", "gained", "lost", "p"], FMT)
         + f"\nBenchmark wall time {time.perf_counter() - t0:.0f} s (2-core machine).\n"
     )
-    write_results(
-        "path_traced_noise_shape", md, {"shapes": shapes, "rows": rows, "args": vars(args)}
-    )
+    stem = "path_traced_noise_shape" + ("" if args.depth == DEPTH else f"_depth{args.depth}")
+    write_results(stem, md, {"shapes": shapes, "rows": rows, "args": vars(args)})
 
 
 if __name__ == "__main__":

@@ -10,18 +10,21 @@ draw at every level (the sample's own seed, as the corpus draws it). The pair-te
 each level is compared with the undosed stacks target by target (McNemar). The row ``depth 5
 as rendered`` is s = 1 (the chi2 a depth-5 set carries: ~100-200 at 0.3 m, ~3-6 at 0.5 m).
 
-    .venv/bin/python benchmarks/bench_tolerance.py                 # ~15 min
+    .venv/bin/python benchmarks/bench_tolerance.py                 # ~25 min
+    .venv/bin/python benchmarks/bench_tolerance.py --scenes "0.3 m"   # one scene, ~12 min
 
-Writes benchmarks/results/tolerance.{md,json}.
+Writes benchmarks/results/tolerance.{md,json}; a run of some scenes keeps the stored rows of the
+others (made with the same targets, levels and budget).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 
 import numpy as np
-from _common import quiet, table, write_results
+from _common import RESULTS, quiet, table, write_results
 from _scoring import cell_scores, paired_exact
 from bench_light import model
 from bench_path_traced import camera
@@ -67,6 +70,21 @@ def decode(dec, peak, sampler, stacks, scale):
     return np.stack(F)
 
 
+def kept_rows(args, scenes) -> tuple[list[dict], dict[str, float]]:
+    """The stored results' rows and seconds of the scenes not in ``scenes``, where they were
+    made with this run's targets, levels and search budget (else none)."""
+    path = RESULTS / "tolerance.json"
+    if not path.exists():
+        return [], {}
+    stored = json.loads(path.read_text())
+    same = ("targets", "levels", "max_nodes")
+    if any(stored["args"].get(k) != getattr(args, k) for k in same):
+        return [], {}
+    rows = [r for r in stored["rows"] if r["scene"] not in scenes]
+    seconds = {k: v for k, v in stored.get("seconds", {}).items() if k not in scenes}
+    return rows, seconds
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenes", nargs="+", default=list(SCENES), choices=list(SCENES))
@@ -75,9 +93,9 @@ def main() -> None:
     ap.add_argument("--max-nodes", type=int, default=2_000_000, help="lattice search budget")
     args = ap.parse_args()
     quiet()
-    t0 = time.perf_counter()
-    rows = []
+    rows, seconds = kept_rows(args, args.scenes)
     for label in args.scenes:
+        t0 = time.perf_counter()
         _, like, sampler = model(SCENES[label], -1)
         dec = PairTermDecoder(like, sampler.factors, max_nodes=args.max_nodes)
         idx = test_indices(sampler.cfg, args.targets)
@@ -97,6 +115,10 @@ def main() -> None:
             row |= cell_scores(F, T, cells) | paired_exact(base, F, T)
             rows.append(row)
             print(row, flush=True)
+        seconds[label] = time.perf_counter() - t0
+    order = list(SCENES)
+    rows.sort(key=lambda r: order.index(r["scene"]))  # stable: each scene's levels in order
+    scenes = [k for k in order if any(r["scene"] == k for r in rows)]
     md = (
         "# The omitted light the decoders tolerate\n\n"
         f"The first {args.targets} test targets per scene at the paper's protocol, the radiosity "
@@ -107,9 +129,14 @@ def main() -> None:
         "against the undosed stacks, target by target (McNemar); "
         "`benchmarks/bench_tolerance.py`.\n\n"
         + table(rows, COLUMNS, FMT)
-        + f"\nBenchmark wall time {time.perf_counter() - t0:.0f} s (2 cores).\n"
+        + "\nBenchmark wall time per scene (2 cores): "
+        + ", ".join(
+            f"{k} {seconds[k]:.0f} s" if k in seconds else f"{k} not recorded" for k in scenes
+        )
+        + ".\n"
     )
-    write_results("tolerance", md, {"rows": rows, "args": vars(args)})
+    data = {"rows": rows, "seconds": seconds, "args": vars(args) | {"scenes": scenes}}
+    write_results("tolerance", md, data)
 
 
 if __name__ == "__main__":
