@@ -19,7 +19,7 @@ against the corpus's), and with the interreflection (every order beyond three bo
 1 + e for a few e: how far the pair-term decoder's model of it may be off.
 
     .venv/bin/python benchmarks/bench_path_traced_gap.py      # 60 targets, ~15 min (2 cores)
-    .venv/bin/python benchmarks/bench_path_traced_gap.py --depth 9   # auto's depth, ~40 min
+    .venv/bin/python benchmarks/bench_path_traced_gap.py --depth 9   # auto's depth, 73 min (busy)
 
 The second renders are kept in outputs/bench/path_traced/0.3_m_depth<D>_second.npz. Writes
 benchmarks/results/path_traced_gap.{md,json} (depth 5) or path_traced_gap_depth<D>.
