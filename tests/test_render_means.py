@@ -72,3 +72,24 @@ def test_a_film_larger_than_the_llvm_wavefront_is_refused():
     _, scene = loaded("targeted")
     with pytest.raises(ValueError, match="wavefront"):
         render_means(scene, 2**26, 0)
+
+
+def test_past_the_memory_budget_the_samples_come_in_passes_of_one_seeded_sampler():
+    """A budget of 12 samples a pixel (8 x 8 px, 9 spot AOVs, 4 bytes each) draws 48 spp in 4
+    passes: the same bytes on every call, other samples than one pass draws (the sampler runs
+    on), the same light (totals within 30%: the pass's Monte Carlo sd is 2.5%, a pass weighted
+    wrongly would be 4x off)."""
+    import drjit as dr
+
+    from nlos_render.mitsuba.cell_paths import FIRST_CELLS
+
+    _, scene = loaded("cell_paths", max_depth=5, sampler="independent")
+    scene.integrator().first = dr.opaque(mitsuba().UInt32, FIRST_CELLS)
+    budget = 8 * 8 * 12 * 4 * 9
+    passes = [render_means(scene, 48, 7, max_bytes=budget) for _ in range(2)]
+    single = render_means(scene, 48, 7)
+    assert passes[0].tobytes() == passes[1].tobytes()
+    assert not np.array_equal(passes[0], single)
+    assert passes[0].sum() == pytest.approx(single.sum(), rel=0.3)
+    first = render_means(scene, 12, 7)  # the first pass alone is a 12-spp render
+    assert not np.array_equal(first, passes[0])

@@ -22,17 +22,22 @@ import numpy as np
 from nlos_render.mitsuba.variant import mitsuba
 
 
-def render_means(scene, spp: int, seed: int, aovs: bool = True) -> np.ndarray:
+def render_means(
+    scene, spp: int, seed: int, aovs: bool = True, max_bytes: int = 2**30
+) -> np.ndarray:
     """(H, W, C) float32: each pixel's mean over its ``spp`` samples of the integrator's AOVs
     (``aovs``, C = their count) or of its radiance times the sensor's ray weight (C = 1), for
     the scene's first sensor, its sampler seeded with ``seed``. Same units as the scene's
-    radiance (W m^-2 sr^-1 here). Without a JIT variant (``scalar_rgb``), ``mi.render``, whose
-    blocks each own their pixels."""
+    radiance (W m^-2 sr^-1 here). The samples' values (4 C bytes each) are held at most
+    ``max_bytes`` at a time: past that the spp are drawn in equal passes from the one seeded
+    sampler, advanced between them (as mi.render's multi-pass mode does). Without a JIT variant
+    (``scalar_rgb``), ``mi.render``, whose blocks each own their pixels."""
     mi = mitsuba()
     import drjit as dr
 
+    spp = int(spp)
     if not dr.is_jit_v(mi.Float):
-        img = np.array(mi.render(scene, spp=int(spp), seed=int(seed)), np.float32)
+        img = np.array(mi.render(scene, spp=spp, seed=int(seed)), np.float32)
         return img[..., 1:] if aovs else img[..., :1]
     sensor = scene.sensors()[0]
     film = sensor.film()
@@ -40,33 +45,43 @@ def render_means(scene, spp: int, seed: int, aovs: bool = True) -> np.ndarray:
         raise ValueError("render_means needs a film without sample_border")
     w, h = (int(v) for v in film.crop_size())
     ox, oy = (int(v) for v in film.crop_offset())
-    n = w * h * int(spp)
-    if n >= 2**32:
+    if w * h * spp >= 2**32:
         raise ValueError(f"{w} x {h} px at {spp} spp is over the LLVM wavefront limit of 2^32")
+    integrator = scene.integrator()
+    n_channels = len(integrator.aov_names()) if aovs else 1
+    per_pass = max(
+        [d for d in range(1, spp + 1) if spp % d == 0 and w * h * d * 4 * n_channels <= max_bytes]
+        or [1]
+    )
+    n = w * h * per_pass
     sampler = sensor.sampler()
-    sampler.set_sample_count(int(spp))
-    sampler.set_samples_per_wavefront(int(spp))
+    sampler.set_sample_count(spp)
+    sampler.set_samples_per_wavefront(per_pass)
     sampler.seed(dr.opaque(mi.UInt32, int(seed) % 2**32), n)
 
-    pixel = dr.arange(mi.UInt32, n) // dr.opaque(mi.UInt32, int(spp))
+    pixel = dr.arange(mi.UInt32, n) // dr.opaque(mi.UInt32, per_pass)
     row = pixel // w
     pos = mi.Vector2f(mi.Float(pixel - row * w) + ox, mi.Float(row) + oy)
-    sample_pos = pos + sampler.next_2d()
     scale = mi.ScalarVector2f(1.0 / w, 1.0 / h)
-    adjusted = dr.fma(sample_pos, scale, -mi.ScalarVector2f(ox, oy) * scale)
-    aperture = sampler.next_2d() if sensor.needs_aperture_sample() else mi.Point2f(0.5)
-    time = mi.Float(sensor.shutter_open())
-    if sensor.shutter_open_time() > 0:
-        time += sampler.next_1d() * sensor.shutter_open_time()
-    wavelength = sampler.next_1d() if mi.is_spectral else mi.Float(0.0)
-    ray, weight = sensor.sample_ray_differential(time, wavelength, adjusted, aperture)
-    if ray.has_differentials:
-        ray.scale_differential(1.0 / math.sqrt(spp))
-    spec, _, extra = scene.integrator().sample(scene, sampler, ray, sensor.get_medium(), True)
-    channels = list(extra) if aovs else [mi.unpolarized_spectrum(weight * spec)[0]]
-    dr.eval(*channels)
-    out = np.empty((h * w, len(channels)), np.float64)
-    for c, values in enumerate(channels):
-        v = np.broadcast_to(np.asarray(values, np.float64), (n,))  # a literal: one value
-        out[:, c] = v.reshape(h * w, int(spp)).sum(axis=1) / spp
-    return out.reshape(h, w, len(channels)).astype(np.float32)
+    sums = np.zeros((h * w, n_channels), np.float64)
+    for p in range(spp // per_pass):
+        sample_pos = pos + sampler.next_2d()
+        adjusted = dr.fma(sample_pos, scale, -mi.ScalarVector2f(ox, oy) * scale)
+        aperture = sampler.next_2d() if sensor.needs_aperture_sample() else mi.Point2f(0.5)
+        time = mi.Float(sensor.shutter_open())
+        if sensor.shutter_open_time() > 0:
+            time += sampler.next_1d() * sensor.shutter_open_time()
+        wavelength = sampler.next_1d() if mi.is_spectral else mi.Float(0.0)
+        ray, weight = sensor.sample_ray_differential(time, wavelength, adjusted, aperture)
+        if ray.has_differentials:
+            ray.scale_differential(1.0 / math.sqrt(spp))
+        spec, _, extra = integrator.sample(scene, sampler, ray, sensor.get_medium(), True)
+        channels = list(extra) if aovs else [mi.unpolarized_spectrum(weight * spec)[0]]
+        dr.eval(*channels)
+        for c, values in enumerate(channels):
+            v = np.broadcast_to(np.asarray(values, np.float64), (n,))  # a literal: one value
+            sums[:, c] += v.reshape(h * w, per_pass).sum(axis=1)
+        if p + 1 < spp // per_pass:
+            sampler.advance()
+            sampler.schedule_state()
+    return (sums / spp).reshape(h, w, n_channels).astype(np.float32)
