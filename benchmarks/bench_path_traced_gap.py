@@ -50,6 +50,11 @@ SCALES = (-0.01, -0.005, -0.002, 0.005)  # e: the model's interreflection times 
 FMT = {"exact": "{:.3f}", "ssim": "{:.4f}", "psnr": "{:.2f}", "p": "{:.3f}"}
 
 
+def results_stem(stem: str, depth: int) -> str:
+    """A depth study's results name: ``stem`` at the recorded depth 5, else ``stem_depth<D>``."""
+    return stem if depth == DEPTH else f"{stem}_depth{depth}"
+
+
 def second_renders(pt, truth, idx, Y2_first):
     """(T, L, H, W) second renders by ``pt`` (the set's estimator, at its depth) of the targets
     ``idx``: the set's own for its first noise stacks, the rest rendered here (cached beside
@@ -77,8 +82,8 @@ def the_set(targets: int, depth: int = DEPTH):
     cfg = compose([*PROTOCOL, *SCENES[SCENE], "transport.orders=-1", f"corpus.basis_cache={CACHE}"])
     truth = Sampler(cfg)
     path = stacks_path(SCENE, depth)
-    z = np.load(path) if path.exists() else {"key": np.zeros(6, int)}
-    if not np.array_equal(z["key"][[1, 2, -1]], [SPP, depth, REVISION]):
+    z = np.load(path) if path.exists() else None
+    if z is None or not np.array_equal(z["key"][[1, 2, -1]], [SPP, depth, REVISION]):
         raise SystemExit(
             f"run bench_path_traced.py --scenes '0.3 m' --spp {SPP} --depth {depth} first"
         )
@@ -196,8 +201,11 @@ def main() -> None:
         + f"; in all {stats['interreflection_ratio']:.4f}.\n"
         + f"\nBenchmark wall time {time.perf_counter() - t0:.0f} s (2 cores).\n"
     )
-    stem = "path_traced_gap" + ("" if depth == DEPTH else f"_depth{depth}")
-    write_results(stem, md, {"rows": rows, "stats": stats, "args": vars(args)})
+    write_results(
+        results_stem("path_traced_gap", depth),
+        md,
+        {"rows": rows, "stats": stats, "args": vars(args)},
+    )
 
 
 if __name__ == "__main__":

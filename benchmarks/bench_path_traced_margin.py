@@ -28,7 +28,7 @@ import time
 import numpy as np
 from _common import quiet, table, write_results
 from bench_path_traced import camera, quadrature_offset
-from bench_path_traced_gap import DEPTH, the_set
+from bench_path_traced_gap import DEPTH, results_stem, the_set
 from bench_path_traced_posterior import the_set as posterior_set
 
 from nlos_learn.bayes.pair_bound import ExactEnergy, model_stack
@@ -112,8 +112,11 @@ def main() -> None:
         + ", ".join(f"{c} {x:+.1f}" for c, x in med.items())
         + f".\n\nBenchmark wall time {time.perf_counter() - t0:.0f} s (2 cores).\n"
     )
-    stem = "path_traced_margin" + ("" if args.depth == DEPTH else f"_depth{args.depth}")
-    write_results(stem, md, {"rows": rows, "medians": med, "args": vars(args)})
+    write_results(
+        results_stem("path_traced_margin", args.depth),
+        md,
+        {"rows": rows, "medians": med, "args": vars(args)},
+    )
 
 
 if __name__ == "__main__":

@@ -31,7 +31,7 @@ from _common import quiet, table, write_results
 from _scoring import cell_scores, paired_exact
 from bench_light import model
 from bench_path_traced import SCENES, camera, quadrature_offset
-from bench_path_traced_gap import DEPTH, SCENE, SPP, the_set
+from bench_path_traced_gap import DEPTH, SCENE, SPP, results_stem, the_set
 
 from nlos_learn.decoders.interreflection import PairTermDecoder
 
@@ -116,8 +116,11 @@ def main() -> None:
         + table(rows, ["light", "exact", "ssim", "psnr", "gained", "lost", "p"], FMT)
         + f"\nBenchmark wall time {time.perf_counter() - t0:.0f} s (2-core machine).\n"
     )
-    stem = "path_traced_noise_shape" + ("" if args.depth == DEPTH else f"_depth{args.depth}")
-    write_results(stem, md, {"shapes": shapes, "rows": rows, "args": vars(args)})
+    write_results(
+        results_stem("path_traced_noise_shape", args.depth),
+        md,
+        {"shapes": shapes, "rows": rows, "args": vars(args)},
+    )
 
 
 if __name__ == "__main__":
