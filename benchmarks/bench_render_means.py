@@ -54,7 +54,7 @@ def main() -> None:
     f = truth.target_of(int(test_indices(cfg, 1)[0]))[1].reshape(-1)
     pt = traced(cfg, 5, 4, "closed")
     pt.render(f, seed=1)
-    scene = pt._cells(f)
+    scene = pt.loaded_scene(f)
     scene.integrator().first = dr.opaque(mi.UInt32, FIRST_CELLS)
     ways = {
         "mi_render": lambda spp: np.array(mi.render(scene, spp=spp, seed=mi.UInt32(5)))[..., 1:],

@@ -21,7 +21,7 @@ def loaded(estimator: str, resolution=(8, 8), **kw):
     cfg = small_cfg(**SCENE, **{"scene.camera.resolution": list(resolution)})
     mt = MitsubaTransport.from_config(cfg, estimator=estimator, spp=4, **kw)
     mt.render(F, seed=1)
-    return mt, mt._cells(F)
+    return mt, mt.loaded_scene(F)
 
 
 @pytest.mark.parametrize(

@@ -352,10 +352,10 @@ class MitsubaTransport:
         L, (H, W) = self.scene.n_spots, self.scene.shape
         if not np.any(f) and (self._own or self.background == "subtract"):
             return np.zeros((L, H, W), np.float32)
-        mi_scene = self._cells(f)
+        mi_scene = self.loaded_scene(f)
         y = self._render_loaded(mi_scene, seed)
         if self.background == "subtract":  # same scene, cells black: the board alone
-            y -= self._render_loaded(self._cells(np.zeros_like(f)), seed)
+            y -= self._render_loaded(self.loaded_scene(np.zeros_like(f)), seed)
         if self.three_bounce == "closed":
             y += self.closed_form().render(f).numpy().astype(np.float32)
         return y
@@ -386,7 +386,7 @@ class MitsubaTransport:
             )
         seed = self._prepare(seed)
         L, (H, W), J = self.scene.n_spots, self.scene.shape, self.scene.n_cells
-        mi_scene = self._cells(np.ones(J))
+        mi_scene = self.loaded_scene(np.ones(J))
         integrator = mi_scene.integrator()
         out = np.empty((L, H, W, J), np.float32)
         bar = Progress(J, f"mitsuba basis ({self.spp} spp)", unit="cell")
@@ -428,9 +428,11 @@ class MitsubaTransport:
             dr.set_thread_count(self.threads)
         return self.seed if seed is None else int(seed)
 
-    def _cells(self, f: np.ndarray):
-        """The loaded cell scene (built on first use) showing f: albedos via mi.traverse, and
-        for the targeted estimator the cell-choice pmf proportional to area x albedo."""
+    def loaded_scene(self, f: np.ndarray):
+        """The loaded Mitsuba scene (built on first use, then reused) showing cell values f
+        (J,): the scene every ``render(f)`` traces, for callers that render it themselves
+        (``render_means``). Albedos via mi.traverse, and for our estimators the cell-choice
+        pmf proportional to area x albedo."""
         mi = _mi()
         import drjit as dr
 
