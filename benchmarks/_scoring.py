@@ -65,11 +65,37 @@ def bayes_rows(stream, idx, cells) -> list[dict]:
 
 
 def cell_scores(F: np.ndarray, T: np.ndarray, cells) -> dict:
-    """{"exact", "ssim", "psnr"} of (S, J) cell estimates against (S, J) binary truths: the
-    fraction recovered exactly, and SSIM / PSNR at 256 px as nlos-eval scores them."""
+    """{"exact", "ssim", "psnr", "dataset_psnr"} of (S, J) cell estimates against (S, J) binary
+    truths: the fraction recovered exactly, and SSIM / PSNR at 256 px as nlos-eval scores them
+    (``psnr`` the mean of the per-sample PSNRs, each exact estimate's floored at 60 dB;
+    ``dataset_psnr`` the PSNR of the mean square error, which the posterior mean minimises)."""
     sc = score(F, T, cells, (256, 256))
     exact = float(np.mean(np.all((F > 0.5) == (T > 0.5), axis=1)))
-    return {"exact": exact, "ssim": sc["ssim"], "psnr": sc["psnr"]}
+    return {
+        "exact": exact,
+        "ssim": sc["ssim"],
+        "psnr": sc["psnr"],
+        "dataset_psnr": sc["dataset_psnr"],
+    }
+
+
+def paired_psnr(F: np.ndarray, G: np.ndarray, T: np.ndarray, cells, draws: int = 10_000) -> dict:
+    """Two estimates (S, J) of the same targets T (S, J), G against F target by target:
+    {"psnr_diff": the mean per-sample PSNR difference (dB), "psnr_ci": its 95% interval by the
+    paired bootstrap (``draws`` resamples of the targets, seed 0), "dataset_psnr_diff" and
+    "dataset_psnr_ci": the same for the PSNR of the mean square error}."""
+    a, b = (score(X, T, cells, (256, 256))["per_sample_psnr"] for X in (F, G))
+    a, b = np.asarray(a), np.asarray(b)
+    mse_a, mse_b = 10.0 ** (-a / 10), 10.0 ** (-b / 10)  # data range 1
+    pick = np.random.default_rng(0).integers(0, len(a), (draws, len(a)))
+    per = (b - a)[pick].mean(1)
+    ds = 10 * np.log10(mse_a[pick].mean(1) / mse_b[pick].mean(1))
+    return {
+        "psnr_diff": float(np.mean(b - a)),
+        "psnr_ci": "[{:+.2f}, {:+.2f}]".format(*np.percentile(per, [2.5, 97.5])),
+        "dataset_psnr_diff": float(10 * np.log10(mse_a.mean() / mse_b.mean())),
+        "dataset_psnr_ci": "[{:+.2f}, {:+.2f}]".format(*np.percentile(ds, [2.5, 97.5])),
+    }
 
 
 def paired_exact(F: np.ndarray, G: np.ndarray, T: np.ndarray) -> dict:

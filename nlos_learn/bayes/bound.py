@@ -142,7 +142,7 @@ def linear_bound(A, var, prior: UnitsPrior) -> dict:
 def score(estimates: np.ndarray, truth: np.ndarray, cells, metric_size) -> dict:
     """SSIM / PSNR of (T, J) cell estimates against (T, J) truths at ``metric_size`` px, as
     nlos-eval scores (:func:`nlos_learn.evaluate.summary_scores`)."""
-    from nlos_learn.metrics import image_metrics, summary_scores, upsample
+    from nlos_learn.metrics import floored_psnr, image_metrics, summary_scores, upsample
 
     rows = []
     for e, t in zip(estimates, truth, strict=True):
@@ -155,6 +155,7 @@ def score(estimates: np.ndarray, truth: np.ndarray, cells, metric_size) -> dict:
         "psnr": s["psnr_mean"],
         "dataset_psnr": s["dataset_psnr"],
         "per_sample_ssim": [r["ssim"] for r in rows],
+        "per_sample_psnr": [floored_psnr(r["mse"]) for r in rows],
     }
 
 
