@@ -1,8 +1,9 @@
 """What costs a decoder on path-traced stacks: the Monte Carlo noise or the model?
 
 On the 0.3 m path-traced set (``bench_path_traced.py --scenes "0.3 m" --spp 768 --depth D``,
-its stacks in outputs/bench/path_traced/0.3_m_depth<D>.npz) the pair-term decoder recovers
-fewer targets than on the radiosity model's stacks of the same targets. A second render
+its stacks in outputs/bench/path_traced/0.3_m_depth<D>.npz; ``--scene default``: the default
+scene's, 384 spp) the pair-term decoder recovers fewer targets than on the radiosity model's
+stacks of the same targets. A second render
 (another seed) of the first ``--targets`` of them gives each its own Monte Carlo residual
 R = (Y - Y2) / sqrt 2, so four lights, each with the same camera-noise draw, separate the two
 causes:
@@ -20,9 +21,11 @@ against the corpus's), and with the interreflection (every order beyond three bo
 
     .venv/bin/python benchmarks/bench_path_traced_gap.py      # 60 targets, ~15 min (2 cores)
     .venv/bin/python benchmarks/bench_path_traced_gap.py --depth 9   # auto's depth, 73 min (busy)
+    .venv/bin/python benchmarks/bench_path_traced_gap.py --scene default --depth 7
 
-The second renders are kept in outputs/bench/path_traced/0.3_m_depth<D>_second.npz. Writes
-benchmarks/results/path_traced_gap.{md,json} (depth 5) or path_traced_gap_depth<D>.
+The second renders are kept beside the set (<scene>_depth<D>_second.npz). Writes
+benchmarks/results/path_traced_gap.{md,json} (0.3 m, depth 5), path_traced_gap_depth<D> (0.3 m)
+or path_traced_gap_<scene>_depth<D>.
 """
 
 from __future__ import annotations
@@ -42,55 +45,61 @@ from nlos_render.corpus.config import compose
 from nlos_render.corpus.sampler import Sampler
 from nlos_render.mitsuba.cell_paths import REVISION
 
-SCENE = "0.3 m"
-SPP, DEPTH, SEED = 768, 5, 2**30  # the set's spp, default depth; second renders' seed offset
+SCENE = "0.3 m"  # the scene of the recorded study
+SPP = {"0.3 m": 768, "default": 384}  # the sets' recorded spp (the 0.3 m set's Monte Carlo
+# noise 0.31 of the camera's at depth 9, the default's 0.18 at depth 7)
+DEPTH, SEED = 5, 2**30  # the recorded depth; the second renders' seed offset
 COLUMNS = ["light", "monte_carlo", "model_error", "exact", "ssim", "psnr", "gained", "lost", "p"]
 REFERENCE = "radiosity model + its own Monte Carlo residual"  # the paired tests' baseline
 SCALES = (-0.01, -0.005, -0.002, 0.005)  # e: the model's interreflection times 1 + e
 FMT = {"exact": "{:.3f}", "ssim": "{:.4f}", "psnr": "{:.2f}", "p": "{:.3f}"}
 
 
-def results_stem(stem: str, depth: int) -> str:
-    """A depth study's results name: ``stem`` at the recorded depth 5, else ``stem_depth<D>``."""
+def results_stem(stem: str, depth: int, scene: str = SCENE) -> str:
+    """A study's results name: ``stem`` at 0.3 m and the recorded depth 5, ``stem_depth<D>`` at
+    0.3 m, ``stem_<scene>_depth<D>`` elsewhere."""
+    if scene != SCENE:
+        return f"{stem}_{scene.replace(' ', '').replace('.', '')}_depth{depth}"
     return stem if depth == DEPTH else f"{stem}_depth{depth}"
 
 
-def second_renders(pt, truth, idx, Y2_first):
-    """(T, L, H, W) second renders by ``pt`` (the set's estimator, at its depth) of the targets
-    ``idx``: the set's own for its first noise stacks, the rest rendered here (cached beside
-    the set's stacks)."""
-    first = stacks_path(SCENE, pt.max_depth)
+def second_renders(scene, pt, truth, idx, Y2_first):
+    """(T, L, H, W) second renders by ``pt`` (the set's estimator, at its depth and spp) of the
+    targets ``idx`` of ``scene``'s set: the set's own for its first noise stacks, the rest
+    rendered here (cached beside the set's stacks)."""
+    first = stacks_path(scene, pt.max_depth)
     path = first.with_name(first.stem + "_second.npz")
     if path.exists():
         stored = np.load(path)
-        if stored.get("revision", 1) == REVISION and len(stored["Y2"]) >= len(idx):
+        same = stored.get("revision", 1) == REVISION and stored.get("spp", SPP[SCENE]) == pt.spp
+        if same and len(stored["Y2"]) >= len(idx):
             return stored["Y2"][: len(idx)].astype(np.float64)
-    Y2 = [y.astype(np.float64) for y in Y2_first]
+    Y2 = [y.astype(np.float64) for y in Y2_first[: len(idx)]]
     for i in idx[len(Y2) :]:
         Y2.append(pt.render(truth.target_of(int(i))[1].reshape(-1), seed=int(i) + SEED))
     Y2 = np.stack(Y2).astype(np.float64)
-    np.savez(path.with_suffix(".tmp.npz"), Y2=Y2, revision=REVISION)
+    np.savez(path.with_suffix(".tmp.npz"), Y2=Y2, revision=REVISION, spp=pt.spp)
     path.with_suffix(".tmp.npz").replace(path)
     return Y2
 
 
-def the_set(targets: int, depth: int = DEPTH):
-    """The first ``targets`` of the 0.3 m path-traced set rendered to ``depth``
-    (``bench_path_traced.py``'s stacks, at this estimator's REVISION) with their second
-    renders: (truth Sampler, indices, Y, Y2 (T, L, H, W) float64, the set's estimator, the
-    model truncated at its depth, the model's three-bounce part)."""
-    cfg = compose([*PROTOCOL, *SCENES[SCENE], "transport.orders=-1", f"corpus.basis_cache={CACHE}"])
+def the_set(targets: int, depth: int = DEPTH, scene: str = SCENE):
+    """The first ``targets`` of ``scene``'s path-traced set rendered to ``depth``
+    (``bench_path_traced.py``'s stacks, at its recorded spp and this estimator's REVISION) with
+    their second renders: (truth Sampler, indices, Y, Y2 (T, L, H, W) float64, the set's
+    estimator, the model truncated at its depth, the model's three-bounce part)."""
+    cfg = compose([*PROTOCOL, *SCENES[scene], "transport.orders=-1", f"corpus.basis_cache={CACHE}"])
     truth = Sampler(cfg)
-    path = stacks_path(SCENE, depth)
+    path = stacks_path(scene, depth)
     z = np.load(path) if path.exists() else None
-    if z is None or not np.array_equal(z["key"][[1, 2, -1]], [SPP, depth, REVISION]):
+    if z is None or not np.array_equal(z["key"][[1, 2, -1]], [SPP[scene], depth, REVISION]):
         raise SystemExit(
-            f"run bench_path_traced.py --scenes '0.3 m' --spp {SPP} --depth {depth} first"
+            f"run bench_path_traced.py --scenes '{scene}' --spp {SPP[scene]} --depth {depth} first"
         )
     idx = test_indices(cfg, int(z["key"][0]))[:targets]
     Y = z["Y"][:targets].astype(np.float64)
-    pt = traced(cfg, depth, SPP, "closed")  # its closed form also serves the model's controls
-    Y2 = second_renders(pt, truth, idx, z["Y2"])
+    pt = traced(cfg, depth, SPP[scene], "closed")  # its closed form serves the model's controls
+    Y2 = second_renders(scene, pt, truth, idx, z["Y2"])
     full = truth.factors.transport
     return truth, idx, Y, Y2, pt, full.with_orders((depth - 3) // 2), full.with_orders(0)
 
@@ -126,12 +135,13 @@ def main() -> None:
     ap.add_argument("--targets", type=int, default=60)
     ap.add_argument("--max-nodes", type=int, default=2_000_000, help="lattice search budget")
     ap.add_argument("--depth", type=int, default=DEPTH, help="the set rendered to this depth")
+    ap.add_argument("--scene", default=SCENE, choices=list(SPP), help="the set's scene")
     args = ap.parse_args()
     quiet()
     t0 = time.perf_counter()
     depth = args.depth
-    truth, idx, Y, Y2, pt, truncated, three = the_set(args.targets, depth)
-    _, like, sampler = model(SCENES[SCENE], -1)
+    truth, idx, Y, Y2, pt, truncated, three = the_set(args.targets, depth, args.scene)
+    _, like, sampler = model(SCENES[args.scene], -1)
     dec = PairTermDecoder(like, sampler.factors, max_nodes=args.max_nodes)
     lights = {
         "radiosity model": ("none", "none"),
@@ -179,10 +189,11 @@ def main() -> None:
     print(stats, flush=True)
     md = (
         "# Path-traced stacks: the Monte Carlo noise or the model?\n\n"
-        f"The first {args.targets} targets of the 0.3 m path-traced set ({SPP} spp, depth "
-        f"{depth}, `transport.three_bounce=closed`), each with its own Monte Carlo residual from "
-        "a second render; the pair-term decoder (every order, the scene known exactly), the "
-        "same camera-noise draw on every light; `benchmarks/bench_path_traced_gap.py`.\n\n"
+        f"The first {args.targets} targets of the {args.scene} path-traced set ({pt.spp} spp, "
+        f"depth {depth}, `transport.three_bounce=closed`), each with its own Monte Carlo "
+        "residual from a second render; the pair-term decoder (every order, the scene known "
+        "exactly), the same camera-noise draw on every light; "
+        "`benchmarks/bench_path_traced_gap.py`.\n\n"
         + table(rows, COLUMNS, FMT)
         + f"\n`gained` / `lost`: targets each light recovers and the {REFERENCE} does not, and "
         "the reverse (the same targets and camera draws); `p`: McNemar's exact two-sided test "
@@ -202,7 +213,7 @@ def main() -> None:
         + f"\nBenchmark wall time {time.perf_counter() - t0:.0f} s (2 cores).\n"
     )
     write_results(
-        results_stem("path_traced_gap", depth),
+        results_stem("path_traced_gap", depth, args.scene),
         md,
         {"rows": rows, "stats": stats, "args": vars(args)},
     )

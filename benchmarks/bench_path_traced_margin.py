@@ -16,8 +16,10 @@ reported, and the margin on the second render (Y2 + the same c): a pattern the l
 shows in both renders, a noise draw in one.
 
     .venv/bin/python benchmarks/bench_path_traced_margin.py     # ~10 min
+    .venv/bin/python benchmarks/bench_path_traced_margin.py --scene default --depth 7
 
-Writes benchmarks/results/path_traced_margin.{md,json}.
+Writes benchmarks/results/path_traced_margin.{md,json} (0.3 m, depth 5; otherwise named as
+bench_path_traced_gap.results_stem says).
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ import time
 import numpy as np
 from _common import quiet, table, write_results
 from bench_path_traced import camera, quadrature_offset
-from bench_path_traced_gap import DEPTH, results_stem, the_set
+from bench_path_traced_gap import DEPTH, SCENE, SPP, results_stem, the_set
 from bench_path_traced_posterior import the_set as posterior_set
 
 from nlos_learn.bayes.pair_bound import ExactEnergy, model_stack
@@ -52,11 +54,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--targets", type=int, default=60)
     ap.add_argument("--depth", type=int, default=DEPTH, help="the set rendered to this depth")
+    ap.add_argument("--scene", default=SCENE, choices=list(SPP), help="the set's scene")
     args = ap.parse_args()
     quiet()
     t0 = time.perf_counter()
-    truth, idx, Y, Y2, pt, truncated, three = the_set(args.targets, args.depth)
-    pb, same, _, key = posterior_set("0.3 m", args.targets, args.depth)
+    truth, idx, Y, Y2, pt, truncated, three = the_set(args.targets, args.depth, args.scene)
+    pb, same, _, key = posterior_set(args.scene, args.targets, args.depth)
     assert list(idx) == list(same)
     full, v = truth.factors.transport, pb.prior.value
     rows = []
@@ -96,8 +99,8 @@ def main() -> None:
     cols = {c: np.array([r[c] for r in rows]) for c in COLUMNS[2:]}
     med = {c: float(np.median(x)) for c, x in cols.items()}
     md = (
-        "# The exact energy's margin for a wrong state on the 0.3 m path-traced set\n\n"
-        f"Of the first {len(idx)} targets of the 0.3 m set ({int(key[1])} spp, depth "
+        f"# The exact energy's margin for a wrong state on the {args.scene} path-traced set\n\n"
+        f"Of the first {len(idx)} targets of the {args.scene} set ({int(key[1])} spp, depth "
         f"{int(key[2])}), the {len(rows)} where the search finds a state s below the truth's "
         "energy on the path-traced stack: `margin` U(t) - U(s) (nats; `margin_second` on the "
         "second render with the same camera draw), `cells` where s and t differ, and the "
@@ -113,7 +116,7 @@ def main() -> None:
         + f".\n\nBenchmark wall time {time.perf_counter() - t0:.0f} s (2 cores).\n"
     )
     write_results(
-        results_stem("path_traced_margin", args.depth),
+        results_stem("path_traced_margin", args.depth, args.scene),
         md,
         {"rows": rows, "medians": med, "args": vars(args)},
     )

@@ -31,7 +31,7 @@ from _common import quiet, table, write_results
 from _scoring import cell_scores, paired_exact
 from bench_light import model
 from bench_path_traced import SCENES, camera, quadrature_offset
-from bench_path_traced_gap import DEPTH, SCENE, SPP, results_stem, the_set
+from bench_path_traced_gap import DEPTH, SCENE, results_stem, the_set
 
 from nlos_learn.decoders.interreflection import PairTermDecoder
 
@@ -106,8 +106,8 @@ def main() -> None:
         print(r, flush=True)
     md = (
         "# The 0.3 m path-traced set: the Monte Carlo noise's shape, or the light?\n\n"
-        f"The first {args.targets} targets of the 0.3 m set ({SPP} spp, depth {args.depth}), their "
-        "second renders, E the model at the set's depth and quadrature; moments per pixel in "
+        f"The first {args.targets} targets of the 0.3 m set ({pt.spp} spp, depth {args.depth}), "
+        "their second renders, E the model at the set's depth and quadrature; moments per pixel in "
         "units of the MC sd (from R, pooled over the targets); "
         "`benchmarks/bench_path_traced_noise_shape.py`.\n\n"
         + table(shapes, ["noise", "skewness", "kurtosis"], FMT_SHAPE)

@@ -17,6 +17,13 @@ Then, of the targets the path-traced light loses against the model's (the MAP ro
 how many it loses because a state more probable than the truth exists (``light``) and how many
 because the search ended above the truth's energy (``search``).
 
+And, target by target against the model's stacks, each estimate's PSNR difference with a
+95% paired-bootstrap interval, per sample (the mean of per-target PSNRs, an exact one floored
+at 60 dB, so a few exact targets move it by dB) and of the mean square error (which the
+posterior mean minimises). ``--residual`` adds the light "radiosity model + its own Monte Carlo
+residual" (R = (Y - Y2) / sqrt 2 from a second render, ``bench_path_traced_gap.py``'s): the
+set's Monte Carlo noise, its structure kept, without the set's light.
+
     .venv/bin/python benchmarks/bench_path_traced_posterior.py --scene "0.3 m"   # ~1 h
 
 The set is the one at the depth ``transport=auto`` picks; ``--set-depth`` another stored one
@@ -32,7 +39,7 @@ import time
 
 import numpy as np
 from _common import quiet, table, write_results
-from _scoring import cell_scores, paired_exact
+from _scoring import cell_scores, paired_exact, paired_psnr
 from bench_path_traced import SCENES, camera, stored_set
 
 from nlos_learn.bayes.pair_bound import PairTermBound
@@ -40,12 +47,41 @@ from nlos_learn.config import SamplerConfig
 from nlos_render.progress import Progress
 from nlos_render.transport.analytic import AnalyticTransport
 
-COLUMNS = ["light", "estimate", "exact", "ssim", "psnr", "better_than_truth", "seconds_per_stack"]
-PAIRED = ["light", "estimate", "gained", "lost", "p", "lost_to_light", "lost_to_search"]
+COLUMNS = [
+    "light",
+    "estimate",
+    "exact",
+    "ssim",
+    "psnr",
+    "dataset_psnr",
+    "better_than_truth",
+    "seconds_per_stack",
+]
+PAIRED = [
+    "light",
+    "estimate",
+    "gained",
+    "lost",
+    "p",
+    "lost_to_light",
+    "lost_to_search",
+    "psnr_diff",
+    "psnr_ci",
+    "dataset_psnr_diff",
+    "dataset_psnr_ci",
+]
+ESTIMATES = (  # (name, the record's field, scaled by the prior's value)
+    ("pair-term decoder", "decoded", True),
+    ("MAP found (descents on U)", "map", True),
+    ("posterior mean (states met)", "mean", False),
+)
 FMT = {
     "exact": "{:.3f}",
     "ssim": "{:.4f}",
     "psnr": "{:.2f}",
+    "dataset_psnr": "{:.2f}",
+    "psnr_diff": "{:+.2f}",
+    "dataset_psnr_diff": "{:+.2f}",
     "better_than_truth": "{:.3f}",
     "seconds_per_stack": "{:.2f}",
     "p": "{:.3f}",
@@ -94,11 +130,15 @@ def report(
         "U found (that light's MAP is not the truth); "
         f"`benchmarks/bench_path_traced_posterior.py`.{model}\n\n"
         + table(rows, COLUMNS, FMT)
-        + "\nTarget by target, each light against the radiosity model's stacks: `gained` / "
+        + "\n`psnr`: the mean of the per-target PSNRs (an exact estimate's floored at 60 dB); "
+        "`dataset_psnr`: the PSNR of the mean square error over the targets.\n\n"
+        "Target by target, each light against the radiosity model's stacks: `gained` / "
         "`lost` the targets only it / only the model's stacks give exactly, `p` McNemar's exact "
         "two-sided test; of the lost, `lost_to_light` where a state more probable than the "
         "truth was found on that light's stack, `lost_to_search` where none was (the "
-        "search ended above the truth's energy).\n\n"
+        "search ended above the truth's energy); `psnr_diff` and `dataset_psnr_diff` that "
+        "light's PSNRs minus the model stacks' (dB), with their 95% paired-bootstrap "
+        "intervals.\n\n"
         + table(paired, PAIRED, FMT)
         + f"\nBenchmark wall time {seconds:.0f} s (2 cores).\n"
     )
@@ -123,6 +163,11 @@ def main() -> None:
         help="also the radiosity model's stacks at these pixel quadratures (no Monte Carlo)",
     )
     ap.add_argument("--no-set", action="store_true", help="the model's lights only")
+    ap.add_argument(
+        "--residual",
+        action="store_true",
+        help="also the model's stacks + the set's own Monte Carlo residual (a second render)",
+    )
     ap.add_argument("--set-depth", type=int, default=0, help="the set rendered to this depth")
     ap.add_argument(
         "--assume",
@@ -147,6 +192,16 @@ def main() -> None:
     }
     if args.no_set:
         del lights["path traced (cell_paths)"]
+    if args.residual:  # M + R, R = (Y - Y2) / sqrt 2: the set's Monte Carlo noise alone
+        from bench_path_traced_gap import the_set as with_second
+
+        _, same, _, Y2, *_ = with_second(len(idx), int(key[2]), args.scene)
+        assert list(same) == list(idx)
+        mr = [s.y_clean + (y - y2) / np.sqrt(2) for s, y, y2 in zip(model, Y, Y2, strict=True)]
+        noisy = [camera(truth, y, i) for i, y in zip(idx, mr, strict=True)]
+        lights["radiosity model + its own Monte Carlo residual"] = [
+            (y.reshape(-1).astype(np.float64), k) for y, k in noisy
+        ]
     full = truth.factors.transport
 
     def captured(transport):
@@ -173,11 +228,8 @@ def main() -> None:
     rows, got = [], {}
     for light, stacks in lights.items():
         r = got[light] = estimate(pb, stacks, T, light)
-        for name, F in (
-            ("pair-term decoder", v * r["decoded"]),
-            ("MAP found (descents on U)", v * r["map"]),
-            ("posterior mean (states met)", r["mean"]),
-        ):
+        for name, field, scaled in ESTIMATES:
+            F = v * r[field] if scaled else r[field]
             row = {"light": light, "estimate": name} | cell_scores(F, v * T, cells)
             row["better_than_truth"] = float(np.mean(r["better"])) if "MAP" in name else "-"
             row["seconds_per_stack"] = r["seconds"]
@@ -188,12 +240,13 @@ def main() -> None:
     for light, pt in got.items():
         if light == "radiosity model":
             continue
-        for name, field in (("pair-term decoder", "decoded"), ("MAP found", "map")):
-            row = {"light": light, "estimate": name} | paired_exact(m[field], pt[field], T)
-            lost = np.all(m[field] == T, axis=1) & ~np.all(pt[field] == T, axis=1)
+        for name, field, scaled in ESTIMATES:
+            a, b = (v * x[field] if scaled else x[field] for x in (m, pt))
+            row = {"light": light, "estimate": name} | paired_exact(a / v, b / v, T)
+            lost = np.all((a > 0.5 * v) == T, axis=1) & ~np.all((b > 0.5 * v) == T, axis=1)
             row["lost_to_light"] = int(np.sum(lost & pt["better"]))
             row["lost_to_search"] = int(np.sum(lost & ~pt["better"]))
-            paired.append(row)
+            paired.append(row | paired_psnr(a, b, v * T, cells))
     md = report(args.scene, len(idx), key, rows, paired, time.perf_counter() - t0, args.assume)
     per_target = {
         light: {
