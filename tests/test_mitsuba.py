@@ -206,7 +206,7 @@ def test_the_scene_blocks_occluder_light_where_the_model_board_does():
     start = wall + 1e-5 * u  # off the wall's (and the spots') surface
     ray = mi.Ray3f(mi.Point3f(*start.T), mi.Vector3f(*u.T))
     ray.maxt = mi.Float(dist * (1 - 1e-4))
-    scene = mt._cells(np.zeros(sc.n_cells))
+    scene = mt.loaded_scene(np.zeros(sc.n_cells))
     blocked = np.asarray(scene.ray_test(ray), dtype=bool)
 
     def model(board):  # the segments the model's board cuts (the diagonal of each chunk)

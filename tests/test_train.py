@@ -240,18 +240,21 @@ def test_nlos_ot_config_errors(overrides, message):
 
 
 def test_overfits_a_few_samples(tmp_path):
-    """The pipeline can learn: 300 Adam steps on 8 stream samples reach a training SSIM far
-    above the ~0 of predicting the mean (a swapped x/f pairing or a broken head would not)."""
+    """The pipeline can learn: 400 Adam steps on 8 stream samples reach a training SSIM far
+    above the ~0 of predicting the mean (a swapped x/f pairing or a broken head would not).
+    At lr 1e-3 the SSIM dips on its way up (seed 0 on one AMD EPYC: 0.67 at step 200, 0.36 at
+    300, 0.93 at 400), so a threshold at step 300 passed or failed with the CPU; at lr 3e-3
+    seeds 0-2 read 0.99-1.00 at step 400."""
     torch.manual_seed(0)
     cfg = tiny(tmp_path, "model.base=8", "model.cap=32")
     parts, info = split_datasets(cfg.data)
     x, f = (torch.stack(v) for v in zip(*[parts["train"][i] for i in range(8)], strict=True))
     model = build_model(cfg.model, 75, info.size)
-    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
     loss_fn = MultiScaleLoss(cfg.loss.gamma, cfg.loss.beta, cfg.loss.alpha)
     targets = target_images(f, output_sizes(info.size))
     with torch_settings(threads=1):
-        for step in range(300):
+        for step in range(400):
             preds = model(x)
             loss = loss_fn(preds, targets)
             if step == 0:
