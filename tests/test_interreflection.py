@@ -15,8 +15,11 @@ from scipy.integrate import dblquad
 from nlos_render.config import ConfigError
 from nlos_render.scene.geometry import WALL_NORMAL, Scene
 from nlos_render.scene.spot import SpotProfile
+from nlos_render.transport import interreflection
 from nlos_render.transport.analytic import AnalyticTransport
 from nlos_render.transport.interreflection import (
+    Occluder,
+    _covered,
     board_shadow,
     graded_breaks,
     transfer,
@@ -67,12 +70,13 @@ def test_wall_quadrature_of_two_points_matches_an_adaptive_quadrature():
 
 
 @pytest.mark.parametrize("d", [0.1, 0.3, 0.5])
-def test_cell_to_occluder_through_the_wall_matches_the_visible_wall_integrated(d):
-    """sum_k G(n, k) dA_k G(k, o) V(k, o), the board's shadow cutting V, for two occluder nodes:
-    the exchange's (the whole wall minus the shadow's quadrature) against scipy's dblquad on
-    the visible wall split into rectangles (an untilted board's shadow is one), the shadow
-    inside the wall at 0.1 and 0.3 m and clipped by it at 0.5 m. The wall panels alone, V
-    evaluated at their nodes (the rule before), miss the reference by > 1% here."""
+def test_cell_to_occluder_through_the_wall_matches_the_visible_wall_integrated(d, monkeypatch):
+    """sum_k G(n, k) dA_k G(k, o) V(k, o), the board's shadow cutting V, for two occluder nodes
+    (of a 12 x 12 rule): the exchange's (the whole wall minus the shadow's quadrature) against
+    scipy's dblquad on the visible wall split into rectangles (an untilted board's shadow is
+    one), the shadow inside the wall at 0.1 and 0.3 m and clipped by it at 0.5 m. The wall
+    panels alone, V evaluated at their nodes (the rule before), miss the reference by > 1%."""
+    monkeypatch.setattr(interreflection, "occluder_nodes", lambda scene: 12)
     scene = _scene(d)
     hx, hy = scene.wall_half_size
     spot = SpotProfile.from_config(small_cfg().scene.laser)
@@ -128,6 +132,60 @@ def test_the_board_shadow_is_where_the_board_blocks_and_its_rule_has_its_area(di
     area = 4 * hx * hy * inside.mean()  # Monte Carlo over the wall, against the rule's
     se = 4 * hx * hy * np.sqrt(inside.mean() * (1 - inside.mean()) / len(pts))
     assert abs(wq.sum() - area) < 4 * se, (wq.sum(), area, se)
+
+
+def test_the_covered_fraction_of_rectangles_is_shapely_s_intersection_area():
+    """Random convex quadrilaterals (either orientation, one with an edge 1e-13 from
+    vertical, one axis-aligned) over an uneven grid of rectangles: the covered fraction by
+    Green's theorem equals shapely's polygon intersection area."""
+    from shapely.geometry import Polygon, box
+
+    rng = np.random.default_rng(0)
+    e = np.sort(np.concatenate([[-1.0, 1.0], rng.uniform(-1, 1, 4)]))
+    D = 60
+    c, r = rng.uniform(-1.5, 1.5, (D, 2)), rng.uniform(0.05, 1.5, (D, 1))
+    ang = np.sort(rng.uniform(0, 2 * np.pi, (D, 4)), axis=1)
+    u, v = c[:, :1] + r * np.cos(ang), c[:, 1:] + r * np.sin(ang)
+    u[::3], v[::3] = u[::3, ::-1], v[::3, ::-1]  # clockwise
+    u[1], v[1] = [-0.3, 0.4, 0.4, -0.3], [-0.2, -0.2, 0.7, 0.7]
+    u[2], v[2] = [0.1, 0.1 + 1e-13, 0.5, 0.5], [-0.9, 0.9, 0.9, -0.9]
+    got = _covered(u, v, e[:-1], e[1:])
+    n = len(e) - 1
+    want = np.array(
+        [
+            [
+                [
+                    Polygon(np.column_stack([u[d], v[d]])).intersection(b).area / b.area
+                    for d in range(D)
+                ]
+                for b in (box(e[i], e[j], e[i + 1], e[j + 1]) for j in range(n))
+            ]
+            for i in range(n)
+        ]
+    )
+    assert 0 < want.mean() < 1 and np.abs(got - want).max() < 1e-12
+
+
+@pytest.mark.parametrize("distance", [0.3, 0.5])
+def test_the_occluder_patches_hidden_are_where_segments_cross_the_board(distance):
+    """A tilted board (yaw 10, pitch 6 deg): the fraction of each occluder patch the board
+    hides from a wall point is the limit of the fraction of a grid of the patch's points whose
+    segment to that point ``transfer``'s segment test finds blocked (the grid's error on a
+    patch the shadow's edge crosses falls as 1 / points a side)."""
+    scene = _scene(distance, **{"scene.target.yaw": 10.0, "scene.target.pitch": 6.0})
+    hx, hy = scene.wall_half_size
+    rng = np.random.default_rng(1)
+    pts = np.column_stack([rng.uniform(-hx, hx, 40), rng.uniform(-hy, hy, 40), np.zeros(40)])
+    errors = []
+    for sub in (40, 160):
+        occ = Occluder.of(scene.occluder, 0.5, n=6, sub=sub)
+        hidden = occ.hidden(pts, scene.board)
+        seen = transfer(occ.x, pts, FACING, WALL_NORMAL, [scene.board], occ.patch)
+        sampled = 1 - seen / transfer(occ.x, pts, FACING, WALL_NORMAL)
+        assert np.sum((hidden > 0.05) & (hidden < 0.95)) > 50  # the edge crosses patches
+        errors.append(np.abs(hidden - sampled).max())
+        assert abs(np.mean(hidden - sampled)) < 1e-4
+    assert errors[0] < 0.5 / 40 and errors[1] < errors[0] / 3, errors
 
 
 def test_graded_breaks_cover_the_wall_finely_near_the_board():

@@ -127,7 +127,7 @@ def omitted_light(cfg: DictConfig, f: np.ndarray, max_orders: int = 16) -> Omitt
     y_all = full.render(f).numpy()
     if y_all.sum() <= 0:
         return OmittedLight(0.0, [0.0], None if not cfg.noise.enabled else [0.0])
-    inv_var = _inverse_noise_variance(cfg, c, scene, spot, y_all)
+    inv_var = inverse_noise_variance(cfg, c, scene, spot, y_all)
     tail, chi2, k = [], [], 0
     while k <= max_orders:
         d = y_all - full.with_orders(k).render(f).numpy()
@@ -139,7 +139,7 @@ def omitted_light(cfg: DictConfig, f: np.ndarray, max_orders: int = 16) -> Omitt
     return OmittedLight(tail[0] / (1.0 - tail[0]), tail, chi2 if inv_var is not None else None)
 
 
-def _inverse_noise_variance(cfg, c, scene, spot, y):
+def inverse_noise_variance(cfg, c, scene, spot, y):
     """1 / var of the 16 px stack ``y`` (c: its config) under ``cfg``'s noise, times the
     config's stack pixels per 16 px pixel (so that sums estimate the full stack's); None
     without noise."""
@@ -196,7 +196,7 @@ def point_spot_error(cfg: DictConfig, f: np.ndarray) -> tuple[float, float | Non
     if ref <= 0:
         return 0.0, None if not cfg.noise.enabled else 0.0
     d = AnalyticTransport.from_config(c_point, dtype="float64").render(f).numpy() - y
-    inv_var = _inverse_noise_variance(cfg, c, extended.scene, extended.spot, y)
+    inv_var = inverse_noise_variance(cfg, c, extended.scene, extended.spot, y)
     return float(np.linalg.norm(d) / ref), None if inv_var is None else float(
         np.sum(d * d * inv_var)
     )

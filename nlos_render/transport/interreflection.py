@@ -37,8 +37,17 @@ from nlos_render.errors import ConfigError
 from nlos_render.scene.geometry import WALL_NORMAL, Rectangle, Scene
 
 PANEL_ORDER = 4  # Gauss-Legendre nodes per wall panel axis
-OCCLUDER_NODES = 12  # occluder quadrature: OCCLUDER_NODES^2 Gauss-Legendre nodes
-OCCLUDER_SUB = 2  # an occluder node's visibility: the mean over SUB^2 points of its patch
+# the occluder's quadrature: n^2 Gauss-Legendre nodes, n from the board's distance to it
+# (:func:`occluder_nodes`), each node's visibility the part of its patch outside the board's
+# shadow, exact (:meth:`Occluder.hidden`; OCCLUDER_SUB^2 sample points of the patch only
+# where the board is not wholly between a point and the occluder). The rule before (12^2
+# nodes, 2^2 points) left the default scene's stacks 1.1e-4 of the light off, chi2 ~2.7
+# against the protocol's camera noise (1.7 at 0.3 m): benchmarks/bench_occluder_quadrature.py
+OCCLUDER_NODES = 12  # the fewest nodes a side
+OCCLUDER_SPACING = 1 / 6  # the nodes' spacing at most this x the board's distance to it
+OCCLUDER_MAX_NODES = 48
+OCCLUDER_SUB = 8
+HIDDEN_CHUNK = 4096  # points whose shadows on the occluder's patches are taken in one array
 # the board's shadow (its integrand is smooth): Gauss-Legendre panels of SHADOW_ORDER^2 nodes,
 # their sides SHADOW_SIDE x the wall's fine panels' (within 2.3e-5 of an adaptive quadrature a
 # cell -> occluder pair at 0.1-0.5 m, at 0.39x the nodes of the wall's own rule: 1.8e-6)
@@ -59,8 +68,10 @@ def quadrature_meta() -> dict:
         "fine_fraction": FINE_FRACTION,
         "margin": MARGIN,
         "growth": GROWTH,
-        "occluder_nodes": OCCLUDER_NODES,
+        "occluder_nodes": [OCCLUDER_NODES, OCCLUDER_MAX_NODES],
+        "occluder_spacing": OCCLUDER_SPACING,
         "occluder_sub": OCCLUDER_SUB,
+        "occluder_shadow": "exact",
         # the cells' kernel to the occluder: the whole wall minus the board's shadow
         "board_shadow": {"order": SHADOW_ORDER, "side": SHADOW_SIDE},
     }
@@ -257,30 +268,115 @@ def _crosses(src, dst, rect: Rectangle, along) -> np.ndarray:
     return inside
 
 
+def occluder_nodes(scene: Scene) -> int:
+    """The occluder rule's nodes a side: their spacing at most OCCLUDER_SPACING x the board's
+    least distance to the occluder's plane (the scale on which the board's shadow and the light
+    the occluder relays vary there), within [OCCLUDER_NODES, OCCLUDER_MAX_NODES]. 12 in the
+    attainable scene and at 0.3 m, 30 in the default one (0.1 m between board and occluder)."""
+    occ = scene.occluder
+    gap = float(np.min(np.abs((scene.board.corners - occ.center) @ occ.normal)))
+    side = 2 * max(np.linalg.norm(occ.half_u), np.linalg.norm(occ.half_v))
+    n = math.ceil(side / (OCCLUDER_SPACING * max(gap, 1e-9)) - 1e-9)
+    return int(min(max(n, OCCLUDER_NODES), OCCLUDER_MAX_NODES))
+
+
 @dataclass(frozen=True)
 class Occluder:
-    """The occluder's wall-facing side as quadrature nodes: ``x`` (O, 3), areas ``a`` (O,)."""
+    """The occluder's wall-facing side as quadrature nodes: ``x`` (O, 3), areas ``a`` (O,);
+    node i * n + j is the patch [edges[i], edges[i+1]] x [edges[j], edges[j+1]] of ``rect``
+    (in units of its half edges)."""
 
     x: np.ndarray
     a: np.ndarray
     albedo: float
     patch: np.ndarray  # (O, M, 3): M points spread over each node's patch (its visibility)
+    rect: Rectangle
+    edges: np.ndarray  # (n + 1,) the patches' bounds along half_u and along half_v, in [-1, 1]
 
     @classmethod
     def of(
-        cls, rect: Rectangle, albedo: float, n: int = OCCLUDER_NODES, sub: int = OCCLUDER_SUB
+        cls, rect: Rectangle, albedo: float, n: int | None = None, sub: int | None = None
     ) -> Occluder:
+        """The nodes of ``rect``: n^2 (default OCCLUDER_NODES, read at the call), each with
+        sub^2 visibility points (default OCCLUDER_SUB) for where no shadow is exact."""
+        n = OCCLUDER_NODES if n is None else n
+        sub = OCCLUDER_SUB if sub is None else sub
         t, w = gauss_segment(-1.0, 1.0, n)
         x = rect.center + t[:, None, None] * rect.half_u + t[None, :, None] * rect.half_v
         area = 4 * np.linalg.norm(rect.half_u) * np.linalg.norm(rect.half_v)
         # node i's patch: the partition of [-1, 1] by the weights' cumulative sums (it holds
         # node i), the midpoints of sub equal parts of it
         edges = np.concatenate([[-1.0], -1.0 + np.cumsum(w)])
+        edges[-1] = 1.0
         q = edges[:-1, None] + np.diff(edges)[:, None] * ((np.arange(sub) + 0.5) / sub)
         pu, pv = q[:, None, :, None, None], q[None, :, None, :, None]
         patch = rect.center + pu * rect.half_u + pv * rect.half_v  # (n, n, sub, sub, 3)
         a = (np.outer(w, w) / 4 * area).reshape(-1)
-        return cls(x.reshape(-1, 3), a, float(albedo), patch.reshape(n * n, sub * sub, 3))
+        patch = patch.reshape(n * n, sub * sub, 3)
+        return cls(x.reshape(-1, 3), a, float(albedo), patch, rect, edges)
+
+    def hidden(self, dst: np.ndarray, blocker: Rectangle) -> np.ndarray | None:
+        """(O, D) the fraction of each node's patch that ``blocker`` hides from the points
+        ``dst`` (D, 3), exactly: the patch's area inside the blocker's shadow, its central
+        projection from the point onto the occluder's plane (a convex quadrilateral). None
+        unless the blocker lies wholly between every point and that plane."""
+        r = self.rect
+        n_o = r.normal
+        corners = blocker.corners  # (4, 3)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = ((r.center - dst) @ n_o)[:, None] / ((corners[None] - dst[:, None]) @ n_o)
+        if not np.all(np.isfinite(t) & (t > 1.0 + 1e-12)):
+            return None
+        q = dst[:, None] + t[..., None] * (corners[None] - dst[:, None]) - r.center  # (D, 4, 3)
+        u = q @ r.half_u / (r.half_u @ r.half_u)  # (D, 4): the shadow's corners, in the
+        v = q @ r.half_v / (r.half_v @ r.half_v)  # patches' units
+        e = self.edges
+        out = np.empty((len(e) - 1, len(e) - 1, len(dst)))
+        for start in range(0, len(dst), HIDDEN_CHUNK):
+            part = slice(start, start + HIDDEN_CHUNK)
+            out[..., part] = _covered(u[part], v[part], e[:-1], e[1:])
+        return np.clip(out.reshape(-1, len(dst)), 0.0, 1.0)
+
+
+def _covered(u: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(n, n, D) the fraction of each rectangle [lo[i], hi[i]] x [lo[j], hi[j]] that the
+    convex quadrilateral with corners (u, v) (D, 4), in order, covers: Green's theorem,
+    area = (oriented) sum over its edges of the integral of phi(u) dv over the rectangle's
+    rows, phi(u) = clip(u, u0, u1) - u0, on each edge a linear u(v) integrated in closed form
+    (no difference of large terms, so a nearly vertical edge loses nothing)."""
+    u0, u1 = lo[:, None, None], hi[:, None, None]  # (n, 1, 1): the columns
+    v0, v1 = lo[:, None], hi[:, None]  # (n, 1): the rows
+    total = np.zeros((len(lo), len(lo), len(u)))
+    for k in range(4):
+        ua, va, ub, vb = u[:, k], v[:, k], u[:, (k + 1) % 4], v[:, (k + 1) % 4]
+        dv = vb - va
+        slope = np.divide(ub - ua, dv, out=np.zeros_like(dv), where=dv != 0)
+        r0, r1 = np.clip(va, v0, v1), np.clip(vb, v0, v1)  # (n, D): the edge within each row
+        a, b = ua + (r0 - va) * slope, ua + (r1 - va) * slope  # u at those ends
+        lo_u, hi_u = np.minimum(a, b)[None], np.maximum(a, b)[None]  # (1, n, D)
+        m1, m2 = np.clip(lo_u, u0, u1), np.clip(hi_u, u0, u1)  # (n, n, D)
+        integral = (m2 - m1) * ((m1 + m2) / 2 - u0) + (u1 - u0) * (
+            np.maximum(hi_u, u1) - np.maximum(lo_u, u1)
+        )
+        width = hi_u - lo_u
+        mean = np.divide(integral, width, out=m1 - u0, where=width > 0)
+        total += (r1 - r0)[None] * mean
+    sign = np.sign(np.sum(u * np.roll(v, -1, axis=1) - np.roll(u, -1, axis=1) * v, axis=1))
+    return total * sign / ((u1 - u0) * (v1 - v0)[None])
+
+
+def occluder_transfer(occ: Occluder, dst: np.ndarray, n_dst, blocker: Rectangle) -> np.ndarray:
+    """(O, D) G from the occluder's nodes to the points ``dst`` (D, 3) (normal ``n_dst``),
+    each node's visibility the part of its patch that ``blocker`` does not hide: exact
+    (:meth:`Occluder.hidden`), else the mean over the patch's sample points. The shadow's
+    edge crosses the patches; sampled by 2 x 2 points a 12 x 12 rule left the default scene's
+    stacks 1.1e-4 of the light off (chi2 ~2.7 against the protocol's camera noise)."""
+    hidden = occ.hidden(dst, blocker)
+    if hidden is None:
+        return transfer(occ.x, dst, _OCC_NORMAL, n_dst, [blocker], occ.patch)
+    g = transfer(occ.x, dst, _OCC_NORMAL, n_dst)
+    g *= 1.0 - hidden
+    return g
 
 
 class WallExchange:
@@ -305,16 +401,15 @@ class WallExchange:
         # every order's source and cell coupling (below: through the occluder too)
         self.S_eff, self.C, self.PT = self.S_c, self.T_cc, None
         if scene.occluder is not None and scene.occluder_albedo > 0:
-            occ = Occluder.of(scene.occluder, scene.occluder_albedo)
-            board = [scene.board]
-            g_ow = transfer(occ.x, self.w, _OCC_NORMAL, WALL_NORMAL, board)  # (O, K)
+            occ = Occluder.of(scene.occluder, scene.occluder_albedo, occluder_nodes(scene))
+            g_ow = occluder_transfer(occ, self.w, WALL_NORMAL, scene.board)  # (O, K)
             through = self._through_wall(g_cw, occ)  # (N, O)
             self.T_co = rho_w / math.pi * through * occ.a[None, :]  # (N, O)
             self.T_oc = rho_w / math.pi * through.T * self.a[None, :]  # (O, N)
             self.T_oo = rho_w / math.pi * (g_ow * self.dA) @ g_ow.T * occ.a[None, :]
             pts = np.asarray(spot_points, np.float64)
             L, S = pts.shape[:2]
-            g_so = transfer(occ.x, pts.reshape(-1, 3), _OCC_NORMAL, WALL_NORMAL, board, occ.patch)
+            g_so = occluder_transfer(occ, pts.reshape(-1, 3), WALL_NORMAL, scene.board)
             g_so = g_so.T.reshape(L, S, -1)
             self.S_o = rho_w / math.pi * np.einsum("ls,lso->ol", spot_power, g_so)  # (O, L)
             self.d_o = occ.albedo / math.pi
@@ -407,8 +502,7 @@ class WallExchange:
     def _occluder_view(self, w: np.ndarray, weights: np.ndarray) -> np.ndarray:
         occ = self.occluder
         P, R = w.shape[:2]
-        board = [self.scene.board]
-        g = transfer(occ.x, w.reshape(-1, 3), _OCC_NORMAL, WALL_NORMAL, board, occ.patch)
+        g = occluder_transfer(occ, w.reshape(-1, 3), WALL_NORMAL, self.scene.board)
         return (g.reshape(-1, P, R) @ weights) * occ.a[:, None]
 
     def relay(self, view: np.ndarray, dE_o: np.ndarray) -> np.ndarray:
