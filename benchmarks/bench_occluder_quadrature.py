@@ -54,28 +54,20 @@ FMT = {
 }
 
 
-def stacks(truth: Sampler, F, rule) -> tuple[list, list, float]:
-    """(every-order stacks, three-bounce stacks (L, H, W) float64 of the targets F under the
-    occluder rule (n, sub; sub 0: exact shadows), the every-order model's build seconds)."""
-    t = truth.cfg.transport
-    kw = {
-        "dtype": "float64",
-        "cell_order": int(t.cell_order),
-        "pixel_order": int(t.pixel_order),
-        "spot_order": int(t.spot_order),
-    }
+def stacks(truth: Sampler, F, rule) -> tuple[list, float]:
+    """(every-order stacks (L, H, W) float64 of the targets F under the occluder rule (n, sub;
+    sub 0: exact shadows), the model's build seconds)."""
     with contextlib.ExitStack() as rules:
         rules.enter_context(mock.patch.object(ir, "occluder_nodes", lambda _: rule[0]))
         if rule[1]:  # the patch's sample points, no exact shadow
             rules.enter_context(mock.patch.object(ir, "OCCLUDER_SUB", rule[1]))
             rules.enter_context(mock.patch.object(ir.Occluder, "hidden", lambda *_: None))
         t0 = time.perf_counter()
-        full = AnalyticTransport(truth.scene, truth.spot, orders=-1, **kw)
+        full = AnalyticTransport.from_config(truth.cfg, truth.scene, dtype="float64", orders=-1)
         Y = [full.render(f).numpy() for f in F[:1]]
         seconds = time.perf_counter() - t0
         Y += [full.render(f).numpy() for f in F[1:]]
-    three = AnalyticTransport(truth.scene, truth.spot, orders=0, **kw)
-    return Y, [three.render(f).numpy() for f in F], seconds
+    return Y, seconds
 
 
 def name(rule) -> str:
@@ -89,11 +81,13 @@ def scene_rows(label: str) -> list[dict]:
     cfg = set_config(label)
     truth = Sampler(cfg)
     F = [truth.target_of(int(i))[1] for i in test_indices(cfg, TARGETS)]
-    ref, three, _ = stacks(truth, F, REFERENCE)
+    ref, _ = stacks(truth, F, REFERENCE)
+    three_bounce = AnalyticTransport.from_config(truth.cfg, truth.scene, dtype="float64", orders=0)
+    three = [three_bounce.render(f).numpy() for f in F]
     inv_var = [inverse_noise_variance(cfg, cfg, truth.scene, truth.spot, r) for r in ref]
     rows, default = [], (ir.occluder_nodes(truth.scene), 0)
     for rule in sorted(set(RULES) | {default}, key=rules_order):
-        Y, _, sec = stacks(truth, F, rule)
+        Y, sec = stacks(truth, F, rule)
         pairs = list(zip(Y, ref, three, inv_var, strict=True))
         inter = [(y - t).sum() / (r - t).sum() - 1 for y, r, t, _ in pairs]
         total = [y.sum() / r.sum() - 1 for y, r, _, _ in pairs]

@@ -213,15 +213,8 @@ def main() -> None:
     for depth in args.depths:  # the orders a set rendered to that depth carries
         lights[f"radiosity model to depth {depth}"] = captured(full.with_orders((depth - 3) // 2))
     for order in args.pixel_orders:  # each stack value the mean over its pixel, not its centre
-        t = truth.cfg.transport
-        fine = AnalyticTransport(
-            truth.scene,
-            truth.spot,
-            dtype="float64",
-            orders=-1,
-            cell_order=int(t.cell_order),
-            pixel_order=order,
-            spot_order=int(t.spot_order),
+        fine = AnalyticTransport.from_config(
+            truth.cfg, truth.scene, dtype="float64", orders=-1, pixel_order=order
         )
         lights[f"radiosity model at pixel_order {order}"] = captured(fine)
     cells = tuple(truth.cfg.scene.target.cells)
