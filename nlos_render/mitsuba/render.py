@@ -39,6 +39,24 @@ def render_means(
     if not dr.is_jit_v(mi.Float):
         img = np.array(mi.render(scene, spp=spp, seed=int(seed)), np.float32)
         return img[..., 1:] if aovs else img[..., :1]
+    w, h = (int(v) for v in scene.sensors()[0].film().crop_size())
+    sums = None
+    for _, values in sample_passes(scene, spp, seed, aovs, max_bytes):
+        if sums is None:
+            sums = np.zeros((h * w, len(values)), np.float64)
+        for c, v in enumerate(values):
+            sums[:, c] += v.reshape(h * w, -1).sum(axis=1)
+    return (sums / spp).reshape(h, w, -1).astype(np.float32)
+
+
+def sample_passes(scene, spp: int, seed: int, aovs: bool = True, max_bytes: int = 2**30):
+    """Every sample of :func:`render_means` (JIT variants only), in passes: yields (pixel (n,)
+    int64, the row-major index of each sample's pixel; values (C, n) float64, each sample's
+    AOVs or weighted radiance), the samples of a pass grouped by pixel, in sample order."""
+    mi = mitsuba()
+    import drjit as dr
+
+    spp = int(spp)
     sensor = scene.sensors()[0]
     film = sensor.film()
     if film.sample_border():
@@ -62,8 +80,8 @@ def render_means(
     pixel = dr.arange(mi.UInt32, n) // dr.opaque(mi.UInt32, per_pass)
     row = pixel // w
     pos = mi.Vector2f(mi.Float(pixel - row * w) + ox, mi.Float(row) + oy)
+    pixel_np = np.arange(n, dtype=np.int64) // per_pass
     scale = mi.ScalarVector2f(1.0 / w, 1.0 / h)
-    sums = np.zeros((h * w, n_channels), np.float64)
     for p in range(spp // per_pass):
         sample_pos = pos + sampler.next_2d()
         adjusted = dr.fma(sample_pos, scale, -mi.ScalarVector2f(ox, oy) * scale)
@@ -78,10 +96,10 @@ def render_means(
         spec, _, extra = integrator.sample(scene, sampler, ray, sensor.get_medium(), True)
         channels = list(extra) if aovs else [mi.unpolarized_spectrum(weight * spec)[0]]
         dr.eval(*channels)
-        for c, values in enumerate(channels):
-            v = np.broadcast_to(np.asarray(values, np.float64), (n,))  # a literal: one value
-            sums[:, c] += v.reshape(h * w, per_pass).sum(axis=1)
+        values = np.empty((n_channels, n), np.float64)
+        for c, v in enumerate(channels):
+            values[c] = np.asarray(v, np.float64)  # a literal broadcasts: one value
+        yield pixel_np, values
         if p + 1 < spp // per_pass:
             sampler.advance()
             sampler.schedule_state()
-    return (sums / spp).reshape(h, w, n_channels).astype(np.float32)
