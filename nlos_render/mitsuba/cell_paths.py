@@ -30,6 +30,10 @@ spots' light is counted (pure next-event estimation). Cell targets only (``rende
 With ``skip_three`` the paths wall -> cell -> spot (next-event estimation at the second vertex)
 are not counted: ``MitsubaTransport(three_bounce="closed")`` adds their expectation from the
 closed form instead, so only the longer paths carry Monte Carlo noise.
+
+With ``visits`` = K > 0 (a MitsubaTransport's ``visits`` attribute) the AOVs are each path's tally
+instead: the cells it meets, in order, and the light it sends each spot after each number of
+visits, which :mod:`nlos_render.mitsuba.shared_paths` reweights for every target of a set.
 """
 
 from __future__ import annotations
@@ -99,14 +103,17 @@ def integrator_dict(
     occluder,
     footprint,
     skip_three: bool = False,
+    visits: int = 0,
 ) -> dict:
     """The ``nlos_cell_paths`` integrator's dict: the cells' plane through ``point`` with unit
     ``normal`` (m), hits within ``eps`` (m) of it on a cell; ``occluder`` a Rectangle or None;
     ``footprint`` the Rectangle of wall that the occluder's relay samples; ``skip_three``: leave
-    out the three-bounce paths (wall -> cell -> spot)."""
+    out the three-bounce paths (wall -> cell -> spot); ``visits`` > 0: the path tally of
+    :mod:`nlos_render.mitsuba.shared_paths` instead of the spots' light."""
     register_cell_paths()
     d = {"type": "nlos_cell_paths", "n_spots": int(n_spots), "max_depth": int(max_depth)}
     d["skip_three"] = bool(skip_three)
+    d["visits"] = int(visits)
     vectors = {"plane_p": point, "plane_n": normal}
     if occluder is not None:
         vectors.update(occ_c=occluder.center, occ_u=occluder.half_u, occ_v=occluder.half_v)
@@ -142,6 +149,9 @@ def register_cell_paths() -> None:
 
             self.plane_point, self.plane_normal = vec("plane_p"), vec("plane_n")
             self.plane_eps = float(props.get("plane_eps", 5e-4))
+            # > 0: the path tally of nlos_render.mitsuba.shared_paths, up to this many cell
+            # visits (no albedo weighting by the target: every cell lit)
+            self.visits = int(props.get("visits", 0))
             self.occluder = self.footprint = None
             if "occ_cx" in props:
                 self.occluder = (vec("occ_c"), vec("occ_u"), vec("occ_v"))
@@ -152,7 +162,11 @@ def register_cell_paths() -> None:
             self.first = None
 
         def aov_names(self):
-            return [f"l{l:03d}" for l in range(self.n_spots)]
+            spots = [f"l{l:03d}" for l in range(self.n_spots)]
+            if not self.visits:
+                return spots
+            ids = [f"cell{k}" for k in range(self.visits)]
+            return ids + [f"v{k + 1}{s}" for k in range(self.visits) for s in spots]
 
         def sample(self, scene, sampler, ray, medium=None, active=True):
             by_id = {s.id(): s for s in scene.shapes()}
@@ -161,7 +175,8 @@ def register_cell_paths() -> None:
             si = scene.ray_intersect(ray, active)
             on_wall = active & si.is_valid() & (si.shape == mi.ShapePtr(by_id["wall"]))
             if not cells:
-                return mi.Spectrum(0.0), on_wall, [mi.Float(0.0)] * self.n_spots
+                n_aovs = len(self.aov_names())
+                return mi.Spectrum(0.0), on_wall, [mi.Float(0.0)] * n_aovs
             first = self.first if self.first is not None else mi.UInt32(FIRST_EITHER)
             shapes = (by_id["wall"], by_id.get("occluder"), cells, spots)
             aovs = _WALK(self, scene, sampler, si, on_wall, shapes, first)
@@ -197,14 +212,20 @@ def _rectangle_density(rect, o, d):
 
 def _walk(self, scene, sampler, si, alive, shapes, first):
     """The path from the wall point ``si`` the camera sees (``alive`` where it sees the wall),
-    one vertex per iteration; returns the AOVs (one mi.Float per spot)."""
+    one vertex per iteration; returns the AOVs: one mi.Float per spot, or with ``visits`` = K
+    the path's tally: the indices of the cells it meets, in order (K, -1 past its last), then
+    per number k = 1..K of cell visits made the light it sends each spot after exactly k."""
     wall, occluder, cells, spots = shapes
     ctx = mi.BSDFContext()
     wall_ptr = mi.ShapePtr(wall)
     occ_ptr = mi.ShapePtr(occluder) if occluder is not None else None
     normal = mi.Vector3f(*self.plane_normal)
     point = mi.Point3f(*self.plane_point)
-    aovs = [mi.Float(0.0) for _ in range(self.n_spots)]
+    K = self.visits
+    aovs = [mi.Float(0.0) for _ in range(self.n_spots * max(K, 1))]
+    visited = [mi.Float(-1.0) for _ in range(K)]  # the cells met, in order
+    n_visits = mi.UInt32(0)
+    cell_ptrs = [mi.ShapePtr(c) for c in cells] if K else []
     beta = mi.Spectrum(1.0)
     touched = mi.Bool(False)
     depth = mi.UInt32(1)  # of the current vertex: its light has path depth + 1
@@ -216,15 +237,28 @@ def _walk(self, scene, sampler, si, alive, shapes, first):
     while alive:
         on_cell = alive & on_cells(si)
         touched |= on_cell
+        if dr.hint(K > 0, mode="scalar"):
+            index = mi.Float(-1.0)
+            for j, ptr in enumerate(cell_ptrs):  # the target shapes sorted by id: cell j
+                index = dr.select(si.shape == ptr, j, index)
+            for k in range(K):
+                visited[k] = dr.select(on_cell & (n_visits == k), index, visited[k])
+            n_visits += dr.select(on_cell, 1, 0)
         bsdf = si.bsdf()
         in_wall = (si.shape == wall_ptr) | si.shape.is_emitter()  # the spots fill its holes
         nee = alive & touched & ~in_wall & (depth >= self.first_nee)
-        new = []
+        new = list(aovs)
         for l, emitter in enumerate(spots):
             ds, w_e = emitter.sample_direction(si, sampler.next_2d(nee), nee)
             shadow = scene.ray_test(si.spawn_ray_to(ds.p), nee)
             f = bsdf.eval(ctx, si, si.to_local(ds.d), nee)  # BSDF x cos
-            new.append(aovs[l] + dr.select(nee & ~shadow, (beta * f * w_e)[0], 0.0))
+            light = dr.select(nee & ~shadow, (beta * f * w_e)[0], 0.0)
+            if dr.hint(K > 0, mode="scalar"):  # to the tally of the visits made so far
+                for k in range(K):
+                    i = k * self.n_spots + l
+                    new[i] = aovs[i] + dr.select(n_visits == k + 1, light, 0.0)
+            else:
+                new[l] = aovs[l] + light
         aovs = new
         alive &= depth + 1 < self.max_depth
         # which part of the surfaces the next vertex is drawn from
@@ -287,4 +321,4 @@ def _walk(self, scene, sampler, si, alive, shapes, first):
         alive &= dr.max(beta) > 0.0
         si = si_next
         depth += 1
-    return aovs
+    return visited + aovs if K else aovs

@@ -285,7 +285,7 @@ class MitsubaTransport:
         self.background = background
         self.estimator, self.spp, self.sampler = estimator, int(spp), sampler
         self.max_depth, self.seed, self.threads = int(max_depth), int(seed), int(threads)
-        self.three_bounce = three_bounce
+        self.three_bounce, self.visits = three_bounce, 0  # visits > 0: shared_paths's tally
         self._closed = None  # the three-bounce closed form of three_bounce="closed", on first use
         self.shape = (scene.n_spots, *scene.shape, scene.n_cells)
         self.spot_order = SPOT_ORDER
@@ -336,6 +336,7 @@ class MitsubaTransport:
                 sc.occluder,
                 lit_wall(sc),
                 skip_three=self.three_bounce == "closed",
+                visits=self.visits,
             )
         register_targeted()
         return {"type": "nlos_targeted", "n_spots": self.scene.n_spots}
