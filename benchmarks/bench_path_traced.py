@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 from _common import quiet, table, write_results
-from _scoring import cell_scores
+from _scoring import cell_scores, paired_exact
 from bench_light import CACHE, PROTOCOL, model
 
 from nlos_learn.bayes.bound import test_indices
@@ -64,8 +64,10 @@ RENDER_COLUMNS = [
     "three_bounce",
     "three_bounce_vs_closed",
     "z3",
+    "tail",
 ]
 DECODE_COLUMNS = ["scene", "light", "decoder", "exact", "ssim", "psnr", "seconds_per_stack"]
+TRACED = "path traced (cell_paths)"  # the set's light
 FMT = {
     "seconds_per_stack": "{:.2f}",
     "total_vs_model": "{:.5f}",
@@ -76,6 +78,7 @@ FMT = {
     "exact": "{:.3f}",
     "ssim": "{:.4f}",
     "psnr": "{:.2f}",
+    "p": "{:.3f}",
 }
 
 
@@ -209,6 +212,83 @@ def render_set(label, n, spp, cap, noise_stacks, three_bounce, forced=0):
     return truth, idx, Y, row
 
 
+def render_shared_set(label, n, spp, batches, depth, three_bounce, noise_stacks=8, tail=False):
+    """(truth Sampler, indices, clean stacks (T, L, H, W), the render row, the set's Monte
+    Carlo residual (T, L, H, W)): the set from one shared render (``--shared``:
+    :mod:`nlos_render.mitsuba.shared_paths`, ``batches`` tallies of ``spp`` samples a pixel,
+    with ``tail`` the radiosity model's orders past ``depth`` added to every stack,
+    seed 1). The residual is the batches' contrast (+1, -1, +1, ...) / B, independent of their
+    mean and of its variance: "model + residual" carries the set's Monte Carlo noise on the
+    model's light."""
+    from nlos_render.mitsuba.shared_paths import tally_batches
+
+    cfg = set_config(label)
+    truth = Sampler(cfg)
+    idx = test_indices(cfg, n)
+    pt = traced(cfg, depth, spp, three_bounce)
+    F = np.stack([truth.target_of(int(i))[1].reshape(-1) for i in idx])
+    path = STACKS / f"{label.replace(' ', '_')}_shared_depth{depth}.npz"
+    key = np.array([n, spp, depth, batches, three_bounce == "closed", REVISION])
+    kept = np.load(path) if path.exists() else None
+    runs, sec = np.zeros((0, n, pt.scene.n_spots, *pt.scene.shape), np.float32), 0.0
+    if kept is not None and np.array_equal(np.delete(kept["key"], 3), np.delete(key, 3)):
+        runs, sec = (
+            kept["runs"][:batches],
+            float(kept["seconds"]) * min(1, batches / len(kept["runs"])),
+        )
+    if len(runs) < batches:  # batch b's seed is b's: a render extends by more batches
+        t0 = time.perf_counter()
+        more = tally_batches(pt, F, seed=1, batches=batches - len(runs), start=len(runs))
+        sec += time.perf_counter() - t0
+        runs = np.concatenate([runs, more.astype(np.float32)])
+        STACKS.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp.npz")
+        np.savez(tmp, runs=runs, seconds=sec, key=key)
+        tmp.replace(path)
+    runs = runs.astype(np.float64)  # as stored: a rerun reads the same values
+    B = len(runs)
+    sign = np.where(np.arange(B) % 2 == 0, 1.0, -1.0)[:, None, None, None, None]
+    residual = (sign * runs).sum(axis=0) / B if B % 2 == 0 else None
+    Y = runs.mean(axis=0)
+    model = truth.factors.transport.with_orders((depth - 3) // 2)
+    three = model.with_orders(0)
+    ref = np.stack([model.render(f).numpy() for f in F])
+    if three_bounce == "closed":
+        closed = np.stack([pt.closed_form().render(f).numpy() for f in F])
+        Y = Y + closed
+        ref = ref + closed - np.stack([three.render(f).numpy() for f in F])
+    # the set's mean ratio per batch: its spread holds the errors the targets share
+    ref_tot = ref.sum((1, 2, 3))
+    extra = Y.sum((1, 2, 3)) - runs.mean(axis=0).sum((1, 2, 3))  # the closed part, if any
+    per_batch = ((runs.sum(axis=(2, 3, 4)) + extra) / ref_tot).mean(axis=1)  # (B,)
+    ratio = Y.sum((1, 2, 3)) / ref_tot
+    se = per_batch.std(ddof=1) / np.sqrt(B)
+    mc_var = runs.var(axis=0, ddof=1).mean() / B
+    cam = []
+    for i, y in zip(idx[:noise_stacks], Y[:noise_stacks], strict=True):
+        a, _ = truth.capture(y.astype(np.float32), int(i))
+        b, _ = truth.capture(y.astype(np.float32), int(i) + 2**30)
+        cam.append(np.mean((a - b) ** 2) / 2)
+    row = {
+        "scene": label,
+        "max_depth": depth,
+        "spp": spp * B,
+        "targets": n,
+        "seconds_per_stack": sec / n,
+        "total_vs_model": float(ratio.mean()),
+        "z": float((ratio.mean() - 1) / se),
+        "mc_over_camera": float(np.sqrt(mc_var / np.mean(cam))),
+        "three_bounce": three_bounce,
+        "seconds": sec,
+    }
+    row["tail"] = "model" if tail else "none"
+    if tail:  # the orders past the set's depth, from the model the decoders assume
+        full = truth.factors.transport
+        Y = Y + np.stack([full.render(f).numpy() - model.render(f).numpy() for f in F])
+    print(row, flush=True)
+    return truth, idx, Y.astype(np.float32), row, residual
+
+
 def set_config(label: str, extra=()):
     """The corpus config of a scene's set: the protocol, the preset, every order, then the
     overrides ``extra``."""
@@ -245,24 +325,32 @@ def camera(truth, y, index: int) -> tuple[np.ndarray, float]:
     return truth.capture(np.asarray(y, np.float32), truth.target_of(int(index))[0])
 
 
-def noisy_lights(preset, truth, idx, Y) -> dict[str, list[np.ndarray]]:
+def noisy_lights(preset, truth, idx, Y, residual=None) -> dict[str, list[np.ndarray]]:
     """{light: [noisy stack (L, H, W)]} of the targets ``idx``: the path-traced clean stacks
     ``Y`` with ``truth``'s (the set's Sampler) camera noise, and the radiosity model's and the
-    three-bounce form's stacks of the same targets with the same noise draws."""
+    three-bounce form's stacks of the same targets with the same noise draws; with the set's
+    Monte Carlo ``residual`` (T, L, H, W) also the model's clean stacks plus it."""
     three = Sampler(compose([*PROTOCOL, *preset, f"corpus.basis_cache={CACHE}"]))
-    return {
-        "path traced (cell_paths)": [camera(truth, y, i)[0] for i, y in zip(idx, Y, strict=True)],
+    lights = {
+        TRACED: [camera(truth, y, i)[0] for i, y in zip(idx, Y, strict=True)],
         "radiosity model": [truth.sample(int(i)).y for i in idx],
         "three-bounce model": [three.sample(int(i)).y for i in idx],
     }
+    if residual is not None:
+        transport = truth.factors.transport
+        lights["radiosity model + the set's MC residual"] = [
+            camera(truth, transport.render(truth.target_of(int(i))[1]).numpy() + r, i)[0]
+            for i, r in zip(idx, residual, strict=True)
+        ]
+    return lights
 
 
-def decode_rows(label, preset, truth, idx, Y, max_nodes):
+def decode_rows(label, preset, truth, idx, Y, max_nodes, residual=None):
     """Each decoder on the path-traced stacks and on the two models' stacks of the same targets
-    with the same noise draws."""
+    with the same noise draws (and the model's plus the set's Monte Carlo ``residual``)."""
     _, like3, _ = model(preset, 0)
     _, like_ir, s_ir = model(preset, -1)
-    lights = noisy_lights(preset, truth, idx, Y)
+    lights = noisy_lights(preset, truth, idx, Y, residual)
     decoders = {
         "three-bounce lattice": (lambda: LatticeDecoder(like3, max_nodes=max_nodes), like3),
         "pair-term decoder": (
@@ -277,15 +365,18 @@ def decode_rows(label, preset, truth, idx, Y, max_nodes):
     }
     T = np.stack([(truth.target_of(int(i))[1].reshape(-1) > 0.5) for i in idx]).astype(float)
     cells = tuple(truth.cfg.scene.target.cells)
-    rows = []
+    rows, estimates = [], {}
     for light, stacks in lights.items():
         for name, (make, like) in decoders.items():
             dec = make()
             t0 = time.perf_counter()
             F = np.stack([dec(np.asarray(y, np.float64).reshape(-1) / like.peak) for y in stacks])
             sec = (time.perf_counter() - t0) / len(stacks)
+            estimates[light, name] = F
             row = {"scene": label, "light": light, "decoder": name}
             row |= cell_scores(F, T, cells) | {"seconds_per_stack": sec}
+            if residual is not None and light != TRACED:  # exact targets against the set's
+                row |= paired_exact(estimates[TRACED, name], F, T)
             rows.append(row)
             print(row, flush=True)
     return rows
@@ -305,6 +396,19 @@ def main() -> None:
         choices=["closed", "traced"],
         help="wall -> cell -> spot from the closed form (its noise removed), or traced",
     )
+    ap.add_argument(
+        "--shared",
+        type=int,
+        default=0,
+        metavar="B",
+        help="render each set once for all its targets (shared_paths): B batches of --spp",
+    )
+    ap.add_argument(
+        "--tail",
+        default="none",
+        choices=["none", "model"],
+        help="with --shared: add the radiosity model's orders past the set's depth",
+    )
     ap.add_argument("--max-nodes", type=int, default=2_000_000, help="lattice search budget")
     ap.add_argument("--stem", default="path_traced", help="results/<stem>.{md,json}")
     args = ap.parse_args()
@@ -313,23 +417,44 @@ def main() -> None:
     renders, decodes = [], []
     for label in args.scenes:
         preset = SCENES[label]
-        truth, idx, Y, row = render_set(
-            label,
-            args.targets,
-            args.spp,
-            args.max_depth,
-            args.noise_stacks,
-            args.three_bounce,
-            args.depth,
-        )
+        residual = None
+        if args.shared:
+            depth = args.depth or auto_depth(label, args.max_depth)
+            truth, idx, Y, row, residual = render_shared_set(
+                label,
+                args.targets,
+                args.spp,
+                args.shared,
+                depth,
+                args.three_bounce,
+                tail=args.tail == "model",
+            )
+        else:
+            truth, idx, Y, row = render_set(
+                label,
+                args.targets,
+                args.spp,
+                args.max_depth,
+                args.noise_stacks,
+                args.three_bounce,
+                args.depth,
+            )
         renders.append(row)
-        decodes += decode_rows(label, preset, truth, idx, copy.deepcopy(Y), args.max_nodes)
+        decodes += decode_rows(
+            label, preset, truth, idx, copy.deepcopy(Y), args.max_nodes, residual
+        )
     md = (
         "# Path-traced test sets\n\n"
         f"{args.targets} test targets per scene at the paper's protocol (32 px, binning 8, "
         "SNR 15.76 dB), `transport.estimator=cell_paths`, "
         f"`transport.three_bounce={args.three_bounce}`, independent sampler, "
-        f"{args.spp} spp, "
+        + (
+            f"one render shared by the set's targets (`shared_paths`, {args.shared} batches of "
+            f"{args.spp} spp; `spp` below their sum; the Monte Carlo noise from the batches' "
+            "spread, and their contrast as the set's residual), "
+            if args.shared
+            else f"{args.spp} spp, "
+        )
         + (
             f"depth {args.depth} (forced)"
             if args.depth
@@ -340,11 +465,19 @@ def main() -> None:
         "part at the set's quadrature; z: its distance from 1 in standard errors); "
         "`mc_over_camera`: the Monte Carlo noise per pixel over the camera's; "
         "`three_bounce_vs_closed`: the three-bounce paths traced over the closed form that "
-        "`closed` adds (z3: in standard errors).\n\n"
+        "`closed` adds (z3: in standard errors); `tail`: `model` where the model's orders past "
+        "the set's depth are added to its stacks (`--tail model`).\n\n"
         "## Rendering\n\n" + table(renders, RENDER_COLUMNS, FMT) + "\n## Decoding\n\n"
         "The same targets and camera-noise draws on each light; every decoder knows the scene "
-        f"exactly. Lattice search budget {args.max_nodes:g} nodes.\n\n"
-        + table(decodes, DECODE_COLUMNS, FMT)
+        f"exactly. Lattice search budget {args.max_nodes:g} nodes."
+        + (
+            " `gained` / `lost`: targets a light's decode recovers and the path-traced "
+            "set's does not, and the reverse; `p`: two-sided exact test of the two."
+            if args.shared
+            else ""
+        )
+        + "\n\n"
+        + table(decodes, DECODE_COLUMNS + ["gained", "lost", "p"] * bool(args.shared), FMT)
         + f"\nBenchmark wall time {time.perf_counter() - t0:.0f} s (2 cores).\n"
     )
     write_results(args.stem, md, {"renders": renders, "decodes": decodes, "args": vars(args)})
