@@ -189,11 +189,7 @@ def render_set(label, n, spp, cap, noise_stacks, three_bounce, forced=0):
     se = np.sqrt(np.mean((se_one / model_tot) ** 2) / n)
     # MC noise against the camera's, per pixel
     mc_var = np.mean((Y[: len(Y2)] - Y2) ** 2) / 2
-    cam = []
-    for i, y in zip(idx[: len(Y2)], Y[: len(Y2)], strict=True):
-        a, _ = truth.capture(y, int(i))
-        b, _ = truth.capture(y, int(i) + 2**30)
-        cam.append(np.mean((a - b) ** 2) / 2)
+    cam = camera_variance(truth, idx[: len(Y2)], Y)
     row = {
         "scene": label,
         "max_depth": depth,
@@ -202,7 +198,7 @@ def render_set(label, n, spp, cap, noise_stacks, three_bounce, forced=0):
         "seconds_per_stack": sec,
         "total_vs_model": float(ratio.mean()),
         "z": float((ratio.mean() - 1) / se),
-        "mc_over_camera": float(np.sqrt(mc_var / np.mean(cam))),
+        "mc_over_camera": float(np.sqrt(mc_var / cam)),
         "three_bounce": three_bounce,
     }
     if three_bounce == "closed":
@@ -220,7 +216,7 @@ def render_shared_set(label, n, spp, batches, depth, three_bounce, noise_stacks=
     seed 1). The residual is the batches' contrast (+1, -1, +1, ...) / B, independent of their
     mean and of its variance: "model + residual" carries the set's Monte Carlo noise on the
     model's light."""
-    from nlos_render.mitsuba.shared_paths import tally_batches
+    from nlos_render.mitsuba.shared_paths import closed_light, tally_batches
 
     cfg = set_config(label)
     truth = Sampler(cfg)
@@ -253,22 +249,18 @@ def render_shared_set(label, n, spp, batches, depth, three_bounce, noise_stacks=
     model = truth.factors.transport.with_orders((depth - 3) // 2)
     three = model.with_orders(0)
     ref = np.stack([model.render(f).numpy() for f in F])
-    if three_bounce == "closed":
-        closed = np.stack([pt.closed_form().render(f).numpy() for f in F])
+    closed = closed_light(pt, F)
+    if closed is not None:
         Y = Y + closed
         ref = ref + closed - np.stack([three.render(f).numpy() for f in F])
     # the set's mean ratio per batch: its spread holds the errors the targets share
     ref_tot = ref.sum((1, 2, 3))
-    extra = Y.sum((1, 2, 3)) - runs.mean(axis=0).sum((1, 2, 3))  # the closed part, if any
-    per_batch = ((runs.sum(axis=(2, 3, 4)) + extra) / ref_tot).mean(axis=1)  # (B,)
+    closed_tot = 0.0 if closed is None else closed.sum((1, 2, 3))
+    per_batch = ((runs.sum(axis=(2, 3, 4)) + closed_tot) / ref_tot).mean(axis=1)  # (B,)
     ratio = Y.sum((1, 2, 3)) / ref_tot
     se = per_batch.std(ddof=1) / np.sqrt(B)
     mc_var = runs.var(axis=0, ddof=1).mean() / B
-    cam = []
-    for i, y in zip(idx[:noise_stacks], Y[:noise_stacks], strict=True):
-        a, _ = truth.capture(y.astype(np.float32), int(i))
-        b, _ = truth.capture(y.astype(np.float32), int(i) + 2**30)
-        cam.append(np.mean((a - b) ** 2) / 2)
+    cam = camera_variance(truth, idx[:noise_stacks], Y)
     row = {
         "scene": label,
         "max_depth": depth,
@@ -277,7 +269,7 @@ def render_shared_set(label, n, spp, batches, depth, three_bounce, noise_stacks=
         "seconds_per_stack": sec / n,
         "total_vs_model": float(ratio.mean()),
         "z": float((ratio.mean() - 1) / se),
-        "mc_over_camera": float(np.sqrt(mc_var / np.mean(cam))),
+        "mc_over_camera": float(np.sqrt(mc_var / cam)),
         "three_bounce": three_bounce,
         "seconds": sec,
     }
@@ -287,6 +279,17 @@ def render_shared_set(label, n, spp, batches, depth, three_bounce, noise_stacks=
         Y = Y + np.stack([full.render(f).numpy() - model.render(f).numpy() for f in F])
     print(row, flush=True)
     return truth, idx, Y.astype(np.float32), row, residual
+
+
+def camera_variance(truth, idx, Y) -> float:
+    """The camera noise's variance per pixel, averaged over the clean stacks ``Y`` of the
+    targets ``idx`` (as many as ``idx``): two draws of each (seeds i and i + 2^30)."""
+    cam = []
+    for i, y in zip(idx, Y, strict=False):
+        a, _ = truth.capture(np.asarray(y, np.float32), int(i))
+        b, _ = truth.capture(np.asarray(y, np.float32), int(i) + 2**30)
+        cam.append(np.mean((a - b) ** 2) / 2)
+    return float(np.mean(cam))
 
 
 def set_config(label: str, extra=()):

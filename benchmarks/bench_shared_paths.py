@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 from _common import quiet, table, write_results
-from bench_path_traced import SCENES, set_config, traced
+from bench_path_traced import SCENES, camera_variance, set_config, traced
 
 from nlos_learn.bayes.bound import test_indices
 from nlos_render.corpus.sampler import Sampler
@@ -73,12 +73,8 @@ def measure(label: str, n: int, spp: int, probe: int) -> dict:
     runs = tally_batches(pt, F, seed=2, batches=2)
     shared_s = (time.perf_counter() - t0) / 2
     v_shared = float(np.mean((runs[0, :probe] - runs[1, :probe]) ** 2) / 2)  # one batch's
-    cam = []
-    for i, (y, _) in zip(idx[:probe], pairs, strict=True):
-        a, _ = truth.capture(y, int(i))
-        b, _ = truth.capture(y, int(i) + 2**30)
-        cam.append(np.mean((a - b) ** 2) / 2)
-    third = np.mean(cam) / 9  # the variance a third of the camera's noise allows
+    # the variance a third of the camera's noise allows
+    third = camera_variance(truth, idx[:probe], [y for y, _ in pairs]) / 9
     traced_s = per_s - closed_s  # the part whose cost goes with spp
 
     def hours(seconds, variance, fixed):  # to that variance by 1/spp, plus the fixed part

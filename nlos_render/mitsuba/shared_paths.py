@@ -94,11 +94,15 @@ class PathTally:
         """(T, L, P) float64: every target's mean light over ``n_samples`` samples a pixel."""
         T, J, L, P = len(self.F), self.J, self.L, self.P
         y = self.high.reshape(T, L, P).copy()
-        a, b = np.triu_indices(J)  # row-major: the order of pair_index
-        parts = [(self.F, self.S), (self.F[:, a] * self.F[:, b], self.D)]
-        for weight, light in parts[: 1 + (self.D is not None)]:  # BLAS products, spot by spot
+
+        def add(weight, light):  # (T, Q) weights of Q tallied parts (L, Q P): BLAS, by spot
             for l in range(L):
-                y[:, l] += weight @ light[l].reshape(len(weight.T), P)
+                y[:, l] += weight @ light[l].reshape(weight.shape[1], P)
+
+        add(self.F, self.S)
+        if self.D is not None:
+            a, b = np.triu_indices(J)  # row-major: the order of pair_index
+            add(self.F[:, a] * self.F[:, b], self.D)
         return y / n_samples
 
 
@@ -122,13 +126,21 @@ def render_targets(pt: MitsubaTransport, F, seed: int | None = None, batches: in
         raise ValueError(f"batches={batches}: the Monte Carlo variance needs at least 2")
     runs = tally_batches(pt, F, seed, batches)
     Y = runs.mean(axis=0)
-    if pt.three_bounce == "closed":
-        closed = pt.closed_form()
-        Y += np.stack([closed.render(f).numpy() for f in np.reshape(F, (len(F), -1))])
+    closed = closed_light(pt, F)
+    if closed is not None:
+        Y += closed
     B = len(runs)
     mc_var = runs.var(axis=0, ddof=1) / B
     total_var = runs.sum(axis=(2, 3, 4)).var(axis=0, ddof=1) / B
     return SharedSet(Y.astype(np.float32), mc_var.astype(np.float32), total_var)
+
+
+def closed_light(pt: MitsubaTransport, F) -> np.ndarray | None:
+    """(T, L, H, W) float64: the closed form's three-bounce light of each target of ``F``
+    (T, J) that ``pt`` adds under three_bounce="closed" (the tally leaves it out); else None."""
+    if pt.three_bounce != "closed":
+        return None
+    return np.stack([pt.closed_form().render(f).numpy() for f in np.reshape(F, (len(F), -1))])
 
 
 def tally_batches(
