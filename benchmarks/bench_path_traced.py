@@ -21,6 +21,12 @@ and traces the longer ones (``transport.three_bounce=closed``): where the three-
 dominates (0.3 m and beyond) most of the Monte Carlo noise goes with it. The closed form is
 checked in each scene against the same paths traced (``three_bounce_vs_closed``, z over the
 first ``--noise-stacks`` stacks); ``--three-bounce traced`` traces every path.
+
+``--quadrature closed`` builds every model and decoder at the set's closed quadrature
+(CLOSED_ORDERS: a binned pixel's mean, as the set and a camera take it) instead of the recorded
+results' (``REFERENCE_SETTINGS``: the pixel's centre, chi2 52 a stack off the camera's light in
+the attainable scene; ``bench_quadrature.py``). ``--shared B --render-only`` renders and stores
+a shared set without decoding it; a later run with more batches extends it.
 """
 
 from __future__ import annotations
@@ -42,7 +48,7 @@ from nlos_learn.decoders.solvers import Tikhonov
 from nlos_render.corpus.config import compose
 from nlos_render.corpus.sampler import Sampler
 from nlos_render.mitsuba.cell_paths import REVISION
-from nlos_render.mitsuba.transport import MitsubaTransport
+from nlos_render.mitsuba.transport import CLOSED_ORDERS, MitsubaTransport
 from nlos_render.transport.auto import depth_for, omitted_light
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -66,6 +72,16 @@ RENDER_COLUMNS = [
     "z3",
     "tail",
 ]
+# the models' quadrature (the truth's stacks, the decoders' bases): the recorded results'
+# (REFERENCE_SETTINGS: a binned pixel's centre) or the one the set's closed three-bounce part
+# is made at (CLOSED_ORDERS: every integral to ~3e-6, the binned pixel's mean)
+QUADRATURES = {
+    "reference": [],
+    "closed": [
+        f"transport.{k}_order={v}"
+        for k, v in zip(("cell", "pixel", "spot"), CLOSED_ORDERS, strict=True)
+    ],
+}
 DECODE_COLUMNS = ["scene", "light", "decoder", "exact", "ssim", "psnr", "seconds_per_stack"]
 TRACED = "path traced (cell_paths)"  # the set's light
 FMT = {
@@ -132,10 +148,11 @@ def auto_depth(label: str, cap: int = 9, truth=None) -> int:
     return depth_for(omitted_light(cfg, f0), t.tolerance, t.noise_tolerance, cap)
 
 
-def render_set(label, n, spp, cap, noise_stacks, three_bounce, forced=0):
+def render_set(label, n, spp, cap, noise_stacks, three_bounce, forced=0, extra=()):
     """(truth Sampler, indices, path-traced clean stacks (T, L, H, W), the render row); the
-    depth ``transport=auto`` picks (at most ``cap``), or ``forced``."""
-    cfg = set_config(label)
+    depth ``transport=auto`` picks (at most ``cap``), or ``forced``; the models with the
+    overrides ``extra``."""
+    cfg = set_config(label, extra)
     truth = Sampler(cfg)
     idx = test_indices(cfg, n)
     f0 = truth.target_of(int(idx[0]))[1]
@@ -208,17 +225,19 @@ def render_set(label, n, spp, cap, noise_stacks, three_bounce, forced=0):
     return truth, idx, Y, row
 
 
-def render_shared_set(label, n, spp, batches, depth, three_bounce, noise_stacks=8, tail=False):
+def render_shared_set(
+    label, n, spp, batches, depth, three_bounce, noise_stacks=8, tail=False, extra=()
+):
     """(truth Sampler, indices, clean stacks (T, L, H, W), the render row, the set's Monte
     Carlo residual (T, L, H, W)): the set from one shared render (``--shared``:
     :mod:`nlos_render.mitsuba.shared_paths`, ``batches`` tallies of ``spp`` samples a pixel,
     with ``tail`` the radiosity model's orders past ``depth`` added to every stack,
-    seed 1). The residual is the batches' contrast (+1, -1, +1, ...) / B, independent of their
-    mean and of its variance: "model + residual" carries the set's Monte Carlo noise on the
-    model's light."""
+    seed 1; the models with the overrides ``extra``). The residual is the batches' contrast
+    (+1, -1, +1, ...) / B, independent of their mean and of its variance: "model + residual"
+    carries the set's Monte Carlo noise on the model's light."""
     from nlos_render.mitsuba.shared_paths import closed_light, tally_batches
 
-    cfg = set_config(label)
+    cfg = set_config(label, extra)
     truth = Sampler(cfg)
     idx = test_indices(cfg, n)
     pt = traced(cfg, depth, spp, three_bounce)
@@ -412,14 +431,28 @@ def main() -> None:
         choices=["none", "model"],
         help="with --shared: add the radiosity model's orders past the set's depth",
     )
+    ap.add_argument(
+        "--quadrature",
+        default="reference",
+        choices=list(QUADRATURES),
+        help="the models' and decoders' quadrature: the recorded results' (a binned pixel's "
+        "centre) or the set's closed part's (CLOSED_ORDERS)",
+    )
+    ap.add_argument(
+        "--render-only",
+        action="store_true",
+        help="render and store the sets, print their render rows, decode nothing, write no "
+        "results (a long --shared render in steps: each run extends the stored one)",
+    )
     ap.add_argument("--max-nodes", type=int, default=2_000_000, help="lattice search budget")
     ap.add_argument("--stem", default="path_traced", help="results/<stem>.{md,json}")
     args = ap.parse_args()
     quiet()
     t0 = time.perf_counter()
     renders, decodes = [], []
+    quad = QUADRATURES[args.quadrature]
     for label in args.scenes:
-        preset = SCENES[label]
+        preset = [*SCENES[label], *quad]
         residual = None
         if args.shared:
             depth = args.depth or auto_depth(label, args.max_depth)
@@ -431,6 +464,7 @@ def main() -> None:
                 depth,
                 args.three_bounce,
                 tail=args.tail == "model",
+                extra=quad,
             )
         else:
             truth, idx, Y, row = render_set(
@@ -441,11 +475,16 @@ def main() -> None:
                 args.noise_stacks,
                 args.three_bounce,
                 args.depth,
+                extra=quad,
             )
         renders.append(row)
+        if args.render_only:
+            continue
         decodes += decode_rows(
             label, preset, truth, idx, copy.deepcopy(Y), args.max_nodes, residual
         )
+    if args.render_only:
+        return
     md = (
         "# Path-traced test sets\n\n"
         f"{args.targets} test targets per scene at the paper's protocol (32 px, binning 8, "
@@ -462,6 +501,13 @@ def main() -> None:
             f"depth {args.depth} (forced)"
             if args.depth
             else f"the depth `transport=auto` picks (capped at {args.max_depth})"
+        )
+        + (
+            "; the models and decoders at the set's closed quadrature (CLOSED_ORDERS, "
+            f"{CLOSED_ORDERS}: cell, pixel, spot)"
+            if args.quadrature == "closed"
+            else "; the models and decoders at the recorded results' quadrature (a binned "
+            "pixel's centre)"
         )
         + "; `benchmarks/bench_path_traced.py`. `total_vs_model`: the path-traced"
         " light over the radiosity model's at the same depth (under `closed` its three-bounce "
