@@ -32,8 +32,7 @@ from nlos_render.transport.analytic import AnalyticTransport, pixel_order_for
 from nlos_render.transport.auto import inverse_noise_variance
 
 REFERENCE = (6, 6, 16)  # (cell, pixel, spot) orders
-RECORDED = (2, 1, 8)  # the recorded results' rule (REFERENCE_SETTINGS)
-RULES = [RECORDED, (2, 2, 8), (2, 2, 12), (3, 2, 8), (2, 3, 8), CLOSED_ORDERS]
+VARIANTS = [(2, 2, 12), (3, 2, 8), (2, 3, 8), CLOSED_ORDERS]  # beside the recorded and default
 TARGETS = 8
 COLUMNS = ["scene", "rule", "use", "total_error", "chi2"]
 FMT = {"total_error": "{:+.1e}", "chi2": "{:.2g}"}
@@ -48,12 +47,12 @@ def stacks(cfg, F, rule) -> list[np.ndarray]:
     return [model.render(f).numpy() for f in F]
 
 
-def use(rule, default) -> str:
+def use(rule, recorded, default) -> str:
     """Where nlos uses a rule."""
     names = {
-        RECORDED: "recorded results (a binned pixel's centre)",
+        recorded: "recorded results (a binned pixel's centre)",
         default: "default",
-        tuple(CLOSED_ORDERS): "path-traced sets' closed part (CLOSED_ORDERS)",
+        CLOSED_ORDERS: "path-traced sets' closed part (CLOSED_ORDERS)",
     }
     return names.get(tuple(rule), "")
 
@@ -65,15 +64,19 @@ def scene_rows(label: str) -> list[dict]:
     F = [truth.target_of(int(i))[1] for i in test_indices(cfg, TARGETS)]
     ref = stacks(cfg, F, REFERENCE)
     inv_var = [inverse_noise_variance(cfg, cfg, truth.scene, truth.spot, r) for r in ref]
-    default = (2, pixel_order_for(cfg), 8)
+    # the set's config is the recorded results' (REFERENCE_SETTINGS pins the pixel's centre);
+    # the default rule differs from it in the pixel order only
+    t = cfg.transport
+    recorded = (t.cell_order, t.pixel_order, t.spot_order)
+    default = (t.cell_order, pixel_order_for(cfg), t.spot_order)
     rows = []
-    for rule in RULES:
+    for rule in [recorded, default, *VARIANTS]:
         pairs = list(zip(stacks(cfg, F, rule), ref, inv_var, strict=True))
         rows.append(
             {
                 "scene": label,
                 "rule": "cell {}, pixel {}, spot {}".format(*rule),
-                "use": use(rule, default),
+                "use": use(rule, recorded, default),
                 "total_error": float(np.mean([y.sum() / r.sum() - 1 for y, r, _ in pairs])),
                 "chi2": float(np.mean([np.sum((y - r) ** 2 * w) for y, r, w in pairs])),
             }
