@@ -25,8 +25,11 @@ first ``--noise-stacks`` stacks); ``--three-bounce traced`` traces every path.
 ``--quadrature closed`` builds every model and decoder at the set's closed quadrature
 (CLOSED_ORDERS: a binned pixel's mean, as the set and a camera take it) instead of the recorded
 results' (``REFERENCE_SETTINGS``: the pixel's centre, chi2 52 a stack off the camera's light in
-the attainable scene; ``bench_quadrature.py``). ``--shared B --render-only`` renders and stores
-a shared set without decoding it; a later run with more batches extends it.
+the attainable scene; ``bench_quadrature.py``); ``--quadrature default`` at the package's
+default (the pixel's mean on 2 x 2 nodes, chi2 0.076 there). ``--shared B --render-only``
+renders and stores a shared set without decoding it; a later run with more batches extends it.
+The studies of the sets (``bench_path_traced_{posterior,calibrated,learned}.py``) read a stored
+set through ``_stored_sets.py``: ``--set-depth``, ``--shared``, ``--tail``, ``--quadrature``.
 """
 
 from __future__ import annotations
@@ -73,10 +76,14 @@ RENDER_COLUMNS = [
     "tail",
 ]
 # the models' quadrature (the truth's stacks, the decoders' bases): the recorded results'
-# (REFERENCE_SETTINGS: a binned pixel's centre) or the one the set's closed three-bounce part
-# is made at (CLOSED_ORDERS: every integral to ~3e-6, the binned pixel's mean)
+# (REFERENCE_SETTINGS: a binned pixel's centre), the package's default (a binned pixel's mean
+# on 2 x 2 nodes: chi2 0.076 a stack against the camera noise in the attainable scene, 3e-5 in
+# the default one; results/quadrature.md) or the one the set's closed three-bounce part is made
+# at (CLOSED_ORDERS: every integral to ~3e-6; its pair terms 4x the nodes, the posterior's
+# descents ~2.5x the time)
 QUADRATURES = {
     "reference": [],
+    "default": ["transport.pixel_order=0"],
     "closed": [
         f"transport.{k}_order={v}"
         for k, v in zip(("cell", "pixel", "spot"), CLOSED_ORDERS, strict=True)
@@ -96,6 +103,25 @@ FMT = {
     "psnr": "{:.2f}",
     "p": "{:.3f}",
 }
+
+
+def model_arguments(ap) -> None:
+    """``--tail`` (the model's orders past a shared set's depth added to it, or none) and
+    ``--quadrature`` (the key of QUADRATURES the models and decoders are built at)."""
+    ap.add_argument(
+        "--tail",
+        default="none",
+        choices=["none", "model"],
+        help="with --shared: add the radiosity model's orders past the set's depth",
+    )
+    ap.add_argument(
+        "--quadrature",
+        default="reference",
+        choices=list(QUADRATURES),
+        help="the models' and decoders' quadrature: the recorded results' (a binned pixel's "
+        "centre), the package default's (its mean, 2 x 2 nodes) or the set's closed part's "
+        "(CLOSED_ORDERS)",
+    )
 
 
 def traced(cfg, depth: int, spp: int, three_bounce: str) -> MitsubaTransport:
@@ -136,6 +162,11 @@ def three_bounce_check(pt, stacks, seed0):
 def stacks_path(label: str, depth: int) -> Path:
     """Where a set's stacks are kept: per scene, per depth."""
     return STACKS / f"{label.replace(' ', '_')}_depth{depth}.npz"
+
+
+def shared_path(label: str, depth: int) -> Path:
+    """Where a shared render's batches (:func:`render_shared_set`) are kept: per scene, depth."""
+    return STACKS / f"{label.replace(' ', '_')}_shared_depth{depth}.npz"
 
 
 def auto_depth(label: str, cap: int = 9, truth=None) -> int:
@@ -242,7 +273,7 @@ def render_shared_set(
     idx = test_indices(cfg, n)
     pt = traced(cfg, depth, spp, three_bounce)
     F = np.stack([truth.target_of(int(i))[1].reshape(-1) for i in idx])
-    path = STACKS / f"{label.replace(' ', '_')}_shared_depth{depth}.npz"
+    path = shared_path(label, depth)
     key = np.array([n, spp, depth, batches, three_bounce == "closed", REVISION])
     kept = np.load(path) if path.exists() else None
     runs, sec = np.zeros((0, n, pt.scene.n_spots, *pt.scene.shape), np.float32), 0.0
@@ -316,22 +347,6 @@ def set_config(label: str, extra=()):
     overrides ``extra``."""
     over = ["transport.orders=-1", f"corpus.basis_cache={CACHE}"]
     return compose([*PROTOCOL, *SCENES[label], *over, *extra])
-
-
-def stored_set(label: str, targets: int, depth: int = 0, extra=()):
-    """(the set's corpus config, the indices of its first ``targets`` test targets, their
-    stored path-traced clean stacks (T, L, H, W), the stored key [targets, spp, depth, noise
-    stacks, closed, REVISION]) of a set :func:`render_set` made at ``depth`` (0: auto's); the
-    config with the overrides ``extra`` (a decoder's assumption: the set's light is as made)."""
-    depth = depth or auto_depth(label)
-    path = stacks_path(label, depth)
-    if not path.exists():
-        raise SystemExit(
-            f"no {path}: run bench_path_traced.py --scenes '{label}' --depth {depth} first"
-        )
-    z = np.load(path)
-    cfg = set_config(label, extra)
-    return cfg, test_indices(cfg, int(z["key"][0]))[:targets], z["Y"][:targets], z["key"]
 
 
 def clipped(solver):
@@ -425,19 +440,7 @@ def main() -> None:
         metavar="B",
         help="render each set once for all its targets (shared_paths): B batches of --spp",
     )
-    ap.add_argument(
-        "--tail",
-        default="none",
-        choices=["none", "model"],
-        help="with --shared: add the radiosity model's orders past the set's depth",
-    )
-    ap.add_argument(
-        "--quadrature",
-        default="reference",
-        choices=list(QUADRATURES),
-        help="the models' and decoders' quadrature: the recorded results' (a binned pixel's "
-        "centre) or the set's closed part's (CLOSED_ORDERS)",
-    )
+    model_arguments(ap)
     ap.add_argument(
         "--render-only",
         action="store_true",

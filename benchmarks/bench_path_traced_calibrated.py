@@ -15,7 +15,10 @@ calibrated decoder against the assumed one (McNemar).
     .venv/bin/python benchmarks/bench_path_traced_calibrated.py --scene "0.3 m"
     .venv/bin/python benchmarks/bench_path_traced_calibrated.py --targets 24 --set-depth 5
 
-Writes benchmarks/results/path_traced_calibrated_<scene>.{md,json}.
+``--set-depth``, ``--shared``, ``--tail`` and ``--quadrature`` choose the stored set and the
+models' quadrature as in ``bench_path_traced_posterior.py``.
+
+Writes benchmarks/results/path_traced_calibrated_<scene>.{md,json} (or ``--stem``).
 """
 
 from __future__ import annotations
@@ -26,8 +29,9 @@ import time
 import numpy as np
 from _common import quiet, table, write_results
 from _scoring import cell_scores, paired_exact
+from _stored_sets import add_set_arguments, set_of
 from bench_light import CACHE, model
-from bench_path_traced import SCENES, noisy_lights, stored_set
+from bench_path_traced import QUADRATURES, SCENES, noisy_lights
 from omegaconf import OmegaConf
 
 from nlos_learn.config import CalibrateConfig, SamplerConfig
@@ -56,18 +60,20 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scene", default="0.3 m", choices=list(SCENES))
     ap.add_argument("--targets", type=int, default=200)
-    ap.add_argument("--set-depth", type=int, default=0, help="the set rendered to this depth")
+    add_set_arguments(ap)
+    ap.add_argument("--stem", default="", help="results/<stem>.{md,json}")
     args = ap.parse_args()
     quiet()
     t0 = time.perf_counter()
-    cfg, idx, Y, key = stored_set(args.scene, args.targets, args.set_depth)
+    cfg, idx, Y, key, _ = set_of(args.scene, args.targets, args)
     truth = Sampler(cfg)
-    config, like, sampler = model(SCENES[args.scene], -1)
+    preset = [*SCENES[args.scene], *QUADRATURES[args.quadrature]]
+    config, like, sampler = model(preset, -1)
     s = SamplerConfig()  # nlos-eval's search defaults
     lattice = {"lam": s.lam, "max_nodes": s.max_nodes, "counts": s.counts}
     T = np.stack([(truth.target_of(int(i))[1].reshape(-1) > 0.5) for i in idx]).astype(float)
     cells = tuple(cfg.scene.target.cells)
-    lights = noisy_lights(SCENES[args.scene], truth, idx, Y)
+    lights = noisy_lights(preset, truth, idx, Y)
     del lights["three-bounce model"]
     rows = []
     for light, noisy in lights.items():
@@ -96,7 +102,8 @@ def main() -> None:
         f"# Self-calibration on the path-traced set: {args.scene}\n\n"
         f"The first {len(idx)} targets of the {args.scene} path-traced set "
         f"(bench_path_traced.py: {int(key[1])} spp, depth {int(key[2])}) and the radiosity "
-        "model's stacks of the same targets and camera-noise draws. The pair-term decoder "
+        "model's stacks of the same targets and camera-noise draws, the models at the "
+        f"{args.quadrature} quadrature (`--quadrature`). The pair-term decoder "
         "(nlos-eval's search defaults) with the scene as assumed, and self-calibrated from "
         "the stacks alone (decoders/calibrate_pairs.py, nlos-eval's calibrate defaults: the "
         "board's distance, yaw and pitch fitted jointly, each stack's gain); `fitted`: the "
@@ -106,7 +113,7 @@ def main() -> None:
         + table(rows, COLUMNS, FMT)
         + f"\nBenchmark wall time {time.perf_counter() - t0:.0f} s (2 cores).\n"
     )
-    stem = "path_traced_calibrated_" + args.scene.replace(" ", "").replace(".", "")
+    stem = args.stem or "path_traced_calibrated_" + args.scene.replace(" ", "").replace(".", "")
     write_results(stem, md, {"rows": rows, "indices": idx.tolist(), "args": vars(args)})
 
 

@@ -14,7 +14,9 @@ of 0.5.
     .venv/bin/python benchmarks/bench_path_traced_learned.py       # both sets, ~15 min
     .venv/bin/python benchmarks/bench_path_traced_learned.py --set-depth 5   # the recorded run
 
-The sets are those at the depth ``transport=auto`` picks (``--set-depth`` another stored one).
+The sets are those at the depth ``transport=auto`` picks (``--set-depth`` another stored one,
+``--shared`` a shared render's; ``--quadrature`` the training and model stacks' quadrature, as
+in ``bench_path_traced.py``).
 
 Runs go to outputs/bench/path_traced_learned/; writes
 benchmarks/results/path_traced_learned.{md,json}.
@@ -30,8 +32,9 @@ import numpy as np
 import torch
 from _common import PROTOCOL, quiet, table, write_results
 from _scoring import method_row, paired_exact
+from _stored_sets import add_set_arguments, set_of
 from bench_light import CACHE
-from bench_path_traced import SCENES, noisy_lights, stored_set
+from bench_path_traced import QUADRATURES, SCENES, noisy_lights
 
 from nlos_learn.config import compose
 from nlos_learn.datasets import split_datasets
@@ -46,10 +49,11 @@ COLUMNS = ["scene", "trained on", "tested on", "ssim", "psnr", "exact", "gained"
 FMT = {"ssim": "{:.4f}", "psnr": "{:.2f}", "exact": "{:.3f}", "p": "{:.3f}"}
 
 
-def train_on(label: str, orders: int, n_train: int, run: Path):
+def train_on(label: str, orders: int, n_train: int, run: Path, quadrature=()):
     """``experiment=demo`` trained on the set's scene and protocol under ``transport.orders``
-    (its first ``n_train`` training samples) into ``run``: (its config, its last model)."""
-    gen = [*PROTOCOL, *SCENES[label], f"transport.orders={orders}"]
+    (its first ``n_train`` training samples, at the overrides ``quadrature``) into ``run``:
+    (its config, its last model)."""
+    gen = [*PROTOCOL, *SCENES[label], *quadrature, f"transport.orders={orders}"]
     cfg = compose(
         [
             "experiment=demo",
@@ -71,20 +75,23 @@ def main() -> None:
     ap.add_argument("--scenes", nargs="+", default=["default", "0.3 m"], choices=list(SCENES))
     ap.add_argument("--targets", type=int, default=200)
     ap.add_argument("--train", type=int, default=1024, help="training samples (data.limit_train)")
-    ap.add_argument("--set-depth", type=int, default=0, help="the sets rendered to this depth")
+    add_set_arguments(ap)
+    ap.add_argument("--stem", default="path_traced_learned", help="results/<stem>.{md,json}")
     args = ap.parse_args()
     quiet()
     torch.manual_seed(0)
     t0 = time.perf_counter()
     rows = []
     for label in args.scenes:
-        cfg, idx, Y, _ = stored_set(label, args.targets, args.set_depth)
+        cfg, idx, Y, *_ = set_of(label, args.targets, args)
         truth = Sampler(cfg)
         F = np.stack([truth.target_of(int(i))[1] for i in idx]).astype(np.float64)
-        lights = noisy_lights(SCENES[label], truth, idx, Y)
+        quad = QUADRATURES[args.quadrature]
+        lights = noisy_lights([*SCENES[label], *quad], truth, idx, Y)
         for trained, orders in LIGHTS.items():
-            run = WORK / f"{label.replace(' ', '_')}-{orders}-{args.train}"
-            train_cfg, model = train_on(label, orders, args.train, run)
+            suffix = "" if args.quadrature == "reference" else f"-{args.quadrature}"
+            run = WORK / f"{label.replace(' ', '_')}-{orders}-{args.train}{suffix}"
+            train_cfg, model = train_on(label, orders, args.train, run, quad)
             parts, _ = split_datasets(train_cfg.data)
             stream, test = stream_indices(parts["test"])
             assert set(idx) <= set(test.tolist()), "the set's targets are test targets"
@@ -109,13 +116,14 @@ def main() -> None:
         f"`experiment=demo` (SubspaceMLP, 8 epochs of {args.train} streamed targets of the "
         "set's scene at its 32 px protocol, the test split excluded) trained on each light, "
         f"scored on the first {args.targets} targets of each path-traced set "
-        "(bench_path_traced.py) rendered three ways, the same camera-noise draws; "
+        "(bench_path_traced.py) rendered three ways, the same camera-noise draws, the models "
+        f"at the {args.quadrature} quadrature (`--quadrature`); "
         "`benchmarks/bench_path_traced_learned.py`. `gained` / `lost` / `p`: against the same "
         "model on the radiosity model's stacks, target by target (McNemar).\n\n"
         + table(rows, COLUMNS, FMT)
         + f"\nBenchmark wall time {time.perf_counter() - t0:.0f} s (2 cores).\n"
     )
-    write_results("path_traced_learned", md, {"rows": rows, "args": vars(args)})
+    write_results(args.stem, md, {"rows": rows, "args": vars(args)})
 
 
 if __name__ == "__main__":

@@ -59,7 +59,7 @@ def main() -> None:
     quiet()
     t0 = time.perf_counter()
     truth, idx, Y, Y2, pt, truncated, three = the_set(args.targets, args.depth, args.scene)
-    pb, same, _, key = posterior_set(args.scene, args.targets, args.depth)
+    pb, same, _, key, _ = posterior_set(args.scene, args.targets, args.depth)
     assert list(idx) == list(same)
     full, v = truth.factors.transport, pb.prior.value
     rows = []

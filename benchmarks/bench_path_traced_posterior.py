@@ -27,7 +27,11 @@ set's Monte Carlo noise, its structure kept, without the set's light.
     .venv/bin/python benchmarks/bench_path_traced_posterior.py --scene "0.3 m"   # ~1 h
 
 The set is the one at the depth ``transport=auto`` picks; ``--set-depth`` another stored one
-(the recorded path_traced_posterior_{03m,default}: ``--set-depth 5``).
+(the recorded path_traced_posterior_{03m,default}: ``--set-depth 5``), ``--shared`` the one
+from a shared render (``bench_path_traced.py --shared B``: every stored batch; ``--residual``
+then takes the batches' contrast, ``--tail model`` adds the model's orders past its depth).
+``--quadrature`` builds the models as ``bench_path_traced.py``'s does (``default``: a binned
+pixel's mean on 2 x 2 nodes; ``closed``'s pair terms make the descents ~4x slower).
 
 Writes benchmarks/results/path_traced_posterior_<scene>.{md,json}.
 """
@@ -40,7 +44,8 @@ import time
 import numpy as np
 from _common import quiet, table, write_results
 from _scoring import cell_scores, paired_exact, paired_psnr
-from bench_path_traced import SCENES, camera, stored_set
+from _stored_sets import add_set_arguments, set_options, stored_set
+from bench_path_traced import SCENES, camera
 
 from nlos_learn.bayes.pair_bound import PairTermBound
 from nlos_learn.config import SamplerConfig
@@ -88,14 +93,14 @@ FMT = {
 }
 
 
-def the_set(scene: str, targets: int, depth: int = 0, assume=()):
-    """(PairTermBound of the scene's set config (with the overrides ``assume``), its indices,
-    the path-traced clean stacks (T, L, H, W), the set's key): the first ``targets`` of
-    bench_path_traced.py's stored set."""
-    cfg, idx, Y, key = stored_set(scene, targets, depth, assume)
+def the_set(scene: str, targets: int, depth: int = 0, extra=(), shared=False, tail=False):
+    """(PairTermBound of the scene's set config (with the overrides ``extra``), its indices,
+    the path-traced clean stacks (T, L, H, W), the set's key, its Monte Carlo residual or
+    None): the first ``targets`` of a stored set (:func:`_stored_sets.stored_set`)."""
+    cfg, idx, Y, key, residual = stored_set(scene, targets, depth, extra, shared, tail)
     s = SamplerConfig()  # nlos-eval's defaults, as method=posterior runs
     pb = PairTermBound(cfg, {"lam": s.lam, "max_nodes": s.max_nodes, "spread": s.spread})
-    return pb, idx, Y, key
+    return pb, idx, Y, key, residual
 
 
 def estimate(pb, stacks, T, label):
@@ -113,15 +118,18 @@ def estimate(pb, stacks, T, label):
 
 
 def report(
-    scene: str, targets: int, key, rows: list, paired: list, seconds: float, assume=()
+    scene: str, targets: int, key, rows: list, paired: list, seconds: float, args, assume=()
 ) -> str:
-    """The results markdown of a run (``key``: the set's stored key; ``assume``: the model's
-    overrides)."""
+    """The results markdown of a run (``key``: the set's stored key; ``args``: the set's
+    options; ``assume``: the model's overrides)."""
     model = f" The model: `{' '.join(assume)}`." if assume else ""
+    model += f" The models at the {args.quadrature} quadrature (`--quadrature`)."
+    shared = ", one render shared by its targets" if args.shared else ""
+    shared += ", the model's orders past its depth added" if args.tail == "model" else ""
     return (
         f"# The Bayes reference on the path-traced set: {scene}\n\n"
         f"The first {targets} targets of the {scene} path-traced set "
-        f"(bench_path_traced.py: {int(key[1])} spp, depth {int(key[2])}) and the radiosity "
+        f"(bench_path_traced.py: {int(key[1])} spp, depth {int(key[2])}{shared}) and the radiosity "
         "model's stacks of the same targets and camera-noise draws (`to depth D`: only the "
         "orders a set rendered to that depth carries, no Monte Carlo); the likelihood the "
         "model's at each stack's gain. `method=posterior` under every order: the pair-term "
@@ -166,9 +174,10 @@ def main() -> None:
     ap.add_argument(
         "--residual",
         action="store_true",
-        help="also the model's stacks + the set's own Monte Carlo residual (a second render)",
+        help="also the model's stacks + the set's own Monte Carlo residual (a second render, "
+        "or with --shared the batches' contrast)",
     )
-    ap.add_argument("--set-depth", type=int, default=0, help="the set rendered to this depth")
+    add_set_arguments(ap)
     ap.add_argument(
         "--assume",
         nargs="*",
@@ -180,7 +189,7 @@ def main() -> None:
     args = ap.parse_args()
     quiet()
     t0 = time.perf_counter()
-    pb, idx, Y, key = the_set(args.scene, args.targets, args.set_depth, args.assume)
+    pb, idx, Y, key, contrast = the_set(args.scene, args.targets, **set_options(args, args.assume))
     truth = pb.sampler
     v = pb.prior.value
     T = np.stack([(truth.target_of(int(i))[1].reshape(-1) > 0.5) for i in idx]).astype(float)
@@ -192,12 +201,18 @@ def main() -> None:
     }
     if args.no_set:
         del lights["path traced (cell_paths)"]
-    if args.residual:  # M + R, R = (Y - Y2) / sqrt 2: the set's Monte Carlo noise alone
-        from bench_path_traced_gap import the_set as with_second
+    if args.residual:  # M + R, R the set's Monte Carlo noise alone
+        if args.shared:  # the batches' contrast
+            if contrast is None:
+                raise SystemExit("--residual --shared: the stored render has an odd batch count")
+            R = contrast
+        else:  # R = (Y - Y2) / sqrt 2 from a second render
+            from bench_path_traced_gap import the_set as with_second
 
-        _, same, _, Y2, *_ = with_second(len(idx), int(key[2]), args.scene)
-        assert list(same) == list(idx)
-        mr = [s.y_clean + (y - y2) / np.sqrt(2) for s, y, y2 in zip(model, Y, Y2, strict=True)]
+            _, same, _, Y2, *_ = with_second(len(idx), int(key[2]), args.scene)
+            assert list(same) == list(idx)
+            R = (Y - Y2) / np.sqrt(2)
+        mr = [s.y_clean + r for s, r in zip(model, R, strict=True)]
         noisy = [camera(truth, y, i) for i, y in zip(idx, mr, strict=True)]
         lights["radiosity model + its own Monte Carlo residual"] = [
             (y.reshape(-1).astype(np.float64), k) for y, k in noisy
@@ -240,7 +255,9 @@ def main() -> None:
             row["lost_to_light"] = int(np.sum(lost & pt["better"]))
             row["lost_to_search"] = int(np.sum(lost & ~pt["better"]))
             paired.append(row | paired_psnr(a, b, v * T, cells))
-    md = report(args.scene, len(idx), key, rows, paired, time.perf_counter() - t0, args.assume)
+    md = report(
+        args.scene, len(idx), key, rows, paired, time.perf_counter() - t0, args, args.assume
+    )
     per_target = {
         light: {
             "decoded_exact": np.all(r["decoded"] == T, axis=1).tolist(),
