@@ -61,9 +61,9 @@ def stored_set(label: str, targets: int, depth: int = 0, extra=(), shared=False,
         raise SystemExit(
             f"no {path}: run bench_path_traced.py --scenes '{label}' --depth {depth}{flag} first"
         )
-    key = np.load(path)["key"]
+    z = np.load(path)  # an npz: its arrays read when asked for
+    key = z["key"]
     if not shared:
-        z = np.load(path)
         cfg = set_config(label, extra)
         return cfg, test_indices(cfg, int(key[0]))[:targets], z["Y"][:targets], key, None
     n, spp, _, batches, closed, revision = (int(k) for k in key)
