@@ -80,7 +80,7 @@ RENDER_COLUMNS = [
 # on 2 x 2 nodes: chi2 0.076 a stack against the camera noise in the attainable scene, 3e-5 in
 # the default one; results/quadrature.md) or the one the set's closed three-bounce part is made
 # at (CLOSED_ORDERS: every integral to ~3e-6; its pair terms 4x the nodes, the posterior's
-# descents ~2.5x the time)
+# descents ~3x the time: 18 s a default-scene stack against 6.2)
 QUADRATURES = {
     "reference": [],
     "default": ["transport.pixel_order=0"],

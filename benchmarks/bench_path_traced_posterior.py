@@ -31,7 +31,7 @@ The set is the one at the depth ``transport=auto`` picks; ``--set-depth`` anothe
 from a shared render (``bench_path_traced.py --shared B``: every stored batch; ``--residual``
 then takes the batches' contrast, ``--tail model`` adds the model's orders past its depth).
 ``--quadrature`` builds the models as ``bench_path_traced.py``'s does (``default``: a binned
-pixel's mean on 2 x 2 nodes; ``closed``'s pair terms make the descents ~4x slower).
+pixel's mean on 2 x 2 nodes; ``closed``'s pair terms make the descents ~3x slower).
 
 Writes benchmarks/results/path_traced_posterior_<scene>.{md,json}.
 """
