@@ -105,6 +105,11 @@ FMT = {
 }
 
 
+def preset_of(label: str, quadrature: str) -> list[str]:
+    """The overrides of a set's models: its scene's preset, then the QUADRATURES entry."""
+    return [*SCENES[label], *QUADRATURES[quadrature]]
+
+
 def model_arguments(ap) -> None:
     """``--tail`` (the model's orders past a shared set's depth added to it, or none) and
     ``--quadrature`` (the key of QUADRATURES the models and decoders are built at)."""
@@ -455,7 +460,7 @@ def main() -> None:
     renders, decodes = [], []
     quad = QUADRATURES[args.quadrature]
     for label in args.scenes:
-        preset = [*SCENES[label], *quad]
+        preset = preset_of(label, args.quadrature)
         residual = None
         if args.shared:
             depth = args.depth or auto_depth(label, args.max_depth)

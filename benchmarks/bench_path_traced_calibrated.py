@@ -31,7 +31,7 @@ from _common import quiet, table, write_results
 from _scoring import cell_scores, paired_exact
 from _stored_sets import add_set_arguments, set_of
 from bench_light import CACHE, model
-from bench_path_traced import QUADRATURES, SCENES, noisy_lights
+from bench_path_traced import SCENES, noisy_lights, preset_of
 from omegaconf import OmegaConf
 
 from nlos_learn.config import CalibrateConfig, SamplerConfig
@@ -67,7 +67,7 @@ def main() -> None:
     t0 = time.perf_counter()
     cfg, idx, Y, key, _ = set_of(args.scene, args.targets, args)
     truth = Sampler(cfg)
-    preset = [*SCENES[args.scene], *QUADRATURES[args.quadrature]]
+    preset = preset_of(args.scene, args.quadrature)
     config, like, sampler = model(preset, -1)
     s = SamplerConfig()  # nlos-eval's search defaults
     lattice = {"lam": s.lam, "max_nodes": s.max_nodes, "counts": s.counts}

@@ -34,7 +34,7 @@ from _common import PROTOCOL, quiet, table, write_results
 from _scoring import method_row, paired_exact
 from _stored_sets import add_set_arguments, set_of
 from bench_light import CACHE
-from bench_path_traced import QUADRATURES, SCENES, noisy_lights
+from bench_path_traced import SCENES, noisy_lights, preset_of
 
 from nlos_learn.config import compose
 from nlos_learn.datasets import split_datasets
@@ -49,11 +49,11 @@ COLUMNS = ["scene", "trained on", "tested on", "ssim", "psnr", "exact", "gained"
 FMT = {"ssim": "{:.4f}", "psnr": "{:.2f}", "exact": "{:.3f}", "p": "{:.3f}"}
 
 
-def train_on(label: str, orders: int, n_train: int, run: Path, quadrature=()):
-    """``experiment=demo`` trained on the set's scene and protocol under ``transport.orders``
-    (its first ``n_train`` training samples, at the overrides ``quadrature``) into ``run``:
-    (its config, its last model)."""
-    gen = [*PROTOCOL, *SCENES[label], *quadrature, f"transport.orders={orders}"]
+def train_on(preset: list[str], orders: int, n_train: int, run: Path):
+    """``experiment=demo`` trained on the set's protocol and ``preset`` (its scene and
+    quadrature: ``preset_of``) under ``transport.orders`` (its first ``n_train`` training
+    samples) into ``run``: (its config, its last model)."""
+    gen = [*PROTOCOL, *preset, f"transport.orders={orders}"]
     cfg = compose(
         [
             "experiment=demo",
@@ -86,12 +86,12 @@ def main() -> None:
         cfg, idx, Y, *_ = set_of(label, args.targets, args)
         truth = Sampler(cfg)
         F = np.stack([truth.target_of(int(i))[1] for i in idx]).astype(np.float64)
-        quad = QUADRATURES[args.quadrature]
-        lights = noisy_lights([*SCENES[label], *quad], truth, idx, Y)
+        preset = preset_of(label, args.quadrature)
+        lights = noisy_lights(preset, truth, idx, Y)
+        suffix = "" if args.quadrature == "reference" else f"-{args.quadrature}"
         for trained, orders in LIGHTS.items():
-            suffix = "" if args.quadrature == "reference" else f"-{args.quadrature}"
             run = WORK / f"{label.replace(' ', '_')}-{orders}-{args.train}{suffix}"
-            train_cfg, model = train_on(label, orders, args.train, run, quad)
+            train_cfg, model = train_on(preset, orders, args.train, run)
             parts, _ = split_datasets(train_cfg.data)
             stream, test = stream_indices(parts["test"])
             assert set(idx) <= set(test.tolist()), "the set's targets are test targets"

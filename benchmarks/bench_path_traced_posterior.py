@@ -117,12 +117,10 @@ def estimate(pb, stacks, T, label):
     return out | {"seconds": (time.perf_counter() - t0) / len(stacks)}
 
 
-def report(
-    scene: str, targets: int, key, rows: list, paired: list, seconds: float, args, assume=()
-) -> str:
-    """The results markdown of a run (``key``: the set's stored key; ``args``: the set's
-    options; ``assume``: the model's overrides)."""
-    model = f" The model: `{' '.join(assume)}`." if assume else ""
+def report(scene: str, targets: int, key, rows: list, paired: list, seconds: float, args) -> str:
+    """The results markdown of a run (``key``: the set's stored key; ``args``: the run's
+    options: the set's, and ``--assume``, the model's overrides)."""
+    model = f" The model: `{' '.join(args.assume)}`." if args.assume else ""
     model += f" The models at the {args.quadrature} quadrature (`--quadrature`)."
     shared = ", one render shared by its targets" if args.shared else ""
     shared += ", the model's orders past its depth added" if args.tail == "model" else ""
@@ -255,9 +253,7 @@ def main() -> None:
             row["lost_to_light"] = int(np.sum(lost & pt["better"]))
             row["lost_to_search"] = int(np.sum(lost & ~pt["better"]))
             paired.append(row | paired_psnr(a, b, v * T, cells))
-    md = report(
-        args.scene, len(idx), key, rows, paired, time.perf_counter() - t0, args, args.assume
-    )
+    md = report(args.scene, len(idx), key, rows, paired, time.perf_counter() - t0, args)
     per_target = {
         light: {
             "decoded_exact": np.all(r["decoded"] == T, axis=1).tolist(),
