@@ -16,6 +16,7 @@ from bench_path_traced import (
 
 from nlos_learn.bayes.bound import test_indices
 from nlos_render.mitsuba.cell_paths import REVISION
+from nlos_render.mitsuba.shared_paths import TALLY_REVISION
 
 
 def add_set_arguments(ap) -> None:
@@ -49,8 +50,8 @@ def set_of(label: str, targets: int, args):
 def stored_set(label: str, targets: int, depth: int = 0, extra=(), shared=False, tail=False):
     """(the set's corpus config (the overrides ``extra`` last: a decoder's assumption), the
     indices of its first ``targets`` test targets, their path-traced clean stacks (T, L, H, W),
-    the key [targets, spp, depth, ..., closed, REVISION], the set's Monte Carlo residual
-    (T, L, H, W) or None) of the set made at ``depth`` (0: auto's). Per target
+    the key [targets, spp, depth, ..., closed, REVISION(, TALLY_REVISION)], the set's Monte
+    Carlo residual (T, L, H, W) or None) of the set made at ``depth`` (0: auto's). Per target
     (``render_set``: no residual kept with it) or, ``shared``, from one shared render
     (``render_shared_set`` with every stored batch: spp in the key their sum, the residual
     their contrast; ``tail``: the model's orders past the set's depth added)."""
@@ -66,9 +67,13 @@ def stored_set(label: str, targets: int, depth: int = 0, extra=(), shared=False,
     if not shared:
         cfg = set_config(label, extra)
         return cfg, test_indices(cfg, int(key[0]))[:targets], z["Y"][:targets], key, None
-    n, spp, _, batches, closed, revision = (int(k) for k in key)
-    if revision != REVISION:  # render_shared_set would render it anew
-        raise SystemExit(f"{path} is of cell_paths revision {revision}, not {REVISION}")
+    n, spp, _, batches, closed, revision, *tally = (int(k) for k in key)
+    tally = tally[0] if tally else 1  # stored before shared_paths kept its TALLY_REVISION
+    if (revision, tally) != (REVISION, TALLY_REVISION):  # render_shared_set would render anew
+        raise SystemExit(
+            f"{path} is of cell_paths revision {revision}, shared tally {tally}: this code's "
+            f"are {REVISION}, {TALLY_REVISION} (render it again: bench_path_traced.py --shared)"
+        )
     three = "closed" if closed else "traced"
     truth, idx, Y, _, residual = render_shared_set(
         label, n, spp, batches, depth, three, tail=tail, extra=extra

@@ -271,7 +271,7 @@ def render_shared_set(
     seed 1; the models with the overrides ``extra``). The residual is the batches' contrast
     (+1, -1, +1, ...) / B, independent of their mean and of its variance: "model + residual"
     carries the set's Monte Carlo noise on the model's light."""
-    from nlos_render.mitsuba.shared_paths import closed_light, tally_batches
+    from nlos_render.mitsuba.shared_paths import TALLY_REVISION, closed_light, tally_batches
 
     cfg = set_config(label, extra)
     truth = Sampler(cfg)
@@ -279,7 +279,7 @@ def render_shared_set(
     pt = traced(cfg, depth, spp, three_bounce)
     F = np.stack([truth.target_of(int(i))[1].reshape(-1) for i in idx])
     path = shared_path(label, depth)
-    key = np.array([n, spp, depth, batches, three_bounce == "closed", REVISION])
+    key = np.array([n, spp, depth, batches, three_bounce == "closed", REVISION, TALLY_REVISION])
     kept = np.load(path) if path.exists() else None
     runs, sec = np.zeros((0, n, pt.scene.n_spots, *pt.scene.shape), np.float32), 0.0
     if kept is not None and np.array_equal(np.delete(kept["key"], 3), np.delete(key, 3)):

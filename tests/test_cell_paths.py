@@ -8,6 +8,8 @@ import pytest
 from conftest import small_cfg
 
 from nlos_render.config import ConfigError
+from nlos_render.mitsuba.cell_paths import integrator_dict
+from nlos_render.mitsuba.shared_paths import SHARED_FRACTIONS
 from nlos_render.mitsuba.transport import CLOSED_ORDERS, MitsubaTransport
 from nlos_render.transport.analytic import AnalyticTransport
 from nlos_render.transport.crosscheck import agreement, paired_agreement
@@ -51,6 +53,31 @@ def test_the_same_renders_tell_the_depths_apart(setup):
     assert not agreement(samples, three).passed
     seven = model.with_orders(2).render(F).numpy()
     assert seven.sum() - totals.mean() > 4 * se, (totals.mean(), seven.sum(), se)
+
+
+def test_the_shared_renders_sampling_keeps_the_expectation_and_cuts_the_variance(setup):
+    """cell_choice "seen" (a cell by its form factor from the vertex) at the shared render's
+    fractions estimates what the default sampling does (the model at its depth), on F and on a
+    grey F (the albedo pmf's path), at a lower variance per pixel (measured 0.52 of the
+    default's for F here: the wall under the board sees the cell above it best)."""
+    cfg, samples, model = setup
+    mt = MitsubaTransport.from_config(
+        cfg, estimator="cell_paths", max_depth=DEPTH, spp=64, sampler="independent"
+    )
+    mt.fractions, mt.cell_choice = SHARED_FRACTIONS, "seen"
+    grey = F * np.linspace(0.3, 1.0, F.size)
+    ref = model.with_orders((DEPTH - 3) // 2)
+    for f in (F, grey):
+        seen = np.stack([mt.render(f, seed=30 + k) for k in range(8)])
+        assert agreement(seen, ref.render(f).numpy()).passed
+        totals = seen.sum((1, 2, 3))
+        se = totals.std(ddof=1) / np.sqrt(len(totals))
+        assert abs(totals.mean() - ref.render(f).numpy().sum()) < 4 * se
+        if f is F:
+            ratio = seen.var(axis=0, ddof=1).mean() / samples.var(axis=0, ddof=1).mean()
+            assert ratio < 0.75, ratio
+    with pytest.raises(ValueError, match="cell_choice='nearest'"):
+        integrator_dict(25, DEPTH, [0, 0, 0.1], [0, 0, -1], 1e-4, None, None, cell_choice="nearest")
 
 
 def renders(cfg, three_bounce, k=8, depth=DEPTH):

@@ -16,7 +16,8 @@ Per camera ray, from the wall point it sees, one vertex v per iteration of a sym
   emitters reflect as the wall does, so a vertex on one is a wall vertex (no next-event
   estimation, the occluder's relay);
 - the next vertex from one of two disjoint parts of the surfaces, each estimate divided by the
-  probability of choosing its part: with probability ``CELL_FRACTION`` a point on the lit cells,
+  probability of choosing its part: with probability ``cell_fraction`` (``untouched_fraction``
+  before the path has met a cell; FRACTIONS, or shared_paths's) a point on the lit cells,
   area-sampled (cell by area x albedo, as ``targeted``), kept if it is the first hit; otherwise
   a direction from the mixture of the BSDF and (from the wall) the occluder's area, weighted by
   the mixture's density (one-sample MIS, the occluder's density by a ray-rectangle test), and
@@ -50,7 +51,14 @@ from nlos_render.transport.auto import occluder_in_light_paths
 # the wall -> cell cosines along the segment, not the offset ray), so that stored renders
 # (benchmarks' caches) of an earlier one are not reused
 REVISION = 2
-CELL_FRACTION = 0.5  # probability of the lit cells' part at a vertex that can see them
+# the probability of the lit cells' part at a vertex that can see them, after the path has met
+# a cell and before (the integrator's cell_fraction and untouched_fraction):
+# MitsubaTransport's renders of one target
+FRACTIONS = (0.5, 0.5)
+# In the integrator's cell_choice "seen", the share of the cells' choice left to area x albedo
+# alone (the rest by each cell's form factor from the vertex): it bounds the weight of a cell
+# the form factor of its centre underrates by 1 / SEEN_FLOOR times its area share
+SEEN_FLOOR = 0.1
 # Of the rest, the share of a relay rectangle's area against the BSDF: from the wall the
 # occluder, from the occluder the wall under the board (the board's outline grown by its
 # distance from the wall: the wall the cells light)
@@ -104,16 +112,24 @@ def integrator_dict(
     footprint,
     skip_three: bool = False,
     visits: int = 0,
+    fractions: tuple[float, float] = FRACTIONS,
+    cell_choice: str = "area",
 ) -> dict:
     """The ``nlos_cell_paths`` integrator's dict: the cells' plane through ``point`` with unit
     ``normal`` (m), hits within ``eps`` (m) of it on a cell; ``occluder`` a Rectangle or None;
     ``footprint`` the Rectangle of wall that the occluder's relay samples; ``skip_three``: leave
     out the three-bounce paths (wall -> cell -> spot); ``visits`` > 0: the path tally of
-    :mod:`nlos_render.mitsuba.shared_paths` instead of the spots' light."""
+    :mod:`nlos_render.mitsuba.shared_paths` instead of the spots' light; ``fractions``: the
+    cells' part's probability after a cell and before (FRACTIONS); ``cell_choice``: "area"
+    (a cell by area x albedo) or "seen" (also by its form factor from the vertex)."""
+    if cell_choice not in ("area", "seen"):
+        raise ValueError(f"cell_choice={cell_choice!r}: choose area or seen")
     register_cell_paths()
     d = {"type": "nlos_cell_paths", "n_spots": int(n_spots), "max_depth": int(max_depth)}
     d["skip_three"] = bool(skip_three)
     d["visits"] = int(visits)
+    d["cell_fraction"], d["untouched_fraction"] = (float(p) for p in fractions)
+    d["cell_choice"] = cell_choice
     vectors = {"plane_p": point, "plane_n": normal}
     if occluder is not None:
         vectors.update(occ_c=occluder.center, occ_u=occluder.half_u, occ_v=occluder.half_v)
@@ -152,6 +168,9 @@ def register_cell_paths() -> None:
             # > 0: the path tally of nlos_render.mitsuba.shared_paths, up to this many cell
             # visits (no albedo weighting by the target: every cell lit)
             self.visits = int(props.get("visits", 0))
+            self.cell_fraction = float(props.get("cell_fraction", FRACTIONS[0]))
+            self.untouched_fraction = float(props.get("untouched_fraction", FRACTIONS[1]))
+            self.cell_choice = str(props.get("cell_choice", "area"))
             self.occluder = self.footprint = None
             if "occ_cx" in props:
                 self.occluder = (vec("occ_c"), vec("occ_u"), vec("occ_v"))
@@ -210,6 +229,44 @@ def _rectangle_density(rect, o, d):
     return dr.select(inside, dr.square(t) / (area * dr.maximum(dr.abs(cos), 1e-30)), 0.0)
 
 
+def _seen_cell_point(self, cells, sampler, si, active):
+    """(PositionSample3f, pmf, shape pointer) as :func:`cell_point` draws them (the same sample
+    dimensions), the cell chosen instead with probability (1 - SEEN_FLOOR) b_j g_j / sum_k b_k
+    g_k + SEEN_FLOOR b_j: b_j its area x albedo share (the integrator's pmf, or by area), g_j
+    the form factor of its centre from the vertex si, |cos_v cos_j| / r^2 (the cells' plane
+    normal; by area alone where no centre is seen). Unbiased for any such pmf > 0: the point's
+    weight divides by it; it moves samples to the cells the vertex sees best (from the wall
+    under a board 0.1 m away, the cell above it ~80x a corner's)."""
+    u = sampler.next_1d(active)
+    if self.pmf is not None:
+        base = [dr.gather(mi.Float, self.pmf, mi.UInt32(j), active) for j in range(len(cells))]
+    else:
+        areas = np.array([c.surface_area()[0] for c in cells], dtype=np.float64)
+        base = [mi.Float(a) for a in areas / areas.sum()]
+    normal = mi.Vector3f(*self.plane_normal)
+    seen, total = [], mi.Float(0.0)
+    for cell, b in zip(cells, base, strict=True):
+        to_c = mi.Point3f(*(float(v) for v in cell.bbox().center())) - si.p
+        r2 = dr.squared_norm(to_c)
+        g = dr.abs(dr.dot(si.n, to_c) * dr.dot(normal, to_c)) / dr.maximum(dr.square(r2), 1e-30)
+        seen.append(b * g)
+        total += b * g
+    ok = total > 0.0
+    index, pmf = mi.UInt32(len(cells) - 1), mi.Float(0.0)
+    acc, found = mi.Float(0.0), mi.Bool(False)
+    for j, (b, w) in enumerate(zip(base, seen, strict=True)):
+        p_j = dr.select(ok, (1.0 - SEEN_FLOOR) * w / dr.maximum(total, 1e-30), 0.0)
+        p_j += dr.select(ok, SEEN_FLOOR, 1.0) * b
+        acc += p_j
+        pick = ~found & (u < acc)
+        index, pmf = dr.select(pick, j, index), dr.select(pick, p_j, pmf)
+        found |= pick
+    pmf = dr.select(found, pmf, p_j)  # u past the sum's rounding: the last cell
+    ptrs = dr.gather(mi.ShapePtr, mi.ShapePtr(cells), index, active)
+    ps = ptrs.sample_position(si.time, sampler.next_2d(active), active)
+    return ps, pmf, ptrs
+
+
 def _walk(self, scene, sampler, si, alive, shapes, first):
     """The path from the wall point ``si`` the camera sees (``alive`` where it sees the wall),
     one vertex per iteration; returns the AOVs: one mi.Float per spot, or with ``visits`` = K
@@ -263,7 +320,8 @@ def _walk(self, scene, sampler, si, alive, shapes, first):
         alive &= depth + 1 < self.max_depth
         # which part of the surfaces the next vertex is drawn from
         front = dr.dot(si.p - point, normal) > self.plane_eps
-        p = dr.select(on_cell | ~front, 0.0, CELL_FRACTION)
+        p = dr.select(touched, self.cell_fraction, self.untouched_fraction)
+        p = dr.select(on_cell | ~front, 0.0, p)
         p = dr.select(
             depth == 1,
             dr.select(first == FIRST_CELLS, 1.0, dr.select(first == FIRST_REST, 0.0, p)),
@@ -271,8 +329,11 @@ def _walk(self, scene, sampler, si, alive, shapes, first):
         )
         to_cells = alive & (sampler.next_1d(alive) < p)
         rest = alive & ~to_cells
-        # the cells' part: a lit cell point by area
-        ps, pmf, ptrs = cell_point(self, cells, sampler, si, to_cells)
+        # the cells' part: a lit cell point by area (and by its form factor from v)
+        if dr.hint(self.cell_choice == "seen", mode="scalar"):
+            ps, pmf, ptrs = _seen_cell_point(self, cells, sampler, si, to_cells)
+        else:
+            ps, pmf, ptrs = cell_point(self, cells, sampler, si, to_cells)
         pdf_a = pmf * ps.pdf  # area density: pmf / area
         ray_a = si.spawn_ray_to(ps.p)  # aimed from the offset origin (see targeted)
         # the rest: the BSDF, or a relay rectangle's area (from the wall the occluder, from

@@ -43,6 +43,7 @@ from nlos_render.config import ConfigError, check_sample_count
 from nlos_render.mitsuba.cell_paths import (
     FIRST_CELLS,
     FIRST_REST,
+    FRACTIONS,
     check_three_bounce,
     integrator_dict,
     lit_wall,
@@ -286,6 +287,8 @@ class MitsubaTransport:
         self.estimator, self.spp, self.sampler = estimator, int(spp), sampler
         self.max_depth, self.seed, self.threads = int(max_depth), int(seed), int(threads)
         self.three_bounce, self.visits = three_bounce, 0  # visits > 0: shared_paths's tally
+        # the cells' part's probabilities and its choice of a cell (shared_paths sets its own)
+        self.fractions, self.cell_choice = FRACTIONS, "area"
         self._closed = None  # the three-bounce closed form of three_bounce="closed", on first use
         self.shape = (scene.n_spots, *scene.shape, scene.n_cells)
         self.spot_order = SPOT_ORDER
@@ -337,6 +340,8 @@ class MitsubaTransport:
                 lit_wall(sc),
                 skip_three=self.three_bounce == "closed",
                 visits=self.visits,
+                fractions=self.fractions,
+                cell_choice=self.cell_choice,
             )
         register_targeted()
         return {"type": "nlos_targeted", "n_spots": self.scene.n_spots}
