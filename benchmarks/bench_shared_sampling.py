@@ -4,7 +4,7 @@ of ``fractions`` (the probability of going to a cell after the path has met one,
 and of choosing a cell by its form factor from the vertex (``cell_choice``), side by side in
 one run.
 
-    .venv/bin/python benchmarks/bench_shared_sampling.py        # 3 scenes, 3 settings, ~20 min
+    .venv/bin/python benchmarks/bench_shared_sampling.py        # 3 scenes, 3 settings, ~21 min
 
 Per scene (the stored sets' depth, ``three_bounce=closed``, the set's first ``--targets`` test
 targets), per setting: ``--batches`` batches of ``--spp`` samples a pixel, each pass's
@@ -51,8 +51,8 @@ COLUMNS = ["scene", "fractions", "pass", "k", "light", "var"]
 TOTALS = ["scene", "fractions", "var_total", "kernel_s", "tally_s", "noise_at_60_min"]
 FMT = {
     "light": "{:.4f}",
-    "var": "{:.1f}",
-    "var_total": "{:.1f}",
+    "var": "{:.3g}",
+    "var_total": "{:.3g}",
     "kernel_s": "{:.1f}",
     "tally_s": "{:.1f}",
     "noise_at_60_min": "{:.2f}",
@@ -125,6 +125,30 @@ def measure(label: str, name: str, n: int, spp: int, batches: int):
     return rows, total
 
 
+def report(rows, totals, args, seconds: float) -> str:
+    """The results' markdown: the parts' table and the totals' (``args``: the run's options)."""
+    return (
+        "# A shared render's Monte Carlo noise, by pass and cell visits\n\n"
+        f"`benchmarks/bench_shared_sampling.py`: {args.targets} test targets a scene, "
+        f"{args.batches} batches of {args.spp} spp, `three_bounce=closed` (the paths wall -> "
+        "cell -> spot from the closed form). `fractions`: the probabilities of a cell's part "
+        f"after the path has met a cell and before, and the choice of the cell: {FRACTIONS} "
+        f"by area x albedo (a target's own render), {SHARED_FRACTIONS} by area, and "
+        f"{SHARED_FRACTIONS} `{SHARED_CHOICE}` (a shared render: also by the cell's form "
+        "factor from the vertex). Per pass (`cells`: the second vertex on a cell, `rest`: "
+        "elsewhere) and number of cell visits `k`: `light`, its share of the "
+        "set's light, and `var`, one batch's Monte Carlo variance per pixel in camera "
+        "variances.\n\n"
+        + table(rows, COLUMNS, FMT)
+        + "\nPer batch of 8192 spp (the sets' batch): `var_total` in camera variances, "
+        "`kernel_s` and `tally_s` its seconds (2 cores), and `noise_at_60_min` the set's "
+        "Monte Carlo noise against the camera's after an hour of such batches (the issue's "
+        "bound: 1/3).\n\n"
+        + table(totals, TOTALS, FMT)
+        + f"\nBenchmark wall time {seconds:.0f} s (2 cores).\n"
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenes", nargs="+", default=list(DEPTHS), choices=list(DEPTHS))
@@ -140,26 +164,7 @@ def main() -> None:
             part, total = measure(label, name, args.targets, args.spp, args.batches)
             rows += part
             totals.append(total)
-    md = (
-        "# A shared render's Monte Carlo noise, by pass and cell visits\n\n"
-        f"`benchmarks/bench_shared_sampling.py`: {args.targets} test targets a scene, "
-        f"{args.batches} batches of {args.spp} spp, `three_bounce=closed` (the paths wall -> "
-        "cell -> spot from the closed form). `fractions`: the probabilities of a cell's part "
-        f"after the path has met a cell and before, and the choice of the cell: {FRACTIONS} "
-        f"by area x albedo (a target's own render), {SHARED_FRACTIONS} by area, and "
-        f"{SHARED_FRACTIONS} `{SHARED_CHOICE}` (a shared render: also by the cell's form "
-        "factor from the vertex). Per pass (`cells`: the second vertex on a "
-        "cell, `rest`: elsewhere) and number of cell visits `k`: `light`, its share of the "
-        "set's light, and `var`, one batch's Monte Carlo variance per pixel in camera "
-        "variances.\n\n"
-        + table(rows, COLUMNS, FMT)
-        + "\nPer batch of 8192 spp (the sets' batch): `var_total` in camera variances, "
-        "`kernel_s` and `tally_s` its seconds (2 cores), and `noise_at_60_min` the set's "
-        "Monte Carlo noise against the camera's after an hour of such batches (the issue's "
-        "bound: 1/3).\n\n"
-        + table(totals, TOTALS, FMT)
-        + f"\nBenchmark wall time {time.perf_counter() - t0:.0f} s (2 cores).\n"
-    )
+    md = report(rows, totals, args, time.perf_counter() - t0)
     write_results("shared_sampling", md, {"parts": rows, "totals": totals, "args": vars(args)})
 
 

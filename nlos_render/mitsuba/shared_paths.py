@@ -18,7 +18,7 @@ The cells are chosen without the target's values (every cell lit), so a target l
 fraction q of the board gets ~1/q as much variance from the paths chosen on the cells; the
 render costs that once for every target of the set. It sends paths to the cells more often
 than one target's render does, and chooses a cell by its form factor from the vertex as well
-as by its area (SHARED_FRACTIONS, SHARED_CHOICE: 1/8 of the variance in the attainable
+as by its area (SHARED_FRACTIONS, SHARED_CHOICE: ~1/6 of the variance in the attainable
 scene). Its Monte Carlo errors are
 shared across the set's targets (one set of paths), which a decoder scored per target does not
 see but a set's mean over targets does. ``batches`` independent renders (their own seeds)
@@ -43,8 +43,8 @@ MAX_PASS_BYTES = 2**28  # the JIT's sample values held per pass (~0.5 M samples 
 # path that has not met one gains little from the rest, the occluder's relay again; one that
 # has splits its light about evenly between another cell and the occluder), and a cell chosen
 # by its form factor from the vertex too. Measured (bench_shared_sampling.py, the attainable
-# scene at depth 9, one batch's Monte Carlo variance per pixel): the fractions alone 0.53 of
-# FRACTIONS's, with "seen" 0.125, at ~1.1x the tracing time
+# scene at depth 7, one batch's Monte Carlo variance per pixel): the fractions alone 0.64 of
+# FRACTIONS's, with "seen" 0.17, in 0.75 of the batch's time
 SHARED_FRACTIONS = (0.67, 0.9)
 SHARED_CHOICE = "seen"
 # raised whenever a change moves a shared render's samples for a seed (2: SHARED_FRACTIONS and
