@@ -64,7 +64,7 @@ def test_the_shared_renders_sampling_keeps_the_expectation_and_cuts_the_variance
     mt = MitsubaTransport.from_config(
         cfg, estimator="cell_paths", max_depth=DEPTH, spp=64, sampler="independent"
     )
-    mt.fractions, mt.cell_choice = SHARED_FRACTIONS, "seen"
+    mt.sampling = {"fractions": SHARED_FRACTIONS, "cell_choice": "seen"}
     grey = F * np.linspace(0.3, 1.0, F.size)
     ref = model.with_orders((DEPTH - 3) // 2)
     for f in (F, grey):

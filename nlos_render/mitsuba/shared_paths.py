@@ -241,7 +241,7 @@ def tally_scene(
         threads=pt.threads,
     )
     tally_pt.visits = K  # its integrator records each path's tally, not a stack
-    tally_pt.fractions, tally_pt.cell_choice = tuple(fractions), cell_choice
+    tally_pt.sampling = {"fractions": tuple(fractions), "cell_choice": cell_choice}
     seed = tally_pt._prepare(pt.seed if seed is None else seed)
     return tally_pt.loaded_scene(np.ones(pt.scene.n_cells)), seed, K
 

@@ -16,17 +16,15 @@ emitter from x (next-event estimation, with visibility). One pass fills one AOV 
 unbiased for the paths wall -> target -> spot and omits every other path: more bounces, light
 via the occluder or the black board, the target's shadow, and the spot seen directly.
 ``cell_paths``: every path through a lit cell up to ``max_depth`` (the wall <-> cell orders and
-the occluder's relay included), next-event estimation toward the cells and the spots
-(:mod:`nlos_render.mitsuba.cell_paths`): what ``path`` with background subtraction estimates,
-without sampling the light that cancels in the subtraction.
-With ``three_bounce="closed"`` it leaves the paths wall -> cell -> spot to the three-bounce
-closed form (at quadrature orders whose error is below 3e-6 of the light, CLOSED_ORDERS) and
-traces only the longer ones: a control variate, exact in expectation wherever the closed form is
-(tested against every path traced), with the three-bounce part's Monte Carlo noise gone.
+the occluder's relay included; :mod:`nlos_render.mitsuba.cell_paths`): what ``path`` with
+background subtraction estimates, the light that cancels in it never sampled. With
+``three_bounce="closed"`` it leaves the paths wall -> cell -> spot to the three-bounce closed
+form (quadrature error below 3e-6 of the light, CLOSED_ORDERS) and traces the longer ones: a
+control variate, exact in expectation wherever the closed form is (tested against every path
+traced), with the three-bounce part's Monte Carlo noise gone.
 ``path``: Mitsuba's stock path tracer with ``max_depth``, one render per spot from one scene
-load (the other spots switched off through ``mi.traverse``): the faithful reference for any
-geometry. With ``background=subtract`` the stack is the render with the target minus the
-render without it, as the paper measures it.
+load (the others off through ``mi.traverse``): the reference for any geometry. With
+``background=subtract`` the render with the target minus the one without, as the paper's.
 
 Targets: the lit cells as rectangles (``render(f)``, linear in f), or a foam-board glyph mesh
 (``render_mesh``, :mod:`nlos_render.scene.meshes`). A specular target uses the ``nlos_phong`` BSDF
@@ -43,7 +41,6 @@ from nlos_render.config import ConfigError, check_sample_count
 from nlos_render.mitsuba.cell_paths import (
     FIRST_CELLS,
     FIRST_REST,
-    FRACTIONS,
     check_three_bounce,
     integrator_dict,
     lit_wall,
@@ -287,8 +284,7 @@ class MitsubaTransport:
         self.estimator, self.spp, self.sampler = estimator, int(spp), sampler
         self.max_depth, self.seed, self.threads = int(max_depth), int(seed), int(threads)
         self.three_bounce, self.visits = three_bounce, 0  # visits > 0: shared_paths's tally
-        # the cells' part's probabilities and its choice of a cell (shared_paths sets its own)
-        self.fractions, self.cell_choice = FRACTIONS, "area"
+        self.sampling = {}  # integrator_dict's fractions, cell_choice (shared_paths sets its own)
         self._closed = None  # the three-bounce closed form of three_bounce="closed", on first use
         self.shape = (scene.n_spots, *scene.shape, scene.n_cells)
         self.spot_order = SPOT_ORDER
@@ -340,8 +336,7 @@ class MitsubaTransport:
                 lit_wall(sc),
                 skip_three=self.three_bounce == "closed",
                 visits=self.visits,
-                fractions=self.fractions,
-                cell_choice=self.cell_choice,
+                **self.sampling,
             )
         register_targeted()
         return {"type": "nlos_targeted", "n_spots": self.scene.n_spots}
