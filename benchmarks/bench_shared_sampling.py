@@ -6,7 +6,8 @@ one run.
 
     .venv/bin/python benchmarks/bench_shared_sampling.py        # 3 scenes, 3 settings, ~21 min
 
-Per scene (the stored sets' depth, ``three_bounce=closed``, the set's first ``--targets`` test
+Per scene (at bench_shared_paths.py's DEPTHS: 7 in the attainable and default scenes, 9 at
+0.3 m; ``three_bounce=closed``, the set's first ``--targets`` test
 targets), per setting: ``--batches`` batches of ``--spp`` samples a pixel, each pass's
 (FIRST_CELLS: the second vertex on a cell; FIRST_REST: elsewhere) light split by the number of
 cell visits k; per part its share of the set's light and the Monte Carlo variance of one batch,
@@ -91,8 +92,8 @@ def measure(label: str, name: str, n: int, spp: int, batches: int):
             t2 = time.perf_counter()
             if b >= 0:
                 kernel, tally = kernel + t1 - t0, tally + t2 - t1
-            for k, part in enumerate(split_tallies[0 if first == FIRST_CELLS else 1]):
-                if b >= 0:
+            if b >= 0:
+                for k, part in enumerate(split_tallies[0 if first == FIRST_CELLS else 1]):
                     part.add(pixel, split(values, K, L, k))
             t0 = time.perf_counter()
         if b >= 0:

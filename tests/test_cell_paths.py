@@ -69,10 +69,11 @@ def test_the_shared_renders_sampling_keeps_the_expectation_and_cuts_the_variance
     ref = model.with_orders((DEPTH - 3) // 2)
     for f in (F, grey):
         seen = np.stack([mt.render(f, seed=30 + k) for k in range(8)])
-        assert agreement(seen, ref.render(f).numpy()).passed
+        expect = ref.render(f).numpy()
+        assert agreement(seen, expect).passed
         totals = seen.sum((1, 2, 3))
         se = totals.std(ddof=1) / np.sqrt(len(totals))
-        assert abs(totals.mean() - ref.render(f).numpy().sum()) < 4 * se
+        assert abs(totals.mean() - expect.sum()) < 4 * se
         if f is F:
             ratio = seen.var(axis=0, ddof=1).mean() / samples.var(axis=0, ddof=1).mean()
             assert ratio < 0.75, ratio

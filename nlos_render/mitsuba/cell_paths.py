@@ -42,7 +42,7 @@ from __future__ import annotations
 import numpy as np
 
 from nlos_render.config import ConfigError
-from nlos_render.mitsuba.targeted import cell_point
+from nlos_render.mitsuba.targeted import area_shares, cell_point
 from nlos_render.mitsuba.variant import mitsuba
 from nlos_render.scene.geometry import Rectangle, Scene
 from nlos_render.transport.auto import occluder_in_light_paths
@@ -236,13 +236,12 @@ def _seen_cell_point(self, cells, sampler, si, active):
     the form factor of its centre from the vertex si, |cos_v cos_j| / r^2 (the cells' plane
     normal; by area alone where no centre is seen). Unbiased for any such pmf > 0: the point's
     weight divides by it; it moves samples to the cells the vertex sees best (from the wall
-    under a board 0.1 m away, the cell above it ~80x a corner's)."""
+    under a board 0.1 m away, the cell above it ~50x a corner's)."""
     u = sampler.next_1d(active)
     if self.pmf is not None:
         base = [dr.gather(mi.Float, self.pmf, mi.UInt32(j), active) for j in range(len(cells))]
     else:
-        areas = np.array([c.surface_area()[0] for c in cells], dtype=np.float64)
-        base = [mi.Float(a) for a in areas / areas.sum()]
+        base = [mi.Float(a) for a in area_shares(cells)]
     normal = mi.Vector3f(*self.plane_normal)
     seen, total = [], mi.Float(0.0)
     for cell, b in zip(cells, base, strict=True):

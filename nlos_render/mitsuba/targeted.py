@@ -81,6 +81,12 @@ def register_targeted() -> None:
     _REGISTERED = True
 
 
+def area_shares(cells) -> np.ndarray:
+    """(J,) float64: each of the target shapes ``cells``'s share of their total area."""
+    areas = np.array([s.surface_area()[0] for s in cells], dtype=np.float64)
+    return areas / areas.sum()
+
+
 def cell_point(integrator, cells, sampler, si, active):
     """(PositionSample3f, pmf, shape pointer): a point on one of the target shapes ``cells``,
     the shape chosen by the integrator's opaque ``only`` index (basis passes), else by its
@@ -101,8 +107,7 @@ def cell_point(integrator, cells, sampler, si, active):
         )
         pmf = dr.gather(mi.Float, integrator.pmf, index, active)
     else:
-        areas = np.array([s.surface_area()[0] for s in cells], dtype=np.float64)
-        dist = mi.DiscreteDistribution(mi.Float(areas / areas.sum()))
+        dist = mi.DiscreteDistribution(mi.Float(area_shares(cells)))
         index, _, pmf = dist.sample_reuse_pmf(u, active)
     ptrs = dr.gather(mi.ShapePtr, mi.ShapePtr(cells), index, active)
     ps = ptrs.sample_position(si.time, sampler.next_2d(active), active)
