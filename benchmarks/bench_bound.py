@@ -81,11 +81,11 @@ def swept(sweep: Path | None, default: Path, overrides: list[str]) -> Path:
 
 
 def write(stem: str, sweep: Path, rows: list[dict], md: str) -> None:
-    """results/<stem>.json (the rows without per-target lists and configs) and <stem>.md."""
+    """results/<stem>.json (the rows without per-target lists and configs, the versions and the
+    git commit) and <stem>.md."""
     slim = [{k: v for k, v in r.items() if k not in ("per_target", "config")} for r in rows]
-    io.write_json(
-        RESULTS / f"{stem}.json", {"sweep_dir": str(sweep), "rows": slim, "versions": io.versions()}
-    )
+    meta = {"versions": io.versions(), "git": io.git_state()}
+    io.write_json(RESULTS / f"{stem}.json", {"sweep_dir": str(sweep), "rows": slim} | meta)
     with io.atomic_path(RESULTS / f"{stem}.md") as tmp:
         tmp.write_text(md)
 
