@@ -17,7 +17,9 @@ standard error from the spread of the renders; the same ratio for the model at `
 2 and -1 (all); the relative difference of the total, model (orders 2, the same depth)
 against the path tracer, in standard errors; and the per-pixel agreement
 (``crosscheck.agreement``: per-pixel Bonferroni z, pooled t, NMSE within 2x its Monte Carlo
-expectation). Writes benchmarks/results/interreflection.{md,json,png}.
+expectation). The models are at the FINE pixel and spot rules (a 16 px pixel's area, as the
+path tracer integrates it); ``centre rule`` is the package's unbinned default against it.
+Writes benchmarks/results/interreflection.{md,json,png}.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ import numpy as np
 from _common import RESULTS, quiet, table, write_results
 
 from nlos_render.config import load
+from nlos_render.mitsuba.transport import CLOSED_ORDERS
 from nlos_render.pipeline import STREAM_TARGET, rng_for
 from nlos_render.scene.geometry import Scene
 from nlos_render.scene.spot import SpotProfile
@@ -42,6 +45,11 @@ from nlos_render.transport.crosscheck import agreement
 DISTANCES = (0.1, 0.2, 0.3, 0.5)
 ORDERS = (1, 2, -1)
 DEPTH = 7
+# the models' pixel and spot rules: the closed form's converged ones (CLOSED_ORDERS), as the
+# path tracer integrates a 16 px pixel's area; the package's unbinned rule (the pixel's centre)
+# reads a 16 px stack up to 0.3% low (``centre_rule`` in each record), the offset the tables
+# before this rule showed at 0.5 m. The cells keep the default 2 x 2 nodes (4e-5 of the light)
+FINE = {"pixel_order": CLOSED_ORDERS[1], "spot_order": CLOSED_ORDERS[2]}
 
 
 def targets(cfg) -> dict[str, np.ndarray]:
@@ -65,11 +73,11 @@ GLYPH_THICKNESS = {"glyph K mesh, thin": 1e-5, "glyph K mesh, 5 mm": 0.005}
 
 def _models(cfg):
     """(scene, spot, the three-bounce form, {orders: model}, seconds to build the radiosity
-    system) of a config; one system serves every orders."""
+    system) of a config, at the FINE pixel and spot rules; one system serves every orders."""
     scene, spot = Scene.from_config(cfg), SpotProfile.from_config(cfg.scene.laser)
-    three = AnalyticTransport(scene, spot, dtype="float64")
+    three = AnalyticTransport(scene, spot, dtype="float64", **FINE)
     t0 = time.perf_counter()
-    first = AnalyticTransport(scene, spot, dtype="float64", orders=ORDERS[0])
+    first = AnalyticTransport(scene, spot, dtype="float64", orders=ORDERS[0], **FINE)
     first.exchange()
     build = time.perf_counter() - t0
     return scene, spot, three, {k: first.with_orders(k) for k in ORDERS}, build
@@ -89,6 +97,7 @@ def _record(dist, name, render, f, three, models, seeds) -> dict:
         "path_se": se,
         "path_seconds": seconds,
         "agreement_three_bounce": _agreement(mc, ref),
+        "centre_rule": centre_rule(three, f),
     }
     for k in ORDERS:
         y = models[k].render(f).numpy()
@@ -97,6 +106,14 @@ def _record(dist, name, render, f, three, models, seeds) -> dict:
             rec["agreement"] = _agreement(mc, y)
     print(rec, flush=True)
     return rec
+
+
+def centre_rule(three: AnalyticTransport, f: np.ndarray) -> float:
+    """The three-bounce light of ``f`` at the unbinned default rule (each pixel's centre) over
+    ``three``'s (FINE): the pixel rule's own error."""
+    kw = {"pixel_order": 1, "spot_order": three.spot_order}
+    centre = AnalyticTransport(three.scene, three.spot, dtype="float64", **kw)
+    return float(centre.render(f).numpy().sum() / three.render(f).numpy().sum())
 
 
 def measure(args) -> list[dict]:
@@ -176,10 +193,11 @@ def report(data: list[dict], args) -> str:
                 "per pixel": "agrees" if _passed(ag) else "differs",
                 "NMSE / MC": ag["nmse"] / ag["nmse_expected"],
                 "3-bounce per pixel": "agrees" if _passed(ag3) else "differs",
+                "centre rule": f"{r['centre_rule'] - 1:+.2%}" if "centre_rule" in r else "",
             }
         )
     cols = ["d (m)", "target", "path d7", *[f"orders {k}" for k in ORDERS]]
-    cols += ["total diff", "per pixel", "NMSE / MC", "3-bounce per pixel"]
+    cols += ["total diff", "per pixel", "NMSE / MC", "3-bounce per pixel", "centre rule"]
     fmt = {"d (m)": "{:.1f}", "NMSE / MC": "{:.2f}", **{f"orders {k}": "{:.4f}" for k in ORDERS}}
     return (
         "# Interreflection: the radiosity model against Mitsuba's stock path tracer\n\n"
@@ -192,7 +210,10 @@ def report(data: list[dict], args) -> str:
         "`3-bounce per pixel`: the same test against the three-bounce form (it can fail). "
         "The glyph rows path-trace the glyph's foam-board mesh (thin, and the default 5 mm "
         "with its edges); their models are the glyph corpus's, the glyph's area coverage on "
-        "32 x 32 cells.\n\n" + table(rows, cols, fmt)
+        "32 x 32 cells. The models integrate each pixel on 4 x 4 nodes (spot 12, cells 2 x 2: "
+        "the closed form's converged rule); `centre rule`: the three-bounce light at the "
+        "package's unbinned default (each pixel's centre) against it, the error that rule "
+        "adds at 16 px.\n\n" + table(rows, cols, fmt)
     )
 
 
