@@ -1,7 +1,7 @@
 """The light the three-bounce closed form omits, and the radiosity model that puts it back,
 against Mitsuba's stock ``path`` integrator (background subtracted).
 
-    .venv/bin/python benchmarks/bench_interreflection.py              # ~40 min on 2 cores
+    .venv/bin/python benchmarks/bench_interreflection.py              # ~20 min on 2 cores
     .venv/bin/python benchmarks/bench_interreflection.py --quick      # 0.1 m, 2 targets
     .venv/bin/python benchmarks/bench_interreflection.py --report     # tables from the json
     .venv/bin/python benchmarks/bench_interreflection.py --only glyph # the mesh rows, ~25 min
@@ -19,6 +19,8 @@ against the path tracer, in standard errors; and the per-pixel agreement
 (``crosscheck.agreement``: per-pixel Bonferroni z, pooled t, NMSE within 2x its Monte Carlo
 expectation). The models are at the FINE pixel and spot rules (a 16 px pixel's area, as the
 path tracer integrates it); ``centre rule`` is the package's unbinned default against it.
+The cell targets are also rendered by ``cell_paths`` (``--cell-spp``, the same depth), whose
+totals are ~10x tighter than the stock path tracer's.
 Writes benchmarks/results/interreflection.{md,json,png}.
 """
 
@@ -83,8 +85,9 @@ def _models(cfg):
     return scene, spot, three, {k: first.with_orders(k) for k in ORDERS}, build
 
 
-def _record(dist, name, render, f, three, models, seeds) -> dict:
-    """The row of one target: ``render(seed)`` the path tracer's stack, f its model target."""
+def _record(dist, name, render, f, three, models, seeds, cells=None) -> dict:
+    """The row of one target: ``render(seed)`` the path tracer's stack, f its model target;
+    ``cells(seed)`` (cell targets) the same light by cell_paths, whose totals are far tighter."""
     ref = three.render(f).numpy()
     t1 = time.perf_counter()
     mc = np.stack([render(1000 * s + 1) for s in range(seeds)])
@@ -104,6 +107,10 @@ def _record(dist, name, render, f, three, models, seeds) -> dict:
         rec[f"orders_{k}"] = float(y.sum() / ref.sum())
         if k == 2:
             rec["agreement"] = _agreement(mc, y)
+            if cells is not None:
+                cp = np.stack([cells(1000 * s + 7) for s in range(seeds)])
+                rec["cell_paths_ratio"], rec["cell_paths_se"] = total_ratio(cp, ref)
+                rec["cell_paths_agreement"] = _agreement(cp, y)
     print(rec, flush=True)
     return rec
 
@@ -124,16 +131,19 @@ def measure(args) -> list[dict]:
 
     data = []
     path_kw = dict(estimator="path", spp=args.spp, max_depth=DEPTH, background="subtract")
+    cell_kw = dict(estimator="cell_paths", spp=args.cell_spp, max_depth=DEPTH)
     for dist in (0.1,) if args.quick else DISTANCES:
         base = {"scene.target.distance": dist, "scene.camera.resolution": [args.res] * 2}
         if args.only != "glyph":
             cfg = load(**base)
             scene, spot, three, models, build = _models(cfg)
             path = MitsubaTransport(scene, spot, **path_kw)
+            cp = MitsubaTransport(scene, spot, **cell_kw)
             items = list(targets(cfg).items())
             for name, f in items[:2] if args.quick else items:
                 render = lambda s, f=f, path=path: path.render(f, seed=s)  # noqa: E731
-                data.append(_record(dist, name, render, f, three, models, args.seeds))
+                cells = lambda s, f=f, cp=cp: cp.render(f, seed=s)  # noqa: E731
+                data.append(_record(dist, name, render, f, three, models, args.seeds, cells))
             data.append({"distance": dist, "model_build_seconds": build})
         if args.only in ("glyph", None) and not args.quick:
             with tempfile.TemporaryDirectory() as tmp:
@@ -178,6 +188,18 @@ def _passed(ag: dict) -> bool:
     )
 
 
+def cell_columns(r: dict, model: float) -> dict:
+    """The cell_paths columns of record ``r`` (blank where it has none: a glyph mesh)."""
+    if "cell_paths_ratio" not in r:
+        return dict.fromkeys(["cell_paths", "cell_paths diff", "cell_paths per pixel"], "")
+    cp, se = r["cell_paths_ratio"], r["cell_paths_se"]
+    return {
+        "cell_paths": f"{cp:.5f} ± {se:.5f}",
+        "cell_paths diff": f"{(model - cp) / cp:+.3%} ({(model - cp) / se:+.1f} se)",
+        "cell_paths per pixel": "agrees" if _passed(r["cell_paths_agreement"]) else "differs",
+    }
+
+
 def report(data: list[dict], args) -> str:
     rows = []
     for r in (r for r in data if "target" in r):
@@ -194,10 +216,12 @@ def report(data: list[dict], args) -> str:
                 "NMSE / MC": ag["nmse"] / ag["nmse_expected"],
                 "3-bounce per pixel": "agrees" if _passed(ag3) else "differs",
                 "centre rule": f"{r['centre_rule'] - 1:+.2%}" if "centre_rule" in r else "",
+                **cell_columns(r, model),
             }
         )
     cols = ["d (m)", "target", "path d7", *[f"orders {k}" for k in ORDERS]]
     cols += ["total diff", "per pixel", "NMSE / MC", "3-bounce per pixel", "centre rule"]
+    cols += list(cell_columns({}, 0.0))
     fmt = {"d (m)": "{:.1f}", "NMSE / MC": "{:.2f}", **{f"orders {k}": "{:.4f}" for k in ORDERS}}
     return (
         "# Interreflection: the radiosity model against Mitsuba's stock path tracer\n\n"
@@ -213,7 +237,11 @@ def report(data: list[dict], args) -> str:
         "32 x 32 cells. The models integrate each pixel on 4 x 4 nodes (spot 12, cells 2 x 2: "
         "the closed form's converged rule); `centre rule`: the three-bounce light at the "
         "package's unbinned default (each pixel's centre) against it, the error that rule "
-        "adds at 16 px.\n\n" + table(rows, cols, fmt)
+        "adds at 16 px. The rows of one distance share the path tracer's seeds, so their "
+        "errors correlate. `cell_paths` (cell targets): the same light by our estimator "
+        f"({args.seeds} x {getattr(args, 'cell_spp', 512)} spp, every path through a lit "
+        "cell), its totals ~10x tighter; `cell_paths diff` the model at orders 2 against "
+        "it.\n\n" + table(rows, cols, fmt)
     )
 
 
@@ -222,6 +250,7 @@ def main() -> None:
     ap.add_argument("--spp", type=int, default=4096)
     ap.add_argument("--seeds", type=int, default=4)
     ap.add_argument("--res", type=int, default=16)
+    ap.add_argument("--cell-spp", type=int, default=512, help="cell_paths spp (cell targets)")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--report", action="store_true", help="re-write the tables from the json")
     ap.add_argument("--only", choices=["glyph"], help="these rows, merged into the json")
