@@ -100,7 +100,7 @@ def _record(dist, name, render, f, three, models, seeds, cells=None) -> dict:
         "path_se": se,
         "path_seconds": seconds,
         "agreement_three_bounce": _agreement(mc, ref),
-        "centre_rule": centre_rule(three, f),
+        "centre_rule": centre_total(three, f) / float(ref.sum()),
     }
     for k in ORDERS:
         y = models[k].render(f).numpy()
@@ -115,12 +115,12 @@ def _record(dist, name, render, f, three, models, seeds, cells=None) -> dict:
     return rec
 
 
-def centre_rule(three: AnalyticTransport, f: np.ndarray) -> float:
-    """The three-bounce light of ``f`` at the unbinned default rule (each pixel's centre) over
-    ``three``'s (FINE): the pixel rule's own error."""
+def centre_total(three: AnalyticTransport, f: np.ndarray) -> float:
+    """The total three-bounce light of ``f`` at the unbinned default rule (each pixel's
+    centre), ``three``'s spot rule: over ``three``'s (FINE) total, the pixel rule's own error."""
     kw = {"pixel_order": 1, "spot_order": three.spot_order}
     centre = AnalyticTransport(three.scene, three.spot, dtype="float64", **kw)
-    return float(centre.render(f).numpy().sum() / three.render(f).numpy().sum())
+    return float(centre.render(f).numpy().sum())
 
 
 def measure(args) -> list[dict]:
@@ -188,10 +188,13 @@ def _passed(ag: dict) -> bool:
     )
 
 
+CELL_COLUMNS = ("cell_paths", "cell_paths diff", "cell_paths per pixel")
+
+
 def cell_columns(r: dict, model: float) -> dict:
-    """The cell_paths columns of record ``r`` (blank where it has none: a glyph mesh)."""
+    """The CELL_COLUMNS of record ``r`` (blank where it has none: a glyph mesh)."""
     if "cell_paths_ratio" not in r:
-        return dict.fromkeys(["cell_paths", "cell_paths diff", "cell_paths per pixel"], "")
+        return dict.fromkeys(CELL_COLUMNS, "")
     cp, se = r["cell_paths_ratio"], r["cell_paths_se"]
     return {
         "cell_paths": f"{cp:.5f} ± {se:.5f}",
@@ -221,7 +224,7 @@ def report(data: list[dict], args) -> str:
         )
     cols = ["d (m)", "target", "path d7", *[f"orders {k}" for k in ORDERS]]
     cols += ["total diff", "per pixel", "NMSE / MC", "3-bounce per pixel", "centre rule"]
-    cols += list(cell_columns({}, 0.0))
+    cols += CELL_COLUMNS
     fmt = {"d (m)": "{:.1f}", "NMSE / MC": "{:.2f}", **{f"orders {k}": "{:.4f}" for k in ORDERS}}
     return (
         "# Interreflection: the radiosity model against Mitsuba's stock path tracer\n\n"
@@ -239,7 +242,7 @@ def report(data: list[dict], args) -> str:
         "package's unbinned default (each pixel's centre) against it, the error that rule "
         "adds at 16 px. The rows of one distance share the path tracer's seeds, so their "
         "errors correlate. `cell_paths` (cell targets): the same light by our estimator "
-        f"({args.seeds} x {getattr(args, 'cell_spp', 512)} spp, every path through a lit "
+        f"({args.seeds} x {args.cell_spp} spp, every path through a lit "
         "cell), its totals ~10x tighter; `cell_paths diff` the model at orders 2 against "
         "it.\n\n" + table(rows, cols, fmt)
     )
